@@ -1,0 +1,50 @@
+# avlib: two commands on a fresh machine with Python 3.11 —
+#   make reproduce   build .venv from environment.lock, then run the whole pipeline (dvc repro)
+#   make test        build .venv from environment.lock, then run the test suite
+# Also: make lab (JupyterLab on the notebooks), make lock (regenerate environment.lock), make vista (real VISTA extra).
+
+PYTHON ?= python3.11
+VENV   := .venv
+BIN    := $(CURDIR)/$(VENV)/bin
+STAMP  := $(VENV)/.avlib-installed
+export PATH := $(BIN):$(PATH)
+export PYTHONHASHSEED := 0
+
+.PHONY: reproduce test lab lock vista lint clean-venv
+
+# (Re)install when the lock or the package metadata is newer than the last install.
+$(STAMP): environment.lock pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade "pip>=24"
+	$(BIN)/python -m pip install --quiet -r environment.lock
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	@touch $(STAMP)
+
+reproduce: $(STAMP)
+	dvc repro
+
+test: $(STAMP)
+	pytest
+
+lab: $(STAMP)
+	jupyter lab notebooks/
+
+lint: $(STAMP)
+	ruff check .
+
+# Regenerate environment.lock from pyproject.toml: resolve every dependency (with the dev and bench extras)
+# in a throw-away venv and pin what got installed, transitive packages included.
+lock:
+	rm -rf build/lock-venv
+	$(PYTHON) -m venv build/lock-venv
+	build/lock-venv/bin/python -m pip install --quiet --upgrade "pip>=24"
+	build/lock-venv/bin/python -m pip install --quiet ".[dev,bench]"
+	build/lock-venv/bin/python -m pip freeze --all --exclude-editable | grep -v -i '^avlib[= @]' > environment.lock
+	rm -rf build/lock-venv
+
+# The optional real-VISTA extra (system packages for headless EGL + the pinned pip extra).
+vista: $(STAMP)
+	bash scripts/install_vista.sh
+
+clean-venv:
+	rm -rf $(VENV)

@@ -1,0 +1,1 @@
+"""Benchmarks behind ``avlib bench`` (results land in ``bench/``)."""

@@ -1,0 +1,55 @@
+"""The ``avlib`` command line: one subcommand per job of the compendium.
+
+Each subcommand lives in ``avlib.commands.<name>`` and exposes ``register(subparsers)``; those modules
+import nothing heavy at top level, so ``avlib --help`` answers at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from avlib.schema import ParamsError
+
+COMMANDS = {
+    "traces": "record, check and summarize VISTA-format driving traces",
+    "train": "train one (env, algorithm, model, seed) run by the paper's Algorithm 1",
+    "bench": "measure environment, training and view-synthesis speed and fidelity",
+    "analyze": "Table 1 and the statistics beyond it, from a folder of runs",
+    "params": "validate and show params.yaml",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full argument parser (every subcommand registered)."""
+    parser = argparse.ArgumentParser(prog="avlib", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=_version())
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name, help_text in COMMANDS.items():
+        module = importlib.import_module(f"avlib.commands.{name}")
+        module.register(sub.add_parser(name, help=help_text, description=help_text))
+    return parser
+
+
+def _version() -> str:
+    from avlib import __version__
+
+    return f"avlib {__version__}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status (2 for bad input, with one clear line on stderr)."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ParamsError, FileNotFoundError, ValueError) as exc:
+        # Bad input of the user's: one line naming what is wrong, not a traceback.
+        print(f"avlib {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of the ``avlib`` command line (see :mod:`avlib.cli`)."""

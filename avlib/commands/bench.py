@@ -1,0 +1,26 @@
+"""``avlib bench``: speed and fidelity measurements.
+
+Each benchmark is a module of :mod:`avlib.bench` with ``add_arguments(parser)`` and ``run(args) -> int``;
+they import their heavy dependencies inside ``run``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+BENCHMARKS = {
+    "env": ("avlib.bench.env_speed", "environment steps/s and the per-step time split"),
+    "train": ("avlib.bench.train_speed", "training steps/s and peak memory (optionally against Stable-Baselines3)"),
+    "fidelity": ("avlib.bench.fidelity", "PSNR of synthesized views against the true view as the offset grows"),
+}
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Add one sub-subcommand per benchmark."""
+    sub = parser.add_subparsers(dest="benchmark", metavar="BENCHMARK", required=True)
+    for name, (module_name, help_text) in BENCHMARKS.items():
+        module = importlib.import_module(module_name)
+        bench = sub.add_parser(name, help=help_text, description=help_text)
+        module.add_arguments(bench)
+        bench.set_defaults(func=module.run)

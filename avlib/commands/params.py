@@ -1,0 +1,34 @@
+"""``avlib params``: validate and show the experiment configuration."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Add ``check`` and ``show`` to ``parser``."""
+    sub = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
+    check = sub.add_parser("check", help="validate a params file; exit 2 with the bad key named")
+    check.add_argument("file", nargs="?", default=None, help="params file (default: params.yaml at the repository root)")
+    check.set_defaults(func=_check)
+    show = sub.add_parser("show", help="print the resolved parameters (defaults filled in)")
+    show.add_argument("file", nargs="?", default=None, help="params file (default: params.yaml)")
+    show.add_argument("--profile", default=None, help="override the file's profile")
+    show.set_defaults(func=_show)
+
+
+def _check(args: argparse.Namespace) -> int:
+    from avlib import config
+
+    params = config.load(args.file)
+    budget = params.budget
+    print(f"{args.file or 'params.yaml'}: ok (profile {params.profile}: {budget.vista_episodes} VISTA / "
+          f"{budget.racecar_episodes} Racecar episodes, seeds {budget.seeds})")
+    return 0
+
+
+def _show(args: argparse.Namespace) -> int:
+    from avlib import config
+
+    print(config.dump(config.load(args.file, profile=args.profile)), end="")
+    return 0

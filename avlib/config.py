@@ -1,0 +1,172 @@
+"""The experiment configuration: ``params.yaml`` mirrored by typed dataclasses.
+
+Every experiment parameter lives in ``params.yaml`` (pure data, DVC tracks it); this module is its schema.
+:func:`load` validates a file and returns :class:`Params`; a protocol *profile* (``paper``, ``quick``,
+``smoke``) selects episode budgets and seeds without editing any other key.
+
+Example:
+    >>> from avlib import config
+    >>> params = config.load()                      # paths.ROOT / "params.yaml"
+    >>> params.budget.episodes("vista"), params.budget.seeds
+    (250, [0, 1, 2, 3])
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import yaml
+
+from avlib import paths
+from avlib.algos.config import AlgosConfig
+from avlib.envs.racecar.config import RacecarEnvConfig
+from avlib.envs.vista.config import TracesConfig, VistaEnvConfig
+from avlib.models.config import ModelsConfig
+from avlib.schema import ParamsError, bounded, from_data, to_data
+
+ALGOS = ("reinforce", "a2c", "ppo")
+MODELS = ("cnn", "vit", "resnet50")
+
+
+@dataclass
+class Profile:
+    """Episode budget and seeds of one protocol profile."""
+
+    vista_episodes: int = bounded(250, 1, 100000, doc="training episodes per VISTA run")
+    racecar_episodes: int = bounded(500, 1, 100000, doc="training episodes per Racecar run")
+    seeds: list[int] = bounded([0, 1, 2, 3], 0, 2**31 - 1, doc="seeds (trials) per configuration")
+    trace_seconds: float = bounded(60.0, 1.0, 3600.0, doc="length of each recorded trace in s")
+
+    def __post_init__(self) -> None:
+        if not self.seeds:
+            raise ParamsError("seeds: [] must list at least one seed")
+        if len(set(self.seeds)) != len(self.seeds):
+            raise ParamsError(f"seeds: {self.seeds} lists a seed twice")
+
+    def episodes(self, suite: Literal["vista", "racecar"]) -> int:
+        """Training episodes per run of ``suite``."""
+        return self.vista_episodes if suite == "vista" else self.racecar_episodes
+
+
+def _default_profiles() -> dict[str, Profile]:
+    return {
+        "paper": Profile(),
+        "quick": Profile(vista_episodes=30, racecar_episodes=30, seeds=[0, 1], trace_seconds=30.0),
+        "smoke": Profile(vista_episodes=2, racecar_episodes=2, seeds=[0, 1], trace_seconds=6.0),
+    }
+
+
+@dataclass
+class Experiment:
+    """One configuration of the protocol: an (algorithm, network) pair and its learning rate (Table 1)."""
+
+    algo: Literal["reinforce", "a2c", "ppo"]
+    model: Literal["cnn", "vit", "resnet50"]
+    lr: float = bounded(5e-5, 0.0, 1.0, lo_open=True, doc="Adam learning rate")
+
+    @property
+    def name(self) -> str:
+        """``<algo>-<model>``, the configuration's name in run folders and tables."""
+        return f"{self.algo}-{self.model}"
+
+
+@dataclass
+class Experiments:
+    """The protocol's configurations per suite (paper: 5 on VISTA, 1 on Racecar)."""
+
+    vista: list[Experiment] = field(default_factory=lambda: [
+        Experiment("reinforce", "cnn", 5e-5),
+        Experiment("a2c", "cnn", 5e-5),
+        Experiment("ppo", "cnn", 5e-5),
+        Experiment("a2c", "vit", 5e-6),
+        Experiment("ppo", "vit", 5e-6),
+    ])
+    """VISTA configurations (paper Table 1)."""
+    racecar: list[Experiment] = field(default_factory=lambda: [Experiment("a2c", "resnet50", 5e-5)])
+    """Racecar configurations (paper Figure 3)."""
+
+
+@dataclass
+class Envs:
+    """Environment settings per suite."""
+
+    vista: VistaEnvConfig = field(default_factory=VistaEnvConfig)
+    racecar: RacecarEnvConfig = field(default_factory=RacecarEnvConfig)
+
+
+@dataclass
+class Protocol:
+    """Algorithm 1: train one episode, then evaluate the current policy for one episode."""
+
+    eval_episodes: int = bounded(1, 1, 1000, doc="evaluation episodes after each training episode")
+    eval_seed_offset: int = bounded(10_000, 0, 2**30, doc="evaluation seeds are disjoint from training seeds")
+    checkpoint_every: int = bounded(10, 1, 100000, doc="episodes between checkpoints")
+    rolling_window: int = bounded(20, 1, 10000, doc="window of the rolling mean in the figures")
+    convergence_bar: float = bounded(100.0, None, None, doc="cumulative reward that counts as converged")
+
+
+@dataclass
+class Params:
+    """The whole of ``params.yaml``."""
+
+    profile: str = "paper"
+    """Active protocol profile; a key of ``profiles``."""
+    profiles: dict[str, Profile] = field(default_factory=_default_profiles)
+    """Episode budgets and seeds per profile."""
+    protocol: Protocol = field(default_factory=Protocol)
+    traces: TracesConfig = field(default_factory=TracesConfig)
+    envs: Envs = field(default_factory=Envs)
+    models: ModelsConfig = field(default_factory=ModelsConfig)
+    algos: AlgosConfig = field(default_factory=AlgosConfig)
+    experiments: Experiments = field(default_factory=Experiments)
+
+    def __post_init__(self) -> None:
+        if self.profile not in self.profiles:
+            raise ParamsError(f"profile: {self.profile!r} is not defined; choose one of {', '.join(self.profiles)}")
+        names = [r.name for r in self.traces.recordings]
+        if self.traces.hard_trace not in names:
+            raise ParamsError(f"traces.hard_trace: {self.traces.hard_trace!r} is not one of the recordings {names}")
+
+    @property
+    def budget(self) -> Profile:
+        """The active profile."""
+        return self.profiles[self.profile]
+
+
+def parse(data: object, source: str = "params.yaml") -> Params:
+    """Validate plain data (a parsed YAML document) into :class:`Params`; errors name ``source``."""
+    try:
+        return from_data(Params, data)
+    except ParamsError as exc:
+        raise ParamsError(f"{source}: {exc}") from None
+
+
+def load(path: str | Path | None = None, profile: str | None = None) -> Params:
+    """Load and validate a parameter file.
+
+    Args:
+        path: the YAML file; default ``params.yaml`` at the repository root.
+        profile: override the file's ``profile`` key.
+
+    Raises:
+        ParamsError: one line naming the file, the key path, the bad value and what is allowed.
+    """
+    path = Path(path) if path is not None else paths.PARAMS
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ParamsError(f"{path}: cannot be read ({exc.strerror}); pass an existing params file") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ParamsError(f"{path}: is not valid YAML: {str(exc).splitlines()[0]}") from None
+    if profile is not None:
+        data = dict(data or {}, profile=profile)
+    return parse(data, str(path.name if path == paths.PARAMS else path))
+
+
+def dump(params: Params) -> str:
+    """The YAML text of ``params`` (round-trips through :func:`parse`)."""
+    return yaml.safe_dump(to_data(params), sort_keys=False)

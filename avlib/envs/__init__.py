@@ -1,0 +1,34 @@
+"""Environment registry: the paper's two simulators behind the Gymnasium API.
+
+Entry points are strings, so registering costs nothing until an environment is made.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+
+VISTA_OBSTACLE = "avlib/VistaLaneObstacle-v0"
+VISTA_LANE = "avlib/VistaLane-v0"
+RACECAR_LANE = "avlib/RacecarLane-v0"
+
+_ENTRY_POINTS = {
+    VISTA_OBSTACLE: ("avlib.envs.vista.env:VistaLaneObstacleEnv", 1000),
+    VISTA_LANE: ("avlib.envs.vista.env:VistaLaneEnv", 1000),
+    RACECAR_LANE: ("avlib.envs.racecar.env:RacecarLaneEnv", 2000),
+}
+
+
+def register_envs() -> None:
+    """Register every avlib environment with Gymnasium (idempotent)."""
+    for env_id, (entry_point, max_steps) in _ENTRY_POINTS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(env_id, entry_point=entry_point, max_episode_steps=max_steps)
+
+
+def suite_of(env_id: str) -> str:
+    """``"vista"`` or ``"racecar"``: which simulator family an environment id belongs to."""
+    if env_id in (VISTA_OBSTACLE, VISTA_LANE) or "Vista" in env_id:
+        return "vista"
+    if env_id == RACECAR_LANE or "Racecar" in env_id:
+        return "racecar"
+    raise ValueError(f"unknown environment id {env_id!r}; choose one of {', '.join(_ENTRY_POINTS)}")

@@ -1,0 +1,54 @@
+"""Network hyperparameters (``params.yaml: models``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from avlib.schema import ParamsError, bounded
+
+
+@dataclass
+class CNNConfig:
+    """The 5-layer GroupNorm CNN of Wang et al. 2022 (strided, PilotNet-style)."""
+
+    head_hidden: int = bounded(100, 1, 65536, doc="hidden width of the actor and critic heads")
+    gn_groups: int = bounded(2, 1, 24, doc="GroupNorm groups; must divide 24, 36, 48 and 64")
+
+    def __post_init__(self) -> None:
+        bad = [c for c in (24, 36, 48, 64) if c % self.gn_groups]
+        if bad:
+            raise ParamsError(f"gn_groups: {self.gn_groups} does not divide the channel counts {bad}; use 1, 2, 3, 4, 6 or 12")
+
+
+@dataclass
+class ViTConfig:
+    """AC-ViT: a ViT on 144x144 images with actor and critic MLP heads (paper Figure 1)."""
+
+    patch_size: int = bounded(16, 1, 144, doc="square patch size in pixels")
+    embed_dim: int = bounded(192, 8, 4096, doc="token width")
+    depth: int = bounded(6, 1, 48, doc="number of transformer blocks")
+    num_heads: int = bounded(3, 1, 64, doc="attention heads per block")
+    mlp_ratio: float = bounded(4.0, 0.25, 16.0, doc="hidden width of each block's MLP, as a multiple of embed_dim")
+    head_hidden: int = bounded(2048, 1, 65536, doc="hidden width of the actor and critic MLPs")
+
+    def __post_init__(self) -> None:
+        if self.embed_dim % self.num_heads:
+            raise ParamsError(f"embed_dim: {self.embed_dim} is not divisible by num_heads {self.num_heads}")
+
+
+@dataclass
+class ResNetConfig:
+    """torchvision's ResNet50, randomly initialised, with the same heads."""
+
+    head_hidden: int = bounded(256, 1, 65536, doc="hidden width of the actor and critic heads")
+
+
+@dataclass
+class ModelsConfig:
+    """One entry per registered network, plus the Gaussian head shared by all."""
+
+    cnn: CNNConfig = field(default_factory=CNNConfig)
+    vit: ViTConfig = field(default_factory=ViTConfig)
+    resnet50: ResNetConfig = field(default_factory=ResNetConfig)
+    init_sigma: float = bounded(0.5, 1e-3, 10.0, doc="initial standard deviation of the action Gaussian (actions in [-1, 1])")
+    min_sigma: float = bounded(1e-3, 1e-6, 1.0, doc="lower bound on the Gaussian's standard deviation")

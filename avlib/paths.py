@@ -1,0 +1,20 @@
+"""Repository locations, resolved from this file so nothing depends on the working directory."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+ROOT = Path(os.environ.get("AVLIB_ROOT", Path(__file__).resolve().parents[1]))
+"""The repository root (override with ``AVLIB_ROOT``, e.g. for a copy of the pipeline)."""
+PARAMS = ROOT / "params.yaml"
+DATA = ROOT / "data"
+TRACES = DATA / "traces"
+"""Recorded traces, one VISTA-format folder each (``dvc repro trace_prep``)."""
+RAW_TRACES = TRACES / "raw"
+"""Real traces dropped in by the user; validated and used as well."""
+RUNS = DATA / "runs"
+"""One folder per training run: ``<suite>/<algo>-<model>/seed<k>``."""
+ANALYSIS = DATA / "analysis"
+PAPER = ROOT / "paper"
+BENCH = ROOT / "bench"

@@ -1,0 +1,103 @@
+# Every experiment parameter of the compendium. Pure data: avlib/config.py is its schema and
+# `avlib params check` validates it. DVC stages declare the keys they read.
+
+# Protocol profile: paper (the published budget), quick (every table and figure, small budget) or smoke (tests).
+profile: paper
+profiles:
+  paper:
+    vista_episodes: 250
+    racecar_episodes: 500
+    seeds: [0, 1, 2, 3]
+    trace_seconds: 60.0
+  quick:
+    vista_episodes: 30
+    racecar_episodes: 30
+    seeds: [0, 1]
+    trace_seconds: 30.0
+  smoke:
+    vista_episodes: 2
+    racecar_episodes: 2
+    seeds: [0, 1]
+    trace_seconds: 6.0
+
+# Algorithm 1: one training episode, then one evaluation episode on a fresh environment instance.
+protocol:
+  eval_episodes: 1
+  eval_seed_offset: 10000
+  checkpoint_every: 10
+  rolling_window: 20
+  convergence_bar: 100.0
+
+# Trace prep: 2 roads x forward/reverse; the dusk_glare drive is the paper's hard 5:46 PM trace.
+traces:
+  size: [400, 640]
+  hard_trace: road1_dusk_glare
+  recordings:
+    - {name: road1_dusk_glare, road: 1, reverse: false, lighting: dusk_glare, seed: 1}
+    - {name: road1_reverse_noon, road: 1, reverse: true, lighting: noon, seed: 2}
+    - {name: road2_overcast, road: 2, reverse: false, lighting: overcast, seed: 3}
+    - {name: road2_reverse_morning, road: 2, reverse: true, lighting: morning, seed: 4}
+
+envs:
+  vista:
+    id: avlib/VistaLaneObstacle-v0
+    road_width: 4.0                   # Z_lat = 2 m (paper eq. 4)
+    obstacle_distance_m: [50.0, 60.0]
+    obstacle_lateral_m: [-3.0, 3.0]
+    collision_buffer_m: 5.0           # eq. 5 "dilate 10-fold": ego box buffered 5 m ...
+    collision_scale: 10.0             # ... overlap fraction scaled by 10
+    max_rotation_deg: 130.0
+    max_episode_steps: 1000
+  racecar:
+    id: avlib/RacecarLane-v0
+    track: austria
+    image_size: 128
+    max_episode_steps: 2000
+
+models:
+  cnn:
+    head_hidden: 100
+  vit:
+    patch_size: 16
+    embed_dim: 192
+    depth: 6
+    num_heads: 3
+    head_hidden: 2048                 # paper: actor and critic MLPs of hidden size 2048
+  resnet50:
+    head_hidden: 256
+
+algos:
+  reinforce:
+    gamma: 0.95
+    normalize_returns: true
+    ent_coef: 0.0
+    max_grad_norm: 2.0
+  a2c:
+    num_envs: 3                       # paper: three parallel workers
+    n_steps: 10
+    gamma: 0.95
+    gae_lambda: 1.0
+    vf_coef: 0.5
+    ent_coef: 0.0
+    max_grad_norm: 2.0
+  ppo:
+    n_steps: 128
+    epochs: 10
+    minibatch_size: 32
+    clip: 0.2                         # paper eq. 2
+    gamma: 0.95
+    gae_lambda: 0.9
+    vf_coef: 0.5
+    ent_coef: 0.0
+    max_grad_norm: 2.0
+
+# The protocol's configurations; learning rates from the paper's Table 1.
+experiments:
+  vista:
+    - {algo: reinforce, model: cnn, lr: 5.0e-5}
+    - {algo: a2c, model: cnn, lr: 5.0e-5}
+    - {algo: ppo, model: cnn, lr: 5.0e-5}
+    - {algo: a2c, model: vit, lr: 5.0e-6}
+    - {algo: ppo, model: vit, lr: 5.0e-6}
+  racecar:
+    - {algo: a2c, model: resnet50, lr: 5.0e-5}

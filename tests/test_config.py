@@ -1,0 +1,101 @@
+"""params.yaml <-> dataclasses: round trip, and one clear line for each kind of bad input."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import pytest
+import yaml
+
+from avlib import config, paths
+from avlib.schema import ParamsError
+
+
+@pytest.fixture(scope="module")
+def data() -> dict:
+    return yaml.safe_load(paths.PARAMS.read_text())
+
+
+def test_repository_params_are_valid_and_match_the_paper(data: dict) -> None:
+    params = config.parse(data)
+    assert params.profile == "paper"
+    assert params.budget.vista_episodes == 250 and params.budget.racecar_episodes == 500
+    assert len(params.budget.seeds) == 4
+    table1 = {(e.algo, e.model): e.lr for e in params.experiments.vista}
+    assert table1 == {("reinforce", "cnn"): 5e-5, ("a2c", "cnn"): 5e-5, ("ppo", "cnn"): 5e-5,
+                      ("a2c", "vit"): 5e-6, ("ppo", "vit"): 5e-6}
+    assert params.algos.ppo.clip == 0.2 and params.algos.a2c.num_envs == 3
+    assert params.models.vit.patch_size == 16 and params.models.vit.head_hidden == 2048
+
+
+def test_params_file_holds_every_key_of_the_schema(data: dict) -> None:
+    """params.yaml spells out every parameter, so nothing hides in code defaults."""
+
+    def keys(node: object, prefix: str = "") -> set[str]:
+        if not isinstance(node, dict):
+            return set()
+        return set().union(*({f"{prefix}{k}"} | keys(v, f"{prefix}{k}.") for k, v in node.items()))
+
+    assert keys(yaml.safe_load(config.dump(config.parse({})))) == keys(data)
+
+
+def test_round_trip(data: dict) -> None:
+    params = config.parse(data)
+    assert config.parse(yaml.safe_load(config.dump(params))) == params
+
+
+def test_profile_selects_budget_without_other_edits(tmp_path: Path) -> None:
+    smoke = config.load(profile="smoke")
+    paper = config.load()
+    assert smoke.budget.vista_episodes < paper.budget.vista_episodes
+    assert smoke.algos == paper.algos and smoke.experiments == paper.experiments
+
+
+def _bad(data: dict, path: str, value: object) -> dict:
+    bad = copy.deepcopy(data)
+    node = bad
+    *parents, leaf = path.split(".")
+    for key in parents:
+        node = node[int(key)] if isinstance(node, list) else node[key]
+    node[leaf] = value
+    return bad
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "message"),
+    [
+        ("algos.ppo.clip", -0.2, "params.yaml: algos.ppo.clip: -0.2 is out of range (0.0, 1.0)"),
+        ("algos.ppo.clipp", 0.1, "params.yaml: algos.ppo.clipp: unknown key; allowed keys are"),
+        ("algos.a2c.num_envs", "three", "params.yaml: algos.a2c.num_envs: 'three' has the wrong type; expected an integer"),
+        ("algos.a2c.num_envs", 2.5, "params.yaml: algos.a2c.num_envs: 2.5 has the wrong type"),
+        ("algos.reinforce.normalize_returns", "yes", "algos.reinforce.normalize_returns: 'yes' has the wrong type"),
+        ("models.vit.depth", 0, "params.yaml: models.vit.depth: 0 is out of range [1, 48]"),
+        ("profile", "fast", "params.yaml: profile: 'fast' is not defined; choose one of paper, quick, smoke"),
+        ("profiles.paper.seeds", [0, 0], "params.yaml: profiles.paper.seeds: [0, 0] lists a seed twice"),
+        ("traces.size", [400], "params.yaml: traces.size: [400] must have exactly 2 items"),
+        ("envs.vista.id", "avlib/Nope-v0", "params.yaml: envs.vista.id: 'avlib/Nope-v0' is not allowed"),
+        ("algos.ppo.gamma", float("nan"), "params.yaml: algos.ppo.gamma: nan is out of range"),
+    ],
+)
+def test_bad_values_name_the_key(data: dict, path: str, value: object, message: str) -> None:
+    with pytest.raises(ParamsError) as err:
+        config.parse(_bad(data, path, value))
+    assert str(err.value).startswith("params.yaml: ") and message in str(err.value)
+    assert "\n" not in str(err.value)
+
+
+def test_list_items_are_validated(data: dict) -> None:
+    bad = copy.deepcopy(data)
+    bad["experiments"]["vista"][1]["algo"] = "dqn"
+    with pytest.raises(ParamsError, match=r"experiments\.vista\[1\]\.algo: 'dqn' is not allowed"):
+        config.parse(bad)
+
+
+def test_unreadable_and_non_yaml_files(tmp_path: Path) -> None:
+    with pytest.raises(ParamsError, match="cannot be read"):
+        config.load(tmp_path / "missing.yaml")
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("profile: [paper\n")
+    with pytest.raises(ParamsError, match="broken.yaml: is not valid YAML"):
+        config.load(broken)
