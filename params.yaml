@@ -24,6 +24,7 @@ profiles:
 protocol:
   eval_episodes: 1
   eval_seed_offset: 10000
+  trials: [0, 1, 2, 3]               # DVC matrix slots; trial k uses the active profile's k-th seed
   checkpoint_every: 10
   rolling_window: 20
   convergence_bar: 100.0
@@ -94,10 +95,10 @@ algos:
 # The protocol's configurations; learning rates from the paper's Table 1.
 experiments:
   vista:
-    - {algo: reinforce, model: cnn, lr: 5.0e-5}
-    - {algo: a2c, model: cnn, lr: 5.0e-5}
-    - {algo: ppo, model: cnn, lr: 5.0e-5}
-    - {algo: a2c, model: vit, lr: 5.0e-6}
-    - {algo: ppo, model: vit, lr: 5.0e-6}
+    reinforce-cnn: {algo: reinforce, model: cnn, lr: 5.0e-5}
+    a2c-cnn: {algo: a2c, model: cnn, lr: 5.0e-5}
+    ppo-cnn: {algo: ppo, model: cnn, lr: 5.0e-5}
+    a2c-vit: {algo: a2c, model: vit, lr: 5.0e-6}
+    ppo-vit: {algo: ppo, model: vit, lr: 5.0e-6}
   racecar:
-    - {algo: a2c, model: resnet50, lr: 5.0e-5}
+    a2c-resnet50: {algo: a2c, model: resnet50, lr: 5.0e-5}

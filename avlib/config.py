@@ -72,20 +72,29 @@ class Experiment:
         return f"{self.algo}-{self.model}"
 
 
+def _table1(*rows: tuple[str, str, float]) -> dict[str, Experiment]:
+    return {f"{algo}-{model}": Experiment(algo, model, lr) for algo, model, lr in rows}  # type: ignore[arg-type]
+
+
 @dataclass
 class Experiments:
-    """The protocol's configurations per suite (paper: 5 on VISTA, 1 on Racecar)."""
+    """The protocol's configurations per suite, keyed ``<algo>-<model>`` (paper: 5 on VISTA, 1 on Racecar).
 
-    vista: list[Experiment] = field(default_factory=lambda: [
-        Experiment("reinforce", "cnn", 5e-5),
-        Experiment("a2c", "cnn", 5e-5),
-        Experiment("ppo", "cnn", 5e-5),
-        Experiment("a2c", "vit", 5e-6),
-        Experiment("ppo", "vit", 5e-6),
-    ])
+    Keyed mappings (not lists) so that DVC's ``matrix`` names each stage after its configuration
+    (``train_vista@ppo-cnn-0``) and each stage can declare exactly its own entry as a parameter.
+    """
+
+    vista: dict[str, Experiment] = field(default_factory=lambda: _table1(
+        ("reinforce", "cnn", 5e-5), ("a2c", "cnn", 5e-5), ("ppo", "cnn", 5e-5), ("a2c", "vit", 5e-6), ("ppo", "vit", 5e-6)))
     """VISTA configurations (paper Table 1)."""
-    racecar: list[Experiment] = field(default_factory=lambda: [Experiment("a2c", "resnet50", 5e-5)])
+    racecar: dict[str, Experiment] = field(default_factory=lambda: _table1(("a2c", "resnet50", 5e-5)))
     """Racecar configurations (paper Figure 3)."""
+
+    def __post_init__(self) -> None:
+        for suite in ("vista", "racecar"):
+            for key, exp in getattr(self, suite).items():
+                if key != exp.name:
+                    raise ParamsError(f"{suite}.{key}: the key must be the configuration's name {exp.name!r}")
 
 
 @dataclass
@@ -102,6 +111,7 @@ class Protocol:
 
     eval_episodes: int = bounded(1, 1, 1000, doc="evaluation episodes after each training episode")
     eval_seed_offset: int = bounded(10_000, 0, 2**30, doc="evaluation seeds are disjoint from training seeds")
+    trials: list[int] = bounded([0, 1, 2, 3], 0, 63, doc="trial slots of the DVC matrix; trial k uses the profile's k-th seed")
     checkpoint_every: int = bounded(10, 1, 100000, doc="episodes between checkpoints")
     rolling_window: int = bounded(20, 1, 10000, doc="window of the rolling mean in the figures")
     convergence_bar: float = bounded(100.0, None, None, doc="cumulative reward that counts as converged")
@@ -125,6 +135,10 @@ class Params:
     def __post_init__(self) -> None:
         if self.profile not in self.profiles:
             raise ParamsError(f"profile: {self.profile!r} is not defined; choose one of {', '.join(self.profiles)}")
+        for name, prof in self.profiles.items():
+            if len(prof.seeds) > len(self.protocol.trials):
+                raise ParamsError(f"profiles.{name}.seeds: {prof.seeds} has more seeds than protocol.trials "
+                                  f"({len(self.protocol.trials)} slots); add slots or drop seeds")
         names = [r.name for r in self.traces.recordings]
         if self.traces.hard_trace not in names:
             raise ParamsError(f"traces.hard_trace: {self.traces.hard_trace!r} is not one of the recordings {names}")
@@ -133,6 +147,18 @@ class Params:
     def budget(self) -> Profile:
         """The active profile."""
         return self.profiles[self.profile]
+
+    def seed_of_trial(self, trial: int) -> int | None:
+        """The seed the active profile gives trial slot ``trial``, or ``None`` if the profile runs fewer trials."""
+        seeds = self.budget.seeds
+        return seeds[trial] if 0 <= trial < len(seeds) else None
+
+    def experiment(self, suite: Literal["vista", "racecar"], name: str) -> Experiment:
+        """The configuration ``name`` (e.g. ``"ppo-cnn"``) of ``suite``; a clear error if it is not defined."""
+        table = getattr(self.experiments, suite)
+        if name not in table:
+            raise ParamsError(f"experiments.{suite}.{name}: not defined; choose one of {', '.join(table)}")
+        return table[name]
 
 
 def parse(data: object, source: str = "params.yaml") -> Params:
