@@ -1,0 +1,55 @@
+"""Tiny VISTA traces for tests (shared by the trace, recorder, synthesis and env tests).
+
+Import the fixtures into a test module with ``from vista_fixtures import frame_cache_dir, tiny_trace  # noqa: F401``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from avlib.envs.vista.trace import CameraParams, write_trace
+
+TINY = (100, 160)
+"""(h, w) of test traces: the RIG calibration scaled down, ROI 22x51."""
+
+
+def pattern_frames(n: int, size: tuple[int, int] = TINY, seed: int = 0) -> np.ndarray:
+    """``n`` smooth, distinct RGB frames (gradients plus a moving bar), friendly to MJPG."""
+    h, w = size
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:h, 0:w]
+    frames = np.empty((n, h, w, 3), np.uint8)
+    for i in range(n):
+        base = np.stack([xx * 255 // max(w - 1, 1), yy * 255 // max(h - 1, 1), np.full_like(xx, 40 + 4 * (i % 50))], -1)
+        bar = (np.abs(xx - (i * 7) % w) < 6)[..., None]
+        frames[i] = np.where(bar, np.array([250, 250, 250]), base).astype(np.uint8)
+    return np.clip(frames.astype(np.int16) + rng.integers(-2, 3, frames.shape), 0, 255).astype(np.uint8)
+
+
+def write_tiny_trace(out: Path, n: int = 30, size: tuple[int, int] = TINY, speed: float | np.ndarray = 10.0,
+                     yaw_rate: float | np.ndarray = 0.0, fps: float = 30.0, labels: bool = False) -> Path:
+    """A trace of ``n`` pattern frames at ``size``: constant (or given) speed and yaw rate, RIG calibration."""
+    times = 1627300000.0 + np.arange(n) / fps
+    speeds = np.broadcast_to(np.asarray(speed, float), (n,)).copy()
+    yaw = np.broadcast_to(np.asarray(yaw_rate, float), (n,)).copy()
+    rows = [("day", "dry", "local", "stable", "forward", "test")] * n if labels else None
+    return write_trace(out, iter(pattern_frames(n, size)), times, speeds, yaw, CameraParams.rig(*size), labels=rows)
+
+
+@pytest.fixture
+def frame_cache_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """Redirect the decoded-frame cache (``avlib.paths.DATA / 'cache'``) into the test's temporary folder."""
+    from avlib import paths
+
+    data = tmp_path / "data"
+    monkeypatch.setattr(paths, "DATA", data)
+    return data / "cache"
+
+
+@pytest.fixture
+def tiny_trace(tmp_path: Path, frame_cache_dir: Path) -> Path:
+    """A 30-frame 100x160 trace driving straight at 10 m/s."""
+    return write_tiny_trace(tmp_path / "tiny")
