@@ -1,0 +1,163 @@
+"""The obstacle car: a box-built car body drawn into synthesized views, its footprint and collisions.
+
+The body is three convex parts, drawn back to front: four octagonal wheels (sorted by depth), the lower
+body, then the cabin on top. For a camera above the hood (VISTA's rig is 1.77 m high, the hood 1.0 m) that
+order is the exact visibility order, and back-face culling removes the hidden faces of each convex part, so
+no depth buffer is needed. Faces crossing the camera's near plane are clipped in camera space. Shading is
+Lambertian under one directional light; as VISTA does for its meshes, the paint is moved toward the mean
+colour of the background by ``recoloring_factor`` so the car matches the recording's exposure.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from avlib.envs.vista.synthesis import CameraModel, Region
+
+PAINTS = np.array([[20, 20, 22], [30, 60, 160], [30, 120, 50], [170, 25, 25], [225, 225, 225], [220, 190, 30],
+                   [120, 120, 125]], dtype=np.float64)
+"""Body colours, RGB: VISTA's mesh textures Black, Blue, Green, Red, White, Yellow, Grey."""
+GLASS = np.array([45.0, 55.0, 65.0])
+TYRE = np.array([25.0, 25.0, 25.0])
+LIGHT = np.array([0.3, -0.4, 0.866]) / np.linalg.norm([0.3, -0.4, 0.866])
+"""Direction toward the light, world axes (mostly overhead)."""
+AMBIENT, DIFFUSE = 0.35, 0.65
+NEAR = 0.05
+"""Near clipping plane, metres in front of the camera."""
+SHIFT = 4
+"""Sub-pixel bits for cv2.fillConvexPoly."""
+
+
+def _box(x0: float, x1: float, y0: float, y1: float, z0: float, z1: float) -> tuple[np.ndarray, list, list]:
+    v = np.array([[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)])
+    faces = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+    normals = [[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]]
+    return v, faces, normals
+
+
+def _wheel(x: float, y0: float, y1: float, r: float, sides: int = 8) -> tuple[np.ndarray, list, list]:
+    a = (np.arange(sides) + 0.5) * 2 * math.pi / sides
+    ring = np.stack([x + r * np.cos(a), r + r * np.sin(a)], 1)
+    v = np.concatenate([np.insert(ring, 1, y, axis=1) for y in (y0, y1)])
+    faces = [[i, (i + 1) % sides, sides + (i + 1) % sides, sides + i] for i in range(sides)]
+    mid = a + math.pi / sides
+    normals = [[math.cos(m), 0.0, math.sin(m)] for m in mid]
+    faces += [list(range(sides)), list(range(2 * sides - 1, sides - 1, -1))]
+    normals += [[0, -1, 0], [0, 1, 0]]
+    return v, faces, normals
+
+
+@dataclass
+class _Part:
+    vertices: np.ndarray
+    faces: list[np.ndarray]
+    normals: np.ndarray
+    colour: np.ndarray
+
+
+def car_parts(length: float = 5.0, width: float = 2.0, wheel_base: float = 2.78) -> list[_Part]:
+    """The car in its own frame (x forward, y left, z up, origin at the footprint centre).
+
+    Returns the parts in drawing order: wheels (front-left, front-right, rear-left, rear-right), body, cabin.
+    """
+    hl, hw, r = length / 2, width / 2, 0.35
+    parts = []
+    for x in (wheel_base / 2, -wheel_base / 2):
+        for y0, y1 in ((hw - 0.3, hw - 0.05), (-hw + 0.05, -hw + 0.3)):
+            v, f, n = _wheel(x, y0, y1, r)
+            parts.append(_Part(v, [np.array(i) for i in f], np.array(n, float), TYRE))
+    for box, colour in (((-hl, hl, -hw, hw, 0.3, 1.0), None), ((-1.4, 1.0, -hw + 0.15, hw - 0.15, 1.0, 1.5), GLASS)):
+        v, f, n = _box(*box)
+        parts.append(_Part(v, [np.array(i) for i in f], np.array(n, float), colour))
+    return parts
+
+
+def footprint(pose: tuple[float, float, float], length: float, width: float) -> np.ndarray:
+    """Corners (4, 2) of a car's ground rectangle at ``pose`` (counter-clockwise)."""
+    x, y, h = pose
+    c, s = math.cos(h), math.sin(h)
+    local = np.array([[-length / 2, -width / 2], [length / 2, -width / 2], [length / 2, width / 2], [-length / 2, width / 2]])
+    return local @ np.array([[c, s], [-s, c]]) + (x, y)
+
+
+class ObstacleCar:
+    """A static car at a world pose, with per-face colours fixed at spawn time.
+
+    Args:
+        pose: ``(x, y, heading)`` of the footprint centre.
+        paint: RGB body colour (0..255).
+        length, width, wheel_base: body dimensions in metres.
+        recoloring_factor: weight of the background mean in the paint (VISTA: 0.5).
+    """
+
+    def __init__(self, pose: tuple[float, float, float], paint: np.ndarray, length: float = 5.0, width: float = 2.0,
+                 wheel_base: float = 2.78, recoloring_factor: float = 0.5) -> None:
+        self.pose, self.length, self.width = pose, length, width
+        self.recoloring_factor = recoloring_factor
+        x, y, h = pose
+        c, s = math.cos(h), math.sin(h)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        self._parts = []
+        for part in car_parts(length, width, wheel_base):
+            verts = part.vertices @ rot.T + (x, y, 0.0)
+            normals = part.normals @ rot.T
+            centres = np.array([verts[f].mean(0) for f in part.faces])
+            shade = AMBIENT + DIFFUSE * np.clip(normals @ LIGHT, 0.0, None)
+            colour = paint if part.colour is None else part.colour
+            self._parts.append((verts, part.faces, normals, centres, shade, np.asarray(colour, float), verts.mean(0)))
+        self.footprint = footprint(pose, length, width)
+
+    def draw(self, image: np.ndarray, model: CameraModel, ego: tuple[float, float, float], region: Region) -> bool:
+        """Paint the car into ``image`` (the rendered ``region`` of the ego view at pose ``ego``) in place.
+
+        Returns:
+            Whether any face was drawn.
+        """
+        import cv2
+
+        cam_pos = np.array([ego[0], ego[1], model.height_m])
+        mean = np.array(cv2.mean(image)[:3])
+        f = self.recoloring_factor
+        lo = np.array([-0.5, -0.5]) - 1.0
+        hi = np.array([region.width, region.height]) + 0.5
+        drawn = False
+        parts = sorted(self._parts[:4], key=lambda p: -float(np.sum((p[6] - cam_pos) ** 2))) + self._parts[4:]
+        for verts, faces, normals, centres, shade, colour, _ in parts:
+            visible = np.einsum("ij,ij->i", normals, centres - cam_pos) < 0.0
+            if not visible.any():
+                continue
+            cam = model.world_to_camera(ego, verts)
+            if cam[:, 2].max() <= NEAR:
+                continue
+            rgb = ((1.0 - f) * colour + f * mean)[None, :] * shade[:, None]
+            all_front = cam[:, 2].min() > NEAR
+            uv = region.from_full(model.project(cam)) if all_front else None
+            if all_front and (np.any(uv.max(0) < lo) or np.any(uv.min(0) > hi)):
+                continue
+            for i in np.flatnonzero(visible):
+                poly = uv[faces[i]] if all_front else _clipped(model, region, cam[faces[i]])
+                if poly is None:
+                    continue
+                pts = np.round(poly * (1 << SHIFT)).astype(np.int32)
+                cv2.fillConvexPoly(image, pts, tuple(float(v) for v in np.clip(rgb[i], 0, 255)), cv2.LINE_8, SHIFT)
+                drawn = True
+        return drawn
+
+
+def _clipped(model: CameraModel, region: Region, poly: np.ndarray) -> np.ndarray | None:
+    """A camera-space face clipped to z >= NEAR (Sutherland-Hodgman, one plane), in region pixels."""
+    out = []
+    n = len(poly)
+    for k in range(n):
+        a, b = poly[k], poly[(k + 1) % n]
+        if a[2] >= NEAR:
+            out.append(a)
+        if (a[2] >= NEAR) != (b[2] >= NEAR):
+            w = (NEAR - a[2]) / (b[2] - a[2])
+            out.append(a + w * (b - a))
+    if len(out) < 3:
+        return None
+    return region.from_full(model.project(np.array(out)))
