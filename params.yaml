@@ -95,10 +95,10 @@ algos:
 # The protocol's configurations; learning rates from the paper's Table 1.
 experiments:
   vista:
-    reinforce-cnn: {algo: reinforce, model: cnn, lr: 5.0e-5}
-    a2c-cnn: {algo: a2c, model: cnn, lr: 5.0e-5}
-    ppo-cnn: {algo: ppo, model: cnn, lr: 5.0e-5}
-    a2c-vit: {algo: a2c, model: vit, lr: 5.0e-6}
-    ppo-vit: {algo: ppo, model: vit, lr: 5.0e-6}
+    - {algo: reinforce, model: cnn, lr: 5.0e-5}
+    - {algo: a2c, model: cnn, lr: 5.0e-5}
+    - {algo: ppo, model: cnn, lr: 5.0e-5}
+    - {algo: a2c, model: vit, lr: 5.0e-6}
+    - {algo: ppo, model: vit, lr: 5.0e-6}
   racecar:
-    a2c-resnet50: {algo: a2c, model: resnet50, lr: 5.0e-5}
+    - {algo: a2c, model: resnet50, lr: 5.0e-5}

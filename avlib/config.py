@@ -72,29 +72,30 @@ class Experiment:
         return f"{self.algo}-{self.model}"
 
 
-def _table1(*rows: tuple[str, str, float]) -> dict[str, Experiment]:
-    return {f"{algo}-{model}": Experiment(algo, model, lr) for algo, model, lr in rows}  # type: ignore[arg-type]
+def _table1(*rows: tuple[str, str, float]) -> list[Experiment]:
+    return [Experiment(algo, model, lr) for algo, model, lr in rows]  # type: ignore[arg-type]
 
 
 @dataclass
 class Experiments:
-    """The protocol's configurations per suite, keyed ``<algo>-<model>`` (paper: 5 on VISTA, 1 on Racecar).
+    """The protocol's configurations per suite (paper: 5 on VISTA, 1 on Racecar).
 
-    Keyed mappings (not lists) so that DVC's ``matrix`` names each stage after its configuration
-    (``train_vista@ppo-cnn-0``) and each stage can declare exactly its own entry as a parameter.
+    Lists of mappings, so DVC's ``matrix`` hands each stage its entry (``${item.exp.algo}``) and the stage can
+    declare exactly the algorithm and model parameters it reads (``algos.${item.exp.algo}``).
     """
 
-    vista: dict[str, Experiment] = field(default_factory=lambda: _table1(
+    vista: list[Experiment] = field(default_factory=lambda: _table1(
         ("reinforce", "cnn", 5e-5), ("a2c", "cnn", 5e-5), ("ppo", "cnn", 5e-5), ("a2c", "vit", 5e-6), ("ppo", "vit", 5e-6)))
     """VISTA configurations (paper Table 1)."""
-    racecar: dict[str, Experiment] = field(default_factory=lambda: _table1(("a2c", "resnet50", 5e-5)))
+    racecar: list[Experiment] = field(default_factory=lambda: _table1(("a2c", "resnet50", 5e-5)))
     """Racecar configurations (paper Figure 3)."""
 
     def __post_init__(self) -> None:
         for suite in ("vista", "racecar"):
-            for key, exp in getattr(self, suite).items():
-                if key != exp.name:
-                    raise ParamsError(f"{suite}.{key}: the key must be the configuration's name {exp.name!r}")
+            names = [exp.name for exp in getattr(self, suite)]
+            twice = sorted({n for n in names if names.count(n) > 1})
+            if twice:
+                raise ParamsError(f"{suite}: configuration {twice[0]!r} is listed twice")
 
 
 @dataclass
@@ -155,9 +156,9 @@ class Params:
 
     def experiment(self, suite: Literal["vista", "racecar"], name: str) -> Experiment:
         """The configuration ``name`` (e.g. ``"ppo-cnn"``) of ``suite``; a clear error if it is not defined."""
-        table = getattr(self.experiments, suite)
+        table = {exp.name: exp for exp in getattr(self.experiments, suite)}
         if name not in table:
-            raise ParamsError(f"experiments.{suite}.{name}: not defined; choose one of {', '.join(table)}")
+            raise ParamsError(f"experiments.{suite}: {name!r} is not defined; choose one of {', '.join(table)}")
         return table[name]
 
 

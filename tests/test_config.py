@@ -22,7 +22,7 @@ def test_repository_params_are_valid_and_match_the_paper(data: dict) -> None:
     assert params.profile == "paper"
     assert params.budget.vista_episodes == 250 and params.budget.racecar_episodes == 500
     assert len(params.budget.seeds) == 4
-    table1 = {(e.algo, e.model): e.lr for e in params.experiments.vista.values()}
+    table1 = {(e.algo, e.model): e.lr for e in params.experiments.vista}
     assert table1 == {("reinforce", "cnn"): 5e-5, ("a2c", "cnn"): 5e-5, ("ppo", "cnn"): 5e-5,
                       ("a2c", "vit"): 5e-6, ("ppo", "vit"): 5e-6}
     assert params.algos.ppo.clip == 0.2 and params.algos.a2c.num_envs == 3
@@ -95,11 +95,14 @@ def test_list_items_are_validated(data: dict) -> None:
 def test_experiment_keys_and_trials(data: dict) -> None:
     params = config.parse(data)
     assert params.experiment("vista", "ppo-vit").lr == 5e-6
-    with pytest.raises(ParamsError, match="experiments.vista.dqn-cnn: not defined"):
+    with pytest.raises(ParamsError, match="experiments.vista: 'dqn-cnn' is not defined"):
         params.experiment("vista", "dqn-cnn")
     bad = copy.deepcopy(data)
-    bad["experiments"]["vista"]["ppo-cnn"]["algo"] = "a2c"
-    with pytest.raises(ParamsError, match="experiments.vista.ppo-cnn: the key must be the configuration's name 'a2c-cnn'"):
+    bad["experiments"]["vista"][2]["algo"] = "a2c"
+    with pytest.raises(ParamsError, match="experiments.vista: configuration 'a2c-cnn' is listed twice"):
+        config.parse(bad)
+    bad["experiments"]["vista"][1]["algo"] = "dqn"
+    with pytest.raises(ParamsError, match=r"experiments\.vista\[1\]\.algo: 'dqn' is not allowed"):
         config.parse(bad)
     smoke = config.parse(dict(data, profile="smoke"))
     assert [smoke.seed_of_trial(k) for k in params.protocol.trials] == [0, 1, None, None]
