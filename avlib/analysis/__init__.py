@@ -1,0 +1,20 @@
+"""Analysis of training runs: the paper's Table 1 and the statistics beyond it.
+
+- :mod:`avlib.analysis.load`: discover and validate run folders into one tidy table.
+- :mod:`avlib.analysis.stats`, :mod:`avlib.analysis.trend`: pure statistics (Pearson, IQM, stratified
+  bootstrap, probability of improvement, Mann-Kendall with Hamed-Rao, convergence).
+- :mod:`avlib.analysis.summary`, :mod:`avlib.analysis.tables`: per-configuration tables and their renderings.
+- :mod:`avlib.analysis.pipeline`: :func:`analyze`, the stage that writes all of it (and the figures).
+- :mod:`avlib.analysis.paper`: ``paper/README.md`` from the analysis outputs, and evaluation videos.
+
+Example:
+    >>> from avlib.analysis import analyze
+    >>> result = analyze("data/runs", "data/analysis")          # doctest: +SKIP
+    >>> result.tables["table1"][["config", "pearson_r", "p_value"]]  # doctest: +SKIP
+"""
+
+from avlib.analysis.config import AnalysisConfig
+from avlib.analysis.load import RunsError, load_runs
+from avlib.analysis.pipeline import Analysis, analyze
+
+__all__ = ["Analysis", "AnalysisConfig", "RunsError", "analyze", "load_runs"]

@@ -1,0 +1,163 @@
+"""Discover training runs and load them into one tidy table.
+
+A run lives at ``<root>/<suite>/<algo>-<model>/seed<k>/`` and holds ``episodes.csv`` (one row per
+training episode, each followed by one evaluation episode: the paper's Algorithm 1) and ``run.json``
+(what ran). The loaded table has one row per (run, episode) with the identifying columns
+``suite, config, algo, model, seed, env_id, lr`` in front of the CSV's own columns.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+REQUIRED_COLUMNS = (
+    "episode", "train_return", "train_steps", "eval_return", "eval_steps", "eval_completion", "eval_terminal",
+    "env_steps", "wall_s", "policy_loss", "value_loss", "entropy", "grad_norm",
+)
+"""Columns every ``episodes.csv`` must have (the trainer may write more)."""
+FINITE_COLUMNS = ("episode", "eval_return", "eval_steps", "eval_completion")
+"""Columns the analysis computes with: they must be numbers on every row."""
+OPTIONAL_NUMERIC = ("eval_distance_m", "train_distance_m")
+ID_COLUMNS = ("suite", "config", "algo", "model", "seed", "env_id", "lr")
+TIME_LIMIT = "time_limit"
+"""Terminal cause recorded for an evaluation episode that was truncated (empty cell in the CSV)."""
+
+_SEED_DIR = re.compile(r"^seed(\d+)$")
+
+
+class RunsError(ValueError):
+    """A run folder or its files do not have the expected layout or content."""
+
+
+@dataclass
+class Runs:
+    """All loaded runs: the tidy per-episode table and what was noticed while loading."""
+
+    episodes: pd.DataFrame
+    """One row per (run, episode); identifying columns first."""
+    notes: list[str] = field(default_factory=list)
+    """Human-readable remarks (skipped folders, short runs), repeated in the reports."""
+
+
+def discover(root: str | Path) -> list[Path]:
+    """The run folders under ``root`` (``<suite>/<config>/seed<k>`` holding an ``episodes.csv``), sorted.
+
+    Raises:
+        FileNotFoundError: ``root`` is missing or holds no run at all.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise FileNotFoundError(f"{root}: runs folder does not exist; pass the folder holding <suite>/<algo>-<model>/seed<k>/")
+    found = sorted(p.parent for p in root.glob("*/*/seed*/episodes.csv") if _SEED_DIR.match(p.parent.name))
+    if not found:
+        raise FileNotFoundError(f"{root}: no runs found; expected <suite>/<algo>-<model>/seed<k>/episodes.csv below it")
+    return found
+
+
+def read_run(run_dir: str | Path) -> pd.DataFrame:
+    """Load and validate one run folder; the result carries the identifying columns.
+
+    Raises:
+        RunsError: a required column is missing, a value is not a number, or episodes repeat; the
+            message names the file, the column and the row.
+    """
+    run_dir = Path(run_dir)
+    meta = _read_meta(run_dir)
+    csv = run_dir / "episodes.csv"
+    try:
+        df = pd.read_csv(csv, keep_default_na=False, na_values=[""], dtype={"eval_terminal": str})
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise RunsError(f"{csv}: is not a readable CSV ({str(exc).splitlines()[0]}); rewrite it or remove the run") from None
+    missing = [c for c in REQUIRED_COLUMNS if c not in df.columns]
+    if missing:
+        raise RunsError(f"{csv}: missing column(s) {', '.join(missing)}; the trainer must write {', '.join(REQUIRED_COLUMNS)}")
+    _check_numeric(df, csv)
+    if df["episode"].duplicated().any():
+        dup = int(df.loc[df["episode"].duplicated(), "episode"].iloc[0])
+        raise RunsError(f"{csv}: episode {dup} appears twice; each episode must have exactly one row")
+    df = df.sort_values("episode", kind="stable").reset_index(drop=True)
+    df["episode"] = df["episode"].astype(int)
+    df["eval_terminal"] = df["eval_terminal"].fillna("").astype(str).str.strip().replace("", TIME_LIMIT)
+    for key in reversed(ID_COLUMNS):
+        df.insert(0, key, meta[key])
+    return df
+
+
+def load_runs(root: str | Path, lrs: dict[tuple[str, str], float] | None = None) -> Runs:
+    """Load every run under ``root`` into one tidy table.
+
+    Args:
+        root: the runs folder (``data/runs`` in the pipeline).
+        lrs: learning rate per ``(suite, config)``, used where ``run.json`` has none (from params).
+
+    Returns:
+        The table (sorted by suite, config, seed, episode) and loading notes.
+    """
+    frames, notes = [], []
+    for run_dir in discover(root):
+        df = read_run(run_dir)
+        if lrs and np.isnan(df["lr"].iloc[0]):
+            df["lr"] = lrs.get((df["suite"].iloc[0], df["config"].iloc[0]), np.nan)
+        planned = _planned_episodes(run_dir)
+        if planned is not None and len(df) < planned:
+            notes.append(f"{run_dir}: {len(df)} of {planned} planned episodes (run incomplete)")
+        if df.empty:
+            notes.append(f"{run_dir}: episodes.csv has no rows; run skipped")
+            continue
+        frames.append(df)
+    if not frames:
+        raise FileNotFoundError(f"{root}: every run is empty; train first (dvc repro train_vista train_racecar)")
+    table = pd.concat(frames, ignore_index=True).sort_values(["suite", "config", "seed", "episode"], kind="stable")
+    return Runs(table.reset_index(drop=True), notes)
+
+
+def _check_numeric(df: pd.DataFrame, csv: Path) -> None:
+    """Convert the numeric columns in place, stopping at the first cell that is not a number."""
+    numeric = [c for c in REQUIRED_COLUMNS if c != "eval_terminal"] + [c for c in OPTIONAL_NUMERIC if c in df.columns]
+    for col in numeric:
+        values = pd.to_numeric(df[col], errors="coerce")
+        bad = values.isna() & df[col].notna() if col not in FINITE_COLUMNS else ~np.isfinite(values.to_numpy(float))
+        if bad.any():
+            row = int(np.flatnonzero(bad.to_numpy())[0])
+            raise RunsError(f"{csv}: column {col} row {row + 1}: {df[col].iloc[row]!r} is not a finite number; "
+                            "fix or remove the row")
+        df[col] = values
+
+
+def _read_meta(run_dir: Path) -> dict:
+    """Identifying values of a run: ``run.json`` where present, else the folder names."""
+    config, suite = run_dir.parent.name, run_dir.parent.parent.name
+    algo, sep, model = config.partition("-")
+    seed = int(_SEED_DIR.match(run_dir.name).group(1))
+    meta = {"suite": suite, "config": config, "algo": algo, "model": model, "seed": seed, "env_id": suite, "lr": np.nan}
+    path = run_dir / "run.json"
+    if path.exists():
+        try:
+            data = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise RunsError(f"{path}: is not valid JSON ({exc}); rewrite it or remove the run") from None
+        if not isinstance(data, dict):
+            raise RunsError(f"{path}: must hold a JSON object with algo, model, lr, seed, env_id, episodes")
+        for key in ("algo", "model", "seed"):
+            if key in data and str(data[key]) != str(meta[key]):
+                raise RunsError(f"{path}: {key}={data[key]!r} contradicts the folder name {run_dir}; "
+                                "move the run to the folder of its configuration")
+        meta["env_id"] = str(data.get("env_id", suite))
+        meta["lr"] = float(data["lr"]) if data.get("lr") is not None else np.nan
+    if not sep or not algo or not model:
+        raise RunsError(f"{run_dir.parent}: folder name must be <algo>-<model> (e.g. ppo-cnn)")
+    return meta
+
+
+def _planned_episodes(run_dir: Path) -> int | None:
+    try:
+        value = json.loads((run_dir / "run.json").read_text()).get("episodes")
+        return int(value) if value is not None else None
+    except (OSError, ValueError, TypeError, AttributeError):
+        return None

@@ -1,0 +1,164 @@
+"""The analysis stage: from a folder of runs to every table, statistic, metrics file and figure.
+
+:func:`analyze` is what ``avlib analyze RUNS --out DIR`` and the ``30_analysis`` notebook call. Besides
+the files it writes ``manifest.json``, the index the paper README is generated from.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from avlib.analysis import load, summary, tables
+from avlib.analysis.config import AnalysisConfig
+from avlib.io import atomic_open, write_json, write_text
+
+TABLES = {
+    "table1": ("Table 1", "Pearson r of episode vs trial-averaged eval reward (the paper's statistic)"),
+    "final_iqm": ("beyond the paper", "IQM of final performance with stratified-bootstrap CIs"),
+    "improvement": ("beyond the paper", "probability of improvement P(X > Y) between configurations"),
+    "trend": ("beyond the paper", "trend tests: Pearson (naive, effective n), Spearman, Mann-Kendall (Hamed-Rao)"),
+    "convergence": ("beyond the paper", "first episode from which the rolling mean stays at or above the bar"),
+    "driving": ("beyond the paper", "track completion, terminal causes and collisions per km (eval episodes)"),
+}
+"""Each table: where it sits relative to the paper, and what it holds."""
+
+
+@dataclass
+class Analysis:
+    """Everything :func:`analyze` computed (the same numbers it wrote)."""
+
+    runs: pd.DataFrame
+    curves: pd.DataFrame
+    tables: dict[str, pd.DataFrame]
+    final: pd.DataFrame
+    metrics: dict
+    figures: list = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def compute(runs: pd.DataFrame, cfg: AnalysisConfig) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, pd.DataFrame]]:
+    """Curves, final scores and every table from the tidy run table (no file is written)."""
+    curve = summary.curves(runs, cfg.rolling_window)
+    final = summary.ordered(summary.final_scores(runs, cfg.last_k))
+    out = {
+        "table1": summary.table1(runs, curve),
+        "final_iqm": summary.iqm_table(final, cfg),
+        "improvement": summary.improvement_table(final, cfg),
+        "trend": summary.trend_table(curve),
+        "convergence": summary.convergence_table(runs, curve, cfg),
+        "driving": summary.driving_table(runs, final),
+    }
+    out = {name: df if name == "improvement" else summary.ordered(df) for name, df in out.items()}
+    return curve, final, out
+
+
+def _clean(value: object) -> object:
+    """JSON-safe scalar: numpy to Python, NaN to null."""
+    if value is pd.NA:
+        return None
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def metrics(tabs: dict[str, pd.DataFrame]) -> dict:
+    """One flat dict of headline numbers per ``<suite>/<config>`` (``dvc metrics show``)."""
+    picks = {"table1": {"pearson_r": "pearson_r", "p_value": "pearson_p", "trials": "trials", "episodes": "episodes"},
+             "final_iqm": {"iqm": "iqm_final", "ci_low": "iqm_ci_low", "ci_high": "iqm_ci_high", "k": "final_k"},
+             "trend": {"spearman_rho": "spearman_rho", "mk_tau": "mk_tau", "mk_p_hamed_rao": "mk_p_hamed_rao",
+                       "pearson_p_neff": "pearson_p_neff"},
+             "convergence": {"episode": "convergence_episode", "runs_converged": "runs_converged"},
+             "driving": {"completion_mean": "completion_mean", "collisions_per_km": "collisions_per_km"}}
+    out: dict[str, dict] = {}
+    for name, cols in picks.items():
+        for _, row in tabs[name].iterrows():
+            entry = out.setdefault(f"{row['suite']}/{row['config']}", {})
+            entry |= {key: _clean(row[col]) for col, key in cols.items()}
+    return out
+
+
+def _write_csv(df: pd.DataFrame, path: Path) -> None:
+    with atomic_open(path) as fh:
+        df.to_csv(fh, index=False)
+
+
+def _columns(name: str, df: pd.DataFrame) -> list:
+    return {"table1": tables.TABLE1_COLUMNS, "final_iqm": tables.IQM_COLUMNS, "improvement": tables.IMPROVEMENT_COLUMNS,
+            "trend": tables.TREND_COLUMNS, "convergence": tables.CONVERGENCE_COLUMNS}.get(name) or tables.driving_columns(df)
+
+
+def write_tables(tabs: dict[str, pd.DataFrame], out: Path) -> dict[str, list[str]]:
+    """Each table as CSV and Markdown (Table 1 also as LaTeX); returns the file names per table."""
+    files: dict[str, list[str]] = {}
+    for name, df in tabs.items():
+        _write_csv(df, out / f"{name}.csv")
+        write_text(out / f"{name}.md", tables.markdown(df, _columns(name, df)))
+        files[name] = [f"{name}.csv", f"{name}.md"]
+    write_text(out / "table1.tex", tables.table1_latex(tabs["table1"]))
+    files["table1"].append("table1.tex")
+    return files
+
+
+def write_curves(curve: pd.DataFrame, out: Path) -> list[str]:
+    """The plots CSV (long: suite, config, episode, eval_return = trial mean) and one wide CSV per suite."""
+    long = curve.rename(columns={"mean": "eval_return"})[
+        ["suite", "config", "episode", "eval_return", "rolling", "std", "min", "max", "n_seeds"]]
+    _write_csv(long, out / "curves.csv")
+    names = ["curves.csv"]
+    for suite, s in long.groupby("suite", sort=False):
+        # DVC plots cannot split a long table by a column; a wide file per suite gives one line per config.
+        wide = s.pivot(index="episode", columns="config", values="eval_return")
+        wide = wide[list(dict.fromkeys(s["config"]))].reset_index()
+        _write_csv(wide, out / f"curves_{suite}.csv")
+        names.append(f"curves_{suite}.csv")
+    return names
+
+
+def analyze(runs_root: str | Path, out_dir: str | Path, cfg: AnalysisConfig | None = None,
+            lrs: dict[tuple[str, str], float] | None = None, figures: bool = True) -> Analysis:
+    """Load the runs under ``runs_root`` and write every analysis output into ``out_dir``.
+
+    Args:
+        runs_root: folder of ``<suite>/<algo>-<model>/seed<k>/episodes.csv`` runs.
+        out_dir: output folder (created); each file is written atomically.
+        cfg: analysis settings (defaults: last 20 episodes, window 20, bar 100, 5000 resamples, seed 0).
+        lrs: learning rate per ``(suite, config)`` for runs whose ``run.json`` lacks one.
+        figures: also draw the paper's figures into ``out_dir/figures``.
+
+    Returns:
+        The computed tables, curves and metrics.
+    """
+    from avlib import plots
+
+    cfg = cfg or AnalysisConfig()
+    out = Path(out_dir)
+    loaded = load.load_runs(runs_root, lrs)
+    curve, final, tabs = compute(loaded.episodes, cfg)
+    files = write_tables(tabs, out)
+    _write_csv(final, out / "final_scores.csv")
+    files["final_scores"] = ["final_scores.csv"]
+    files["curves"] = write_curves(curve, out)
+    met = metrics(tabs)
+    write_json(out / "metrics.json", met)
+    figs = plots.plot_paper_figures(curve, out / "figures", window=cfg.rolling_window, bar=cfg.convergence_bar,
+                                    spread=cfg.spread) if figures else []
+    notes = loaded.notes + [f"{f.spec.name}: no runs for {', '.join(f.missing)} (skipped)" for f in figs if f.missing]
+    manifest = {
+        "settings": asdict(cfg),
+        "tables": [{"name": n, "paper_ref": TABLES[n][0], "title": TABLES[n][1], "files": files[n]} for n in TABLES],
+        "data": {"final_scores": files["final_scores"], "curves": files["curves"], "metrics": ["metrics.json"]},
+        "figures": [{"name": f.spec.name, "paper_ref": f.spec.paper_ref, "title": f.spec.title, "suite": f.spec.suite,
+                     "files": [str(p.relative_to(out)) for p in f.files], "plotted": f.plotted, "missing": f.missing}
+                    for f in figs],
+        "runs": int(loaded.episodes.groupby(["suite", "config", "seed"]).ngroups),
+        "notes": notes,
+    }
+    write_json(out / "manifest.json", manifest)
+    return Analysis(loaded.episodes, curve, tabs, final, met, figs, notes)

@@ -1,0 +1,149 @@
+"""Text renderings of the analysis tables: Markdown and LaTeX, with the paper's number formats.
+
+Written by hand (no tabulate/jinja2) so the output is stable across library versions and diffs cleanly.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import pandas as pd
+
+from avlib.analysis.summary import SUITE_NAMES, display
+
+Column = tuple[str, str, Callable[[object], str]]
+"""(DataFrame column, header, formatter)."""
+
+
+def fmt_num(value: object, digits: int = 3) -> str:
+    """Fixed ``digits`` decimals; an em dash for a missing value."""
+    if value is None or value is pd.NA or (isinstance(value, float) and math.isnan(value)):
+        return "—"
+    return f"{float(value):.{digits}f}"
+
+
+def fmt_p(value: object) -> str:
+    """A p-value as the paper prints them: 0.0788, 0.006, 1.599e-06."""
+    if value is None or value is pd.NA or (isinstance(value, float) and math.isnan(value)):
+        return "—"
+    p = float(value)
+    return f"{p:.3e}" if 0 < p < 1e-3 else ("0" if p == 0 else f"{p:.3g}")
+
+
+def fmt_lr(value: object) -> str:
+    """A learning rate as the paper prints it: 5e-5."""
+    if value is None or value is pd.NA or (isinstance(value, float) and math.isnan(value)):
+        return "—"
+    mantissa, _, exponent = f"{float(value):.0e}".partition("e")
+    return f"{mantissa}e{int(exponent)}"
+
+
+def fmt_episode(value: object) -> str:
+    """A convergence episode, or ``never``."""
+    if value is None or value is pd.NA or (isinstance(value, float) and math.isnan(value)):
+        return "never"
+    return str(int(value))
+
+
+def _text(value: object) -> str:
+    return str(value)
+
+
+TABLE1_COLUMNS: list[Column] = [
+    ("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)),
+    ("algorithm", "Algorithm", _text),
+    ("network", "NN", _text),
+    ("lr", "LR", fmt_lr),
+    ("pearson_r", "PC", fmt_num),
+    ("p_value", "p-value", fmt_p),
+    ("trials", "Trials", _text),
+    ("episodes", "Episodes", _text),
+]
+"""Table 1 of the paper (algorithm, network, learning rate, Pearson r, p-value) plus suite and size."""
+
+
+def cells(df: pd.DataFrame, columns: Sequence[Column]) -> tuple[list[str], list[list[str]]]:
+    """Header and formatted body of ``df`` for ``columns``."""
+    header = [h for _, h, _ in columns]
+    body = [[f(row[c]) for c, _, f in columns] for _, row in df.iterrows()]
+    return header, body
+
+
+def markdown(df: pd.DataFrame, columns: Sequence[Column]) -> str:
+    """A GitHub-flavoured Markdown table."""
+    header, body = cells(df, columns)
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in body]
+    return "\n".join(lines) + "\n"
+
+
+_LATEX_ESCAPES = {"&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_", "{": r"\{", "}": r"\}",
+                  "~": r"\textasciitilde{}", "^": r"\textasciicircum{}", "\\": r"\textbackslash{}", "—": "--"}
+
+
+def latex_escape(text: str) -> str:
+    """Escape LaTeX's special characters in plain text."""
+    return "".join(_LATEX_ESCAPES.get(ch, ch) for ch in text)
+
+
+def latex(df: pd.DataFrame, columns: Sequence[Column], caption: str, label: str) -> str:
+    """A ``table`` environment with a booktabs ``tabular`` (needs ``\\usepackage{booktabs}``)."""
+    header, body = cells(df, columns)
+    spec = "l" * 3 + "r" * (len(header) - 3)
+    lines = [r"\begin{table}[t]", r"\centering", rf"\caption{{{latex_escape(caption)}}}", rf"\label{{{label}}}",
+             rf"\begin{{tabular}}{{{spec}}}", r"\toprule", " & ".join(latex_escape(h) for h in header) + r" \\", r"\midrule"]
+    lines += [" & ".join(latex_escape(c) for c in row) + r" \\" for row in body]
+    lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
+    return "\n".join(lines) + "\n"
+
+
+TABLE1_CAPTION = ("Algorithms, networks and learning rates of the benchmark, with the Pearson correlation (PC) "
+                  "between episode number and the evaluation reward averaged over the trials, and its p-value.")
+
+
+def table1_markdown(df: pd.DataFrame) -> str:
+    """Table 1 as Markdown."""
+    return markdown(df, TABLE1_COLUMNS)
+
+
+def table1_latex(df: pd.DataFrame) -> str:
+    """Table 1 as LaTeX."""
+    return latex(df, TABLE1_COLUMNS, TABLE1_CAPTION, "tab:pearson")
+
+
+def _cfg(v: object) -> str:
+    return str(v)
+
+
+IQM_COLUMNS: list[Column] = [
+    ("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)), ("config", "Configuration", _cfg),
+    ("iqm", "IQM", lambda v: fmt_num(v, 1)), ("ci_low", "CI low", lambda v: fmt_num(v, 1)),
+    ("ci_high", "CI high", lambda v: fmt_num(v, 1)), ("mean", "Mean", lambda v: fmt_num(v, 1)),
+    ("runs", "Runs", _text), ("k", "Last K", _text),
+]
+IMPROVEMENT_COLUMNS: list[Column] = [
+    ("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)), ("x", "X", _cfg), ("y", "Y", _cfg),
+    ("p_improvement", "P(X > Y)", fmt_num), ("ci_low", "CI low", fmt_num), ("ci_high", "CI high", fmt_num),
+]
+TREND_COLUMNS: list[Column] = [
+    ("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)), ("config", "Configuration", _cfg),
+    ("pearson_r", "Pearson r", fmt_num), ("pearson_p", "p", fmt_p), ("pearson_p_neff", "p (n_eff)", fmt_p),
+    ("n_eff", "n_eff", lambda v: fmt_num(v, 1)), ("spearman_rho", "Spearman rho", fmt_num), ("spearman_p", "p", fmt_p),
+    ("mk_tau", "Kendall tau", fmt_num), ("mk_p_hamed_rao", "p (Hamed-Rao)", fmt_p),
+    ("sen_slope", "Sen slope", lambda v: fmt_num(v, 4)),
+]
+CONVERGENCE_COLUMNS: list[Column] = [
+    ("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)), ("config", "Configuration", _cfg),
+    ("episode", "Converged at episode", fmt_episode), ("runs_converged", "Runs converged", _text), ("runs", "Runs", _text),
+    ("final_rolling", "Final rolling mean", lambda v: fmt_num(v, 1)),
+]
+
+
+def driving_columns(df: pd.DataFrame) -> list[Column]:
+    """Columns of the driving table; one share column per terminal cause present."""
+    cols: list[Column] = [("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)), ("config", "Configuration", _cfg),
+                          ("completion_mean", "Completion", fmt_num), ("completion_final", "Completion (last K)", fmt_num)]
+    cols += [(c, c.removeprefix("share_").replace("_", " "), fmt_num) for c in df.columns if c.startswith("share_")]
+    cols += [("collisions_per_km", "Collisions/km", fmt_num)]
+    return cols

@@ -1,0 +1,129 @@
+"""The paper's figures: learning curves of the evaluation reward over training episodes.
+
+Each figure shows, per configuration, the mean over trials (thin line), the spread over trials (band:
+min-max range, or mean +- one standard deviation) and the trailing rolling mean of the mean (bold), with
+the paper's convergence bar. Figures are drawn on a bare :class:`matplotlib.figure.Figure` (Agg, no
+pyplot state), saved as PNG and PDF atomically and without time stamps, so ``dvc repro`` reproduces
+them byte for byte.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from avlib.io import atomic_open
+
+ALGO_COLORS = {"ppo": "#1f77b4", "a2c": "#d62728", "reinforce": "#2ca02c"}
+"""One colour per algorithm, the same in every figure."""
+SPREAD_TEXT = {"minmax": "min-max range over trials", "std": "mean ± 1 std over trials"}
+
+
+@dataclass(frozen=True)
+class FigureSpec:
+    """One figure of the paper: which suite and configurations it shows."""
+
+    name: str
+    suite: str
+    configs: tuple[str, ...]
+    title: str
+    paper_ref: str
+
+
+FIGURES = (
+    FigureSpec("fig2_vista_cnn", "vista", ("ppo-cnn", "a2c-cnn", "reinforce-cnn"),
+               "PPO, A2C and REINFORCE with the CNN in VISTA", "Figure 2"),
+    FigureSpec("fig1_vista_vit", "vista", ("ppo-vit", "a2c-vit"), "PPO and A2C with AC-ViT in VISTA", "Figure 1 (left)"),
+    FigureSpec("fig3_racecar_resnet50", "racecar", ("a2c-resnet50",), "A2C with ResNet50 in Racecar", "Figure 3"),
+)
+"""The paper's learning-curve figures."""
+
+
+@dataclass
+class FigureResult:
+    """What a figure function drew and wrote."""
+
+    spec: FigureSpec
+    files: list[Path] = field(default_factory=list)
+    plotted: list[str] = field(default_factory=list)
+    missing: list[str] = field(default_factory=list)
+    """Configurations of the spec with no runs: skipped, and named on the figure."""
+
+
+def _label(config: str) -> str:
+    from avlib.analysis.summary import ALGO_NAMES, MODEL_NAMES, display
+
+    algo, _, model = config.partition("-")
+    return f"{display(algo, ALGO_NAMES)}-{display(model, MODEL_NAMES)}"
+
+
+def _draw(ax, c: pd.DataFrame, config: str, color: str, spread: str) -> None:
+    x = c["episode"].to_numpy()
+    mean = c["mean"].to_numpy()
+    lo, hi = (c["min"], c["max"]) if spread == "minmax" else (c["mean"] - c["std"], c["mean"] + c["std"])
+    ax.fill_between(x, lo.to_numpy(), hi.to_numpy(), color=color, alpha=0.15, linewidth=0)
+    ax.plot(x, mean, color=color, alpha=0.45, linewidth=0.8)
+    trials = int(c["n_seeds"].max())
+    ax.plot(x, c["rolling"].to_numpy(), color=color, linewidth=2.2, label=f"{_label(config)} ({trials} trials)")
+
+
+def plot_learning_curves(curve: pd.DataFrame, spec: FigureSpec, out_dir: str | Path, *, window: int, bar: float,
+                         spread: str = "minmax") -> FigureResult:
+    """Draw one learning-curve figure and save it as ``<out_dir>/<spec.name>.png`` and ``.pdf``.
+
+    Args:
+        curve: per-episode trial statistics from :func:`avlib.analysis.summary.curves`.
+        spec: the figure (suite and configurations); configurations without runs are skipped and noted.
+        out_dir: folder of the figure files.
+        window: rolling-mean window, for the caption.
+        bar: the convergence bar drawn as a dashed line.
+        spread: ``minmax`` or ``std`` band.
+    """
+    from matplotlib.figure import Figure
+
+    if spread not in SPREAD_TEXT:
+        raise ValueError(f"spread: {spread!r} is not allowed; choose one of {', '.join(SPREAD_TEXT)}")
+    result = FigureResult(spec)
+    fig = Figure(figsize=(7.0, 4.2), layout="constrained")
+    ax = fig.add_subplot()
+    for config in spec.configs:
+        c = curve[(curve["suite"] == spec.suite) & (curve["config"] == config)]
+        if c.empty:
+            result.missing.append(config)
+            continue
+        _draw(ax, c, config, ALGO_COLORS.get(config.split("-")[0], "#7f7f7f"), spread)
+        result.plotted.append(config)
+    if not result.plotted:
+        ax.text(0.5, 0.5, "no runs for this figure yet", transform=ax.transAxes, ha="center", va="center", color="0.4")
+    ax.axhline(bar, color="0.35", linestyle="--", linewidth=1.0, label=f"convergence bar ({bar:g})")
+    ax.set_xlabel("Episode")
+    ax.set_ylabel("Cumulative evaluation reward")
+    ax.set_title(f"{spec.paper_ref}: {spec.title}", fontsize=11)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
+    caption = f"bold: rolling mean ({window} episodes) of the trial mean; thin: trial mean; band: {SPREAD_TEXT[spread]}"
+    if result.missing:
+        caption += f"\nnot run (skipped): {', '.join(result.missing)}"
+    fig.text(0.01, 0.005, caption, fontsize=7, color="0.3", va="bottom")
+    fig.get_layout_engine().set(rect=(0, 0.05 if result.missing else 0.03, 1, 0.95 if result.missing else 0.97))
+    result.files = save_figure(fig, Path(out_dir) / spec.name)
+    return result
+
+
+def save_figure(fig, stem: Path) -> list[Path]:
+    """Save ``fig`` as ``stem.png`` (150 dpi) and ``stem.pdf`` atomically, with no time stamp inside."""
+    files = []
+    for ext, meta in (("png", {"Software": None}), ("pdf", {"CreationDate": None, "Producer": None, "Creator": None})):
+        path = stem.with_suffix(f".{ext}")
+        with atomic_open(path, "wb") as fh:
+            fig.savefig(fh, format=ext, dpi=150, metadata=meta)
+        files.append(path)
+    return files
+
+
+def plot_paper_figures(curve: pd.DataFrame, out_dir: str | Path, *, window: int, bar: float,
+                       spread: str = "minmax") -> list[FigureResult]:
+    """All of :data:`FIGURES`; figures whose configurations are all missing are still written (with a note)."""
+    return [plot_learning_curves(curve, spec, out_dir, window=window, bar=bar, spread=spread) for spec in FIGURES]
