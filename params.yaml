@@ -9,16 +9,19 @@ profiles:
     racecar_episodes: 500
     seeds: [0, 1, 2, 3]
     trace_seconds: 60.0
+    max_episode_steps: null           # the environments' own time limits (envs.*.max_episode_steps)
   quick:
     vista_episodes: 30
     racecar_episodes: 30
     seeds: [0, 1]
     trace_seconds: 30.0
+    max_episode_steps: null
   smoke:
     vista_episodes: 2
     racecar_episodes: 2
     seeds: [0, 1]
     trace_seconds: 6.0
+    max_episode_steps: 60
 
 # Algorithm 1: one training episode, then one evaluation episode on a fresh environment instance.
 protocol:

@@ -38,6 +38,7 @@ class Profile:
     racecar_episodes: int = bounded(500, 1, 100000, doc="training episodes per Racecar run")
     seeds: list[int] = bounded([0, 1, 2, 3], 0, 2**31 - 1, doc="seeds (trials) per configuration")
     trace_seconds: float = bounded(60.0, 1.0, 3600.0, doc="length of each recorded trace in s")
+    max_episode_steps: int | None = bounded(None, 1, 1_000_000, doc="cap on every env's time limit (null: the env's own)")
 
     def __post_init__(self) -> None:
         if not self.seeds:
@@ -54,7 +55,7 @@ def _default_profiles() -> dict[str, Profile]:
     return {
         "paper": Profile(),
         "quick": Profile(vista_episodes=30, racecar_episodes=30, seeds=[0, 1], trace_seconds=30.0),
-        "smoke": Profile(vista_episodes=2, racecar_episodes=2, seeds=[0, 1], trace_seconds=6.0),
+        "smoke": Profile(vista_episodes=2, racecar_episodes=2, seeds=[0, 1], trace_seconds=6.0, max_episode_steps=60),
     }
 
 
