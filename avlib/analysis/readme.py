@@ -1,0 +1,66 @@
+"""The Markdown of ``paper/README.md``, assembled from the analysis outputs (tables are embedded verbatim)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+READING_TABLE1 = (
+    "PC is Pearson's r between the episode number and the evaluation reward averaged over the trials, as in the "
+    "paper. It measures how linear the trend is, not how well the car drives (an early plateau gives r near 0), "
+    "and its p-value assumes independent episodes, which successive evaluations of a slowly changing policy are "
+    "not. The trend table therefore adds a Pearson p-value on an effective sample size (lag-1 autocorrelation "
+    "of the residuals) and Mann-Kendall with the Hamed-Rao correction; final performance is compared by IQM "
+    "with stratified-bootstrap CIs and by the probability of improvement.")
+
+
+def _section(title: str, analysis_dir: Path, name: str, stage: str, files: list[str]) -> list[str]:
+    listed = ", ".join(f"[`tables/{f}`](tables/{f})" for f in files) if files else f"`{name}`"
+    body = (analysis_dir / f"{name}.md").read_text().rstrip()
+    return [f"### {title}", "", f"Made by stage `{stage}` (`avlib analyze`); files: {listed}.", "", body, ""]
+
+
+def _figures(manifest: dict, analysis_stage: str) -> list[str]:
+    lines = ["## Figures", "", "| Paper | Figure | Files | Stage | Shows | Not run |", "|---|---|---|---|---|---|"]
+    for fig in manifest["figures"]:
+        files = ", ".join(f"[`figures/{Path(f).name}`](figures/{Path(f).name})" for f in fig["files"])
+        lines.append(f"| {fig['paper_ref']} | {fig['title']} | {files} | `{analysis_stage}` | "
+                     f"{', '.join(fig['plotted']) or '—'} | {', '.join(fig['missing']) or '—'} |")
+    lines.append("")
+    for fig in manifest["figures"]:
+        png = next((Path(f).name for f in fig["files"] if f.endswith(".png")), None)
+        if png and fig["plotted"]:
+            lines += [f"![{fig['paper_ref']}: {fig['title']}](figures/{png})", ""]
+    return lines
+
+
+def render(analysis_dir: Path, manifest: dict, videos: list[str], headline: list[str], analysis_stage: str,
+           paper_stage: str) -> str:
+    """Assemble the README from the manifest, the Markdown tables and the headline sentences."""
+    settings = manifest["settings"]
+    lines = [
+        "# Paper outputs", "",
+        f"Every file in this folder is a pipeline output: stage `{analysis_stage}` computes the tables and figures from "
+        f"the training runs, stage `{paper_stage}` copies them here and writes this README. Regenerate with "
+        f"`dvc repro {paper_stage}`; do not edit by hand.", "",
+        f"Runs analysed: {manifest['runs']}. Final performance = mean evaluation return over the last "
+        f"{settings['last_k']} episodes of each run (fewer when runs are shorter); rolling window "
+        f"{settings['rolling_window']} episodes; convergence bar {settings['convergence_bar']:g}; "
+        f"{settings['bootstrap_reps']} bootstrap resamples (seed {settings['bootstrap_seed']}), "
+        f"{settings['confidence']:.0%} intervals; figure band: {settings['spread']}.", "",
+        "## Key numbers", "", *headline, "",
+    ]
+    lines += _figures(manifest, analysis_stage)
+    lines += ["## Tables", ""]
+    for table in manifest["tables"]:
+        title = f"{table['paper_ref']}: {table['title']}" if table["paper_ref"] != "beyond the paper" else \
+            f"{table['title'][0].upper()}{table['title'][1:]} (beyond the paper)"
+        lines += _section(title, analysis_dir, table["name"], analysis_stage, table["files"])
+        if table["name"] == "table1":
+            lines += [READING_TABLE1, ""]
+    lines += ["## Videos", ""]
+    lines += [f"- [`{v}`]({v}) (stage `{paper_stage}`)" for v in videos] or ["No evaluation videos were rendered."]
+    lines += ["", "## Metrics", "", f"[`metrics.json`](metrics.json): headline numbers per configuration "
+              f"(`dvc metrics show`), made by stage `{analysis_stage}`.", ""]
+    if manifest.get("notes"):
+        lines += ["## Notes", "", *[f"- {n}" for n in manifest["notes"]], ""]
+    return "\n".join(lines)

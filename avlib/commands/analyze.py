@@ -1,0 +1,59 @@
+"""``avlib analyze RUNS --out DIR``: Table 1, the statistics beyond it, metrics, plots data and figures."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``avlib analyze`` to ``parser``."""
+    parser.add_argument("runs", help="runs folder: <suite>/<algo>-<model>/seed<k>/episodes.csv below it (e.g. data/runs)")
+    parser.add_argument("--out", required=True, help="output folder for tables, metrics.json, curves.csv and figures/")
+    parser.add_argument("--params", default=None,
+                        help="params file: learning rates for runs without one, protocol.rolling_window and convergence_bar")
+    parser.add_argument("--last-k", type=int, default=None, help="final performance over the last K episodes (default 20)")
+    parser.add_argument("--window", type=int, default=None, help="rolling-mean window (default: params or 20)")
+    parser.add_argument("--bar", type=float, default=None, help="convergence bar (default: params or 100)")
+    parser.add_argument("--reps", type=int, default=None, help="bootstrap resamples (default 5000)")
+    parser.add_argument("--seed", type=int, default=None, help="bootstrap seed (default 0)")
+    parser.add_argument("--spread", choices=("minmax", "std"), default=None, help="band in the figures (default minmax)")
+    parser.add_argument("--no-figures", action="store_true", help="skip the figures (tables and metrics only)")
+    parser.set_defaults(func=_run)
+
+
+def settings(args: argparse.Namespace):
+    """The analysis settings and learning rates: flags override the params file, which overrides defaults."""
+    from dataclasses import asdict
+
+    from avlib.analysis.config import AnalysisConfig
+    from avlib.schema import from_data
+
+    values: dict = {}
+    lrs: dict[tuple[str, str], float] = {}
+    if args.params is not None:
+        from avlib import config
+
+        params = config.load(args.params)
+        values |= asdict(getattr(params, "analysis", AnalysisConfig()))
+        values |= {"rolling_window": params.protocol.rolling_window, "convergence_bar": params.protocol.convergence_bar}
+        lrs = {(suite, exp.name): exp.lr for suite in ("vista", "racecar") for exp in getattr(params.experiments, suite)}
+    flags = {"last_k": args.last_k, "rolling_window": args.window, "convergence_bar": args.bar,
+             "bootstrap_reps": args.reps, "bootstrap_seed": args.seed, "spread": args.spread}
+    values |= {k: v for k, v in flags.items() if v is not None}
+    return from_data(AnalysisConfig, values, "analyze"), lrs
+
+
+def _run(args: argparse.Namespace) -> int:
+    from avlib.analysis.pipeline import analyze
+
+    cfg, lrs = settings(args)
+    result = analyze(args.runs, args.out, cfg, lrs=lrs, figures=not args.no_figures)
+    t1 = result.tables["table1"]
+    print(f"analyzed {result.runs.groupby(['suite', 'config', 'seed']).ngroups} runs of {len(t1)} configurations "
+          f"-> {args.out}")
+    for _, row in t1.iterrows():
+        print(f"  {row['suite']}/{row['config']}: PC {row['pearson_r']:.3f} (p {row['p_value']:.3g}), "
+              f"{row['trials']} trials x {row['episodes']} episodes")
+    for note in result.notes:
+        print(f"  note: {note}")
+    return 0
