@@ -84,7 +84,7 @@ def footprint(pose: tuple[float, float, float], length: float, width: float) -> 
 
 
 class ObstacleCar:
-    """A static car at a world pose, with per-face colours fixed at spawn time.
+    """A static car at a world pose, with its faces, normals and shading fixed at spawn time.
 
     Args:
         pose: ``(x, y, heading)`` of the footprint centre.
@@ -100,15 +100,32 @@ class ObstacleCar:
         x, y, h = pose
         c, s = math.cos(h), math.sin(h)
         rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        self._parts = []
-        for part in car_parts(length, width, wheel_base):
-            verts = part.vertices @ rot.T + (x, y, 0.0)
-            normals = part.normals @ rot.T
-            centres = np.array([verts[f].mean(0) for f in part.faces])
-            shade = AMBIENT + DIFFUSE * np.clip(normals @ LIGHT, 0.0, None)
-            colour = paint if part.colour is None else part.colour
-            self._parts.append((verts, part.faces, normals, centres, shade, np.asarray(colour, float), verts.mean(0)))
+        verts, faces, normals, colours, group = [], [], [], [], []
+        for g, part in enumerate(car_parts(length, width, wheel_base)):
+            base = sum(len(v) for v in verts)
+            verts.append(part.vertices)
+            faces += [f + base for f in part.faces]
+            normals.append(part.normals)
+            colours += [paint if part.colour is None else part.colour] * len(part.faces)
+            group += [g] * len(part.faces)
+        self.vertices = np.concatenate(verts) @ rot.T + (x, y, 0.0)
+        self.faces = faces
+        width_max = max(len(f) for f in faces)
+        # Faces padded to one length (repeating their first vertex) make the per-face bounds one vectorized op.
+        self._padded = np.array([np.pad(f, (0, width_max - len(f)), mode="edge") for f in faces])
+        self.normals = np.concatenate(normals) @ rot.T
+        self.centres = self.vertices[self._padded].mean(1)
+        self.colours = np.array(colours, dtype=np.float64)
+        self.shade = AMBIENT + DIFFUSE * np.clip(self.normals @ LIGHT, 0.0, None)
+        self._group = np.array(group)
+        self._wheel_centres = np.array([self.centres[self._group == g].mean(0) for g in range(4)])
         self.footprint = footprint(pose, length, width)
+
+    def _order(self, cam_pos: np.ndarray) -> np.ndarray:
+        """Painter's order: wheels far to near, then the body, then the cabin."""
+        wheel_depth = ((self._wheel_centres - cam_pos) ** 2).sum(1)
+        key = np.where(self._group < 4, -wheel_depth[np.minimum(self._group, 3)], self._group.astype(float) * 1e9)
+        return np.argsort(key, kind="stable")
 
     def draw(self, image: np.ndarray, model: CameraModel, ego: tuple[float, float, float], region: Region) -> bool:
         """Paint the car into ``image`` (the rendered ``region`` of the ego view at pose ``ego``) in place.
@@ -119,32 +136,36 @@ class ObstacleCar:
         import cv2
 
         cam_pos = np.array([ego[0], ego[1], model.height_m])
-        mean = np.array(cv2.mean(image)[:3])
+        visible = np.einsum("ij,ij->i", self.normals, self.centres - cam_pos) < 0.0
+        cam = model.world_to_camera(ego, self.vertices)
+        z = cam[:, 2]
+        if z.max() <= NEAR:
+            return False
+        all_front = z.min() > NEAR
+        if all_front:
+            uv = region.from_full(model.project(cam))
+            face_uv = uv[self._padded]
+            inside = ((face_uv.max(1) >= -1.0) & (face_uv.min(1) <= (region.width, region.height))).all(1)
+            visible &= inside
+        else:
+            visible &= (z[self._padded] > NEAR).any(1)
+        if not visible.any():
+            return False
         f = self.recoloring_factor
-        lo = np.array([-0.5, -0.5]) - 1.0
-        hi = np.array([region.width, region.height]) + 0.5
-        drawn = False
-        parts = sorted(self._parts[:4], key=lambda p: -float(np.sum((p[6] - cam_pos) ** 2))) + self._parts[4:]
-        for verts, faces, normals, centres, shade, colour, _ in parts:
-            visible = np.einsum("ij,ij->i", normals, centres - cam_pos) < 0.0
-            if not visible.any():
-                continue
-            cam = model.world_to_camera(ego, verts)
-            if cam[:, 2].max() <= NEAR:
-                continue
-            rgb = ((1.0 - f) * colour + f * mean)[None, :] * shade[:, None]
-            all_front = cam[:, 2].min() > NEAR
-            uv = region.from_full(model.project(cam)) if all_front else None
-            if all_front and (np.any(uv.max(0) < lo) or np.any(uv.min(0) > hi)):
-                continue
-            for i in np.flatnonzero(visible):
-                poly = uv[faces[i]] if all_front else _clipped(model, region, cam[faces[i]])
-                if poly is None:
+        mean = np.array(cv2.mean(image)[:3])
+        rgb = np.clip(((1.0 - f) * self.colours + f * mean) * self.shade[:, None], 0, 255).tolist()
+        pts = np.round(uv * (1 << SHIFT)).astype(np.int32) if all_front else None
+        order = self._order(cam_pos)
+        for i in order[visible[order]].tolist():
+            if all_front:
+                poly = pts[self.faces[i]]
+            else:
+                clipped = _clipped(model, region, cam[self.faces[i]])
+                if clipped is None:
                     continue
-                pts = np.round(poly * (1 << SHIFT)).astype(np.int32)
-                cv2.fillConvexPoly(image, pts, tuple(float(v) for v in np.clip(rgb[i], 0, 255)), cv2.LINE_8, SHIFT)
-                drawn = True
-        return drawn
+                poly = np.round(clipped * (1 << SHIFT)).astype(np.int32)
+            cv2.fillConvexPoly(image, poly, rgb[i], cv2.LINE_8, SHIFT)
+        return True
 
 
 def _clipped(model: CameraModel, region: Region, poly: np.ndarray) -> np.ndarray | None:

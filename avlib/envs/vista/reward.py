@@ -54,7 +54,53 @@ def crashed(ego: np.ndarray, others: list[np.ndarray], threshold: float = CRASH_
     return any(overlap_fraction(ego, o) > threshold for o in others)
 
 
-def step_reward(lateral_m: float, ego: np.ndarray, others: list[np.ndarray], road_width: float, buffer_m: float,
-                scale: float) -> float:
-    """Eq. 3: lane reward plus collision reward (the caller gives 0 on termination)."""
-    return lane_reward(lateral_m, road_width) + collision_reward(ego, others, buffer_m, scale)
+class EgoCollider:
+    """:func:`overlap_fraction` for the ego box, fast: the buffered box is built once in the ego's own frame.
+
+    Each query moves the other car's corners into the ego frame; a bounding-circle test skips shapely when the
+    cars are too far apart to touch, which is nearly always.
+    """
+
+    def __init__(self, length: float, width: float, buffer_m: float) -> None:
+        from shapely import Polygon, prepare
+
+        self.half = (length / 2.0, width / 2.0)
+        self.buffer_m = buffer_m
+        self.area = length * width
+        self.radius = math.hypot(*self.half)
+        self._buffered = Polygon(footprint_local(length, width)).buffer(buffer_m) if buffer_m > 0 else None
+        if self._buffered is not None:
+            prepare(self._buffered)
+
+    def overlaps(self, ego: tuple[float, float, float], other: np.ndarray) -> tuple[float, float]:
+        """``(|P_ego ∩ P_other|, |Buffer(P_ego) ∩ P_other|)`` divided by ``|P_ego|``; ``other`` is (k, 2) corners."""
+        centre = other.mean(0)
+        other_r = float(np.sqrt(((other - centre) ** 2).sum(1).max()))
+        gap = math.hypot(centre[0] - ego[0], centre[1] - ego[1]) - self.radius - other_r
+        if gap > self.buffer_m:
+            return 0.0, 0.0
+        import shapely
+
+        c, s = math.cos(ego[2]), math.sin(ego[2])
+        local = shapely.Polygon((other - ego[:2]) @ np.array([[c, -s], [s, c]]))
+        hx, hy = self.half
+        direct = shapely.clip_by_rect(local, -hx, -hy, hx, hy).area / self.area if gap <= 0.0 else 0.0
+        grown = self._buffered.intersection(local).area / self.area if self._buffered is not None else direct
+        return float(direct), float(grown)
+
+
+def footprint_local(length: float, width: float) -> np.ndarray:
+    """Corners (4, 2) of a ``length x width`` box centred at the origin, counter-clockwise."""
+    hx, hy = length / 2.0, width / 2.0
+    return np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
+
+
+def step_outcome(collider: EgoCollider, ego: tuple[float, float, float], lateral_m: float, others: list[np.ndarray],
+                 road_width: float, scale: float) -> tuple[bool, float]:
+    """``(crashed, reward)`` of one step: VISTA's crash test and eq. 3 (the caller gives 0 on termination)."""
+    crash, penalty = False, 0.0
+    for other in others:
+        direct, grown = collider.overlaps(ego, other)
+        crash = crash or direct > CRASH_OVERLAP
+        penalty += grown
+    return crash, lane_reward(lateral_m, road_width) - scale * penalty

@@ -49,10 +49,16 @@ class Region:
         return np.stack([(uv[..., 0] - self.x0 + 0.5) / self.scale - 0.5, (uv[..., 1] - self.y0 + 0.5) / self.scale - 0.5], -1)
 
 
-def cnn_region(camera: CameraParams, trim: int = 10) -> Region:
-    """VISTA's ROI with ``trim`` rows cut at top and bottom: 70x310 at 400x640 (the paper's CNN input)."""
+def cnn_region(camera: CameraParams, shape: tuple[int, int] = (70, 310), trim: int = 10) -> Region:
+    """VISTA's ROI with ``trim`` rows cut at top and bottom, rendered at ``shape`` (the paper's CNN input).
+
+    At 400x640 the ROI is 90x310, so this is exactly rows 190..260, columns 176..486 at scale 1. For a
+    calibration whose rounded ROI differs slightly, the window keeps the ROI's top-left corner and width and
+    is resampled to ``shape`` (square pixels), so every trace gives the same observation shape.
+    """
     i1, j1, i2, j2 = camera.roi
-    return Region(x0=j1, y0=i1 + trim, width=j2 - j1, height=i2 - i1 - 2 * trim)
+    scale = (j2 - j1) / shape[1]
+    return Region(x0=j1, y0=i1 + trim * scale, width=shape[1], height=shape[0], scale=scale)
 
 
 def vit_region(camera: CameraParams, size: int = 144) -> Region:
@@ -75,12 +81,19 @@ def full_region(camera: CameraParams) -> Region:
 
 
 class CameraModel:
-    """The trace camera mounted on a car: projections and plane-induced homographies between poses."""
+    """The trace camera mounted on a car: projections and plane-induced homographies between poses.
 
-    def __init__(self, camera: CameraParams) -> None:
+    Args:
+        camera: the calibration at the size views are synthesized at (VISTA's ``config['size']``).
+        source: the calibration of the recorded frames, if they are stored at another size; the resize is then
+            folded into the homographies, so frames are sampled once, at their native resolution.
+    """
+
+    def __init__(self, camera: CameraParams, source: CameraParams | None = None) -> None:
         self.camera = camera
         self.K = camera.K
         self.K_inv = np.linalg.inv(self.K)
+        self.K_src = (source or camera).K
         self.height_m = camera.height_m
         self.pitch = camera.pitch
         c, s = math.cos(self.pitch), math.sin(self.pitch)
@@ -102,8 +115,8 @@ class CameraModel:
         rot_car = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         R = self.P @ rot_car @ self.P.T
         t = self.P @ np.array([lon, -lat, 0.0])
-        sky = self.K @ R @ self.K_inv
-        ground = self.K @ (R + np.outer(t, self.normal) / self.height_m) @ self.K_inv
+        sky = self.K_src @ R @ self.K_inv
+        ground = self.K_src @ (R + np.outer(t, self.normal) / self.height_m) @ self.K_inv
         return ground, sky
 
     def world_to_camera(self, pose: tuple[float, float, float], points: np.ndarray) -> np.ndarray:

@@ -1,0 +1,233 @@
+"""The paper's VISTA-style tasks: lane following, with or without a static obstacle car.
+
+Everything the simulator knows comes from recorded traces (frames, times, speed, yaw rate, calibration); the
+ego's view is synthesized from the closest recorded frame (:mod:`avlib.envs.vista.synthesis`).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from avlib.envs.vista.config import VistaEnvConfig
+from avlib.envs.vista.dynamics import CarGeometry, Localization, RecordedPath, arc_step, compose
+from avlib.envs.vista.obstacle import PAINTS, ObstacleCar
+from avlib.envs.vista.reward import EgoCollider, step_outcome
+from avlib.envs.vista.routes import Route, find_traces, load_route, sample_start, start_candidates
+from avlib.envs.vista.synthesis import CameraModel, Region, cnn_region, full_region, synthesize, vit_region
+
+OBS_KINDS = ("cnn", "vit")
+TIMING_KEYS = ("dynamics", "synthesis", "obstacle", "reward")
+
+
+_DOC = """{title}
+
+    ## Description
+    The ego car starts on the recorded (human) path, in the middle of the lane, and steers by curvature while
+    its speed follows the recording. Each step it is re-localized against the closest recorded frame (VISTA's
+    forward search), and its camera view is synthesized from that frame with VISTA's FIXED_PLANE model: a
+    ground-plane homography below the horizon, a rotation-only one above it, black where the recording saw
+    nothing. The lateral offset from the recorded path is the distance from the lane centre.
+
+    ## Action Space
+    ``Box(-0.3354, 0.3354, (1,), float32)``: curvature in 1/m, positive turns left. The bound is what VISTA's
+    controller realizes (tire angle ``arctan(2.78 * kappa)`` within its ``steering_bound`` of 0.75 rad).
+    Larger values are clipped; a NaN or infinite action raises ``ValueError``.
+
+    ## Observation Space
+    ``obs="cnn"``: ``Box(0, 255, (70, 310, 3), uint8)``, RGB, VISTA's region of interest (90x310 at 400x640)
+    trimmed by 10 rows top and bottom, the paper's CNN input. ``obs="vit"``: ``(144, 144, 3)``, a square as wide
+    as the ROI and centred on it (310x310 at 400x640, so it also shows the horizon), synthesized directly at
+    144x144. Only these pixels are computed; normalization to [0, 1] belongs to the model.
+
+    ## Rewards
+    Paper eq. 3-5: ``r = r_lane + r_collision``, ``r_lane = 1 - (q_lat / Z_lat)^2`` with ``q_lat`` the lateral
+    offset and ``Z_lat = road_width / 2``; ``r_collision = -collision_scale * |Buffer(P_ego, collision_buffer_m)
+    ∩ P_obstacle| / |P_ego|`` (the paper's "dilated 10-fold", read as the authors' scripts do: a 5 m buffer and a
+    factor 10{no_obstacle}). The maximum is 1.0 per step; a terminating step gives 0.
+
+    ## Starting State
+{obstacle}    A trace (probability ~ frames), a good segment (~ length) and a frame (VISTA's default: favouring rare
+    curvatures) are drawn with ``self.np_random``, among frames with enough recorded road ahead; the ego takes
+    the recorded pose there (lateral offset 0, yaw 0).
+
+    ## Episode Termination
+    ``terminated`` with ``info["terminal"]`` set to ``"crash"`` (footprint overlap with the obstacle above 5 % of
+    the ego's area, VISTA's threshold), ``"out_of_lane"`` (``|lateral| > road_width / 2``), ``"max_rotation"``
+    (steering-wheel angle ``degrees(arctan(2.78 * kappa)) * 14.7`` beyond ``max_rotation_deg``; 130 degrees is
+    ``|kappa| > 0.0559`` 1/m) or ``"route_end"`` (the closest recorded frame is the segment's last), checked in
+    that order. ``truncated`` after ``max_episode_steps`` steps (1000 when registered).
+
+    ``info`` holds ``terminal`` (None or the cause), ``completion`` (0..1 of the route from the start frame to
+    the segment's end), ``distance_m`` (progress along it), ``lateral_m``, ``longitudinal_m``, ``yaw_rad``
+    (ego relative to the closest recorded pose), ``steering_deg``, ``speed_mps``, ``frame``, ``trace`` and, with
+    an obstacle, ``obstacle_distance_m`` (along the route, ego centre to obstacle centre).
+
+    ## Arguments
+    ``gymnasium.make("avlib/VistaLane-v0", trace_paths=None, obs="cnn", render_mode=None, **task)``:
+    ``trace_paths`` the trace folders (default: every trace under ``data/traces/``; run ``dvc repro trace_prep``
+    to record them); ``render_mode="rgb_array"`` for the full 400x640 synthesized frame; ``task`` any field of
+    :class:`avlib.envs.vista.config.VistaEnvConfig` (``road_width``, ``obstacle_distance_m``,
+    ``obstacle_lateral_m``, ``collision_buffer_m``, ``collision_scale``, ``max_rotation_deg``,
+    ``max_episode_steps``), validated with its ranges. ``self.step_timings`` accumulates seconds per phase
+    (dynamics, synthesis, obstacle, reward) since construction.
+    """
+
+_OBSTACLE_TEXT = (
+    "    A car-shaped obstacle (body, cabin, wheels; VISTA's paint colours moved halfway toward the background\n"
+    "    mean, Lambertian shading) stands U[obstacle_distance_m] m ahead on the recorded road, shifted\n"
+    "    U[obstacle_lateral_m] m sideways (positive = right); it is static and drawn into every view.\n")
+
+
+class VistaLaneEnv(gym.Env):
+    __doc__ = _DOC.format(title="Data-driven lane following from a recorded drive (the paper's VISTA task, no obstacle).",
+                          no_obstacle="; 0 here, there is no obstacle", obstacle="")
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+    with_obstacle = False
+
+    def __init__(self, trace_paths: list[str | Path] | None = None, obs: str = "cnn", render_mode: str | None = None,
+                 **task: Any) -> None:
+        from avlib.schema import ParamsError, from_data
+
+        if obs not in OBS_KINDS:
+            raise ValueError(f"obs={obs!r} is not supported; choose one of {', '.join(OBS_KINDS)}")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode={render_mode!r} is not supported; use None or 'rgb_array'")
+        if "id" in task:
+            raise ParamsError("id: not an environment argument (it picks the environment in gymnasium.make)")
+        self.config: VistaEnvConfig = from_data(VistaEnvConfig, task, type(self).__name__)
+        self.obs_kind, self.render_mode = obs, render_mode
+        self.car = CarGeometry()
+        self.routes: list[Route] = [load_route(p) for p in find_traces(trace_paths)]
+        ahead = self.config.obstacle_distance_m[1] + self.car.length if self.with_obstacle else 2.0 * self.car.length
+        self._candidates = start_candidates(self.routes, ahead)
+        if not self._candidates:
+            names = ", ".join(r.name for r in self.routes)
+            raise ValueError(f"traces {names}: no good segment has {ahead:.0f} m of road ahead of any frame; "
+                             "record longer traces or lower obstacle_distance_m")
+        self._models = [CameraModel(r.camera, r.source_camera) for r in self.routes]
+        camera = self.routes[0].camera
+        self._region: Region = cnn_region(camera) if obs == "cnn" else vit_region(camera)
+        k = self.car.max_curvature
+        self.action_space = spaces.Box(-k, k, (1,), np.float32)
+        self.observation_space = spaces.Box(0, 255, (*self._region.shape, 3), np.uint8)
+        self.step_timings = dict.fromkeys(TIMING_KEYS, 0.0)
+        self._collider = EgoCollider(self.car.length, self.car.width, self.config.collision_buffer_m)
+        self._route = self._path = self._loc = self._obstacle = None
+
+    # -- episode -------------------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        """Start an episode; ``options`` may pin ``trace_index``, ``segment_index`` and ``start_index``."""
+        super().reset(seed=seed)
+        r, s, start = sample_start(self.routes, self._candidates, self.np_random)
+        if options:
+            r, s = int(options.get("trace_index", r)), int(options.get("segment_index", s))
+            start = int(options.get("start_index", start))
+        self._route_index, self._route, self._model = r, self.routes[r], self._models[r]
+        self._path: RecordedPath = self._route.paths[s]
+        self._start = start
+        self._ego = self._path.pose(start)
+        self._loc: Localization = self._path.relocalize(self._ego, start)
+        self._kappa, self._steps = 0.0, 0
+        self._obstacle = self._spawn_obstacle() if self.with_obstacle else None
+        return self._observe(), self._info(None)
+
+    def _spawn_obstacle(self) -> ObstacleCar:
+        """VISTA's ado-car placement: on the recorded road U[a, b] m ahead, shifted sideways by U[c, d] m."""
+        distance = self.np_random.uniform(*self.config.obstacle_distance_m)
+        lateral = self.np_random.uniform(*self.config.obstacle_lateral_m)
+        paint = PAINTS[int(self.np_random.integers(len(PAINTS)))]
+        self._obstacle_arc = float(self._path.arc[self._start] + distance)
+        pose = compose(self._path.pose_at_arc(self._obstacle_arc), lateral, 0.0, 0.0)
+        return ObstacleCar(pose, paint, self.car.length, self.car.width, self.car.wheel_base)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """Steer by curvature for ``1/30`` s; see the class docstring for rewards and termination."""
+        if self._loc is None:
+            raise RuntimeError("call reset() before step()")
+        kappa = self._curvature(action)
+        clock = time.perf_counter
+        t0 = clock()
+        self._kappa = kappa
+        self._ego = arc_step(self._ego, kappa, self._loc.speed * self.car.dt)
+        self._loc = self._path.relocalize(self._ego, self._loc.index)
+        self._steps += 1
+        t1 = clock()
+        self.step_timings["dynamics"] += t1 - t0
+        obs = self._observe()
+        t2 = clock()
+        terminal, reward = self._outcome(kappa)
+        self.step_timings["reward"] += clock() - t2
+        truncated = terminal is None and self._steps >= self.config.max_episode_steps
+        return obs, reward, terminal is not None, truncated, self._info(terminal)
+
+    def _curvature(self, action: np.ndarray) -> float:
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.size != 1:
+            raise ValueError(f"action {action!r} must hold exactly one value (curvature in 1/m)")
+        if not np.isfinite(a[0]):
+            raise ValueError(f"action {a[0]!r} is not a finite curvature; check the policy output for NaN/inf")
+        k = self.car.max_curvature
+        return min(max(float(a[0]), -k), k)
+
+    def _outcome(self, kappa: float) -> tuple[str | None, float]:
+        lateral = self._loc.relative[0]
+        others = [self._obstacle.footprint] if self._obstacle is not None else []
+        crash, reward = step_outcome(self._collider, self._ego, lateral, others, self.config.road_width,
+                                     self.config.collision_scale)
+        if crash:
+            terminal = "crash"
+        elif abs(lateral) > self.config.road_width / 2.0:
+            terminal = "out_of_lane"
+        elif abs(self.car.steering_wheel_deg(kappa)) > self.config.max_rotation_deg:
+            terminal = "max_rotation"
+        elif self._loc.at_end:
+            terminal = "route_end"
+        else:
+            terminal = None
+        return terminal, (0.0 if terminal else reward)
+
+    # -- views ---------------------------------------------------------------------------------------------
+    def _view(self, region: Region) -> np.ndarray:
+        t0 = time.perf_counter()
+        source = self._route.frames[self._path.frames[self._loc.index]]
+        image = synthesize(self._model, source, self._loc.relative, region)
+        t1 = time.perf_counter()
+        self.step_timings["synthesis"] += t1 - t0
+        if self._obstacle is not None:
+            self._obstacle.draw(image, self._model, self._ego, region)
+            self.step_timings["obstacle"] += time.perf_counter() - t1
+        return image
+
+    def _observe(self) -> np.ndarray:
+        return self._view(self._region)
+
+    def render(self) -> np.ndarray | None:
+        """The full 400x640 synthesized ego view with the obstacle (``render_mode="rgb_array"``)."""
+        if self.render_mode != "rgb_array" or self._loc is None:
+            return None
+        return self._view(full_region(self._route.camera))
+
+    def _info(self, terminal: str | None) -> dict:
+        path, loc = self._path, self._loc
+        lat, lon, yaw = loc.relative
+        route_len = float(path.arc[-1] - path.arc[self._start])
+        progress = float(path.arc[loc.index] + lon - path.arc[self._start])
+        info = {"terminal": terminal, "completion": min(max(progress / route_len, 0.0), 1.0),
+                "distance_m": max(progress, 0.0), "lateral_m": lat, "longitudinal_m": lon, "yaw_rad": yaw,
+                "steering_deg": self.car.steering_wheel_deg(self._kappa), "speed_mps": loc.speed,
+                "frame": int(path.frames[loc.index]), "trace": self._route.name}
+        if self._obstacle is not None:
+            info["obstacle_distance_m"] = self._obstacle_arc - float(path.arc[loc.index] + lon)
+        return info
+
+
+class VistaLaneObstacleEnv(VistaLaneEnv):
+    __doc__ = _DOC.format(title="Data-driven lane following past a static obstacle car (the paper's VISTA task).",
+                          no_obstacle="", obstacle=_OBSTACLE_TEXT)
+    with_obstacle = True
