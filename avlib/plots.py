@@ -33,10 +33,10 @@ class FigureSpec:
 
 
 FIGURES = (
-    FigureSpec("fig2_vista_cnn", "vista", ("ppo-cnn", "a2c-cnn", "reinforce-cnn"),
+    FigureSpec("figure2", "vista", ("ppo-cnn", "a2c-cnn", "reinforce-cnn"),
                "PPO, A2C and REINFORCE with the CNN in VISTA", "Figure 2"),
-    FigureSpec("fig1_vista_vit", "vista", ("ppo-vit", "a2c-vit"), "PPO and A2C with AC-ViT in VISTA", "Figure 1 (left)"),
-    FigureSpec("fig3_racecar_resnet50", "racecar", ("a2c-resnet50",), "A2C with ResNet50 in Racecar", "Figure 3"),
+    FigureSpec("figure1_left", "vista", ("ppo-vit", "a2c-vit"), "PPO and A2C with AC-ViT in VISTA", "Figure 1 (left)"),
+    FigureSpec("figure3", "racecar", ("a2c-resnet50",), "A2C with ResNet50 in Racecar", "Figure 3"),
 )
 """The paper's learning-curve figures."""
 

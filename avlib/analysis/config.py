@@ -24,3 +24,29 @@ class AnalysisConfig:
     confidence: float = bounded(0.95, 0.5, 1.0, hi_open=True, doc="coverage of the confidence intervals")
     spread: Literal["minmax", "std"] = "minmax"
     """Band drawn around the mean curve: range over trials (``minmax``) or mean +- one std (``std``)."""
+
+
+def from_params(params: object | None = None, **overrides: object) -> tuple[AnalysisConfig, dict[tuple[str, str], float]]:
+    """Analysis settings and Table 1 learning rates from :class:`avlib.config.Params`, with overrides.
+
+    ``params.analysis`` (if the params schema has that section) gives the settings, ``params.protocol`` the
+    rolling window and convergence bar, ``params.experiments`` the learning rate per ``(suite, config)``;
+    keyword ``overrides`` that are not ``None`` win over all of them.
+
+    Returns:
+        The validated settings and the learning rates.
+    """
+    from dataclasses import asdict
+
+    from avlib.schema import from_data
+
+    values: dict = {}
+    lrs: dict[tuple[str, str], float] = {}
+    if params is not None:
+        values |= asdict(getattr(params, "analysis", AnalysisConfig()))
+        protocol = params.protocol  # type: ignore[attr-defined]
+        values |= {"rolling_window": protocol.rolling_window, "convergence_bar": protocol.convergence_bar}
+        experiments = params.experiments  # type: ignore[attr-defined]
+        lrs = {(suite, exp.name): exp.lr for suite in ("vista", "racecar") for exp in getattr(experiments, suite, [])}
+    values |= {k: v for k, v in overrides.items() if v is not None}
+    return from_data(AnalysisConfig, values, "analysis"), lrs

@@ -1,9 +1,11 @@
 """Discover training runs and load them into one tidy table.
 
-A run lives at ``<root>/<suite>/<algo>-<model>/seed<k>/`` and holds ``episodes.csv`` (one row per
-training episode, each followed by one evaluation episode: the paper's Algorithm 1) and ``run.json``
-(what ran). The loaded table has one row per (run, episode) with the identifying columns
-``suite, config, algo, model, seed, env_id, lr`` in front of the CSV's own columns.
+A run lives at ``<root>/<suite>/<algo>-<model>/seed<k>/`` (or ``trial<k>/``, the pipeline's trial slots)
+and holds ``episodes.csv`` (one row per training episode, each followed by one evaluation episode: the
+paper's Algorithm 1) and ``run.json`` (what ran; its ``seed`` is authoritative). Slots without
+``episodes.csv`` (e.g. the ``skipped.json`` marker of a profile with fewer trials) are ignored. The loaded
+table has one row per (run, episode) with the identifying columns ``suite, config, algo, model, seed,
+env_id, lr`` in front of the CSV's own columns.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ ID_COLUMNS = ("suite", "config", "algo", "model", "seed", "env_id", "lr")
 TIME_LIMIT = "time_limit"
 """Terminal cause recorded for an evaluation episode that was truncated (empty cell in the CSV)."""
 
-_SEED_DIR = re.compile(r"^seed(\d+)$")
+_SEED_DIR = re.compile(r"^(seed|trial)(\d+)$")
 
 
 class RunsError(ValueError):
@@ -46,7 +48,7 @@ class Runs:
 
 
 def discover(root: str | Path) -> list[Path]:
-    """The run folders under ``root`` (``<suite>/<config>/seed<k>`` holding an ``episodes.csv``), sorted.
+    """The run folders under ``root`` (``<suite>/<config>/seed<k>`` or ``trial<k>`` with an ``episodes.csv``), sorted.
 
     Raises:
         FileNotFoundError: ``root`` is missing or holds no run at all.
@@ -54,9 +56,10 @@ def discover(root: str | Path) -> list[Path]:
     root = Path(root)
     if not root.is_dir():
         raise FileNotFoundError(f"{root}: runs folder does not exist; pass the folder holding <suite>/<algo>-<model>/seed<k>/")
-    found = sorted(p.parent for p in root.glob("*/*/seed*/episodes.csv") if _SEED_DIR.match(p.parent.name))
+    found = sorted(p.parent for p in root.glob("*/*/*/episodes.csv") if _SEED_DIR.match(p.parent.name))
     if not found:
-        raise FileNotFoundError(f"{root}: no runs found; expected <suite>/<algo>-<model>/seed<k>/episodes.csv below it")
+        raise FileNotFoundError(f"{root}: no runs found; expected <suite>/<algo>-<model>/seed<k>/episodes.csv "
+                                "(or trial<k>/) below it")
     return found
 
 
@@ -99,17 +102,21 @@ def load_runs(root: str | Path, lrs: dict[tuple[str, str], float] | None = None)
     Returns:
         The table (sorted by suite, config, seed, episode) and loading notes.
     """
-    frames, notes = [], []
+    frames, notes, seen = [], [], {}
     for run_dir in discover(root):
         df = read_run(run_dir)
-        if lrs and np.isnan(df["lr"].iloc[0]):
-            df["lr"] = lrs.get((df["suite"].iloc[0], df["config"].iloc[0]), np.nan)
-        planned = _planned_episodes(run_dir)
-        if planned is not None and len(df) < planned:
-            notes.append(f"{run_dir}: {len(df)} of {planned} planned episodes (run incomplete)")
         if df.empty:
             notes.append(f"{run_dir}: episodes.csv has no rows; run skipped")
             continue
+        key = tuple(df[["suite", "config", "seed"]].iloc[0])
+        if key in seen:
+            raise RunsError(f"{run_dir} and {seen[key]} are both seed {key[-1]} of {key[1]}; keep one of them")
+        seen[key] = run_dir
+        if lrs and np.isnan(df["lr"].iloc[0]):
+            df["lr"] = lrs.get((key[0], key[1]), np.nan)
+        planned = _planned_episodes(run_dir)
+        if planned is not None and len(df) < planned:
+            notes.append(f"{run_dir}: {len(df)} of {planned} planned episodes (run incomplete)")
         frames.append(df)
     if not frames:
         raise FileNotFoundError(f"{root}: every run is empty; train first (dvc repro train_vista train_racecar)")
@@ -134,7 +141,8 @@ def _read_meta(run_dir: Path) -> dict:
     """Identifying values of a run: ``run.json`` where present, else the folder names."""
     config, suite = run_dir.parent.name, run_dir.parent.parent.name
     algo, sep, model = config.partition("-")
-    seed = int(_SEED_DIR.match(run_dir.name).group(1))
+    kind, number = _SEED_DIR.match(run_dir.name).groups()
+    seed = int(number)  # a trial slot's number stands in for the seed only when run.json has none
     meta = {"suite": suite, "config": config, "algo": algo, "model": model, "seed": seed, "env_id": suite, "lr": np.nan}
     path = run_dir / "run.json"
     if path.exists():
@@ -144,10 +152,11 @@ def _read_meta(run_dir: Path) -> dict:
             raise RunsError(f"{path}: is not valid JSON ({exc}); rewrite it or remove the run") from None
         if not isinstance(data, dict):
             raise RunsError(f"{path}: must hold a JSON object with algo, model, lr, seed, env_id, episodes")
-        for key in ("algo", "model", "seed"):
+        for key in ("algo", "model", "seed") if kind == "seed" else ("algo", "model"):
             if key in data and str(data[key]) != str(meta[key]):
                 raise RunsError(f"{path}: {key}={data[key]!r} contradicts the folder name {run_dir}; "
                                 "move the run to the folder of its configuration")
+        meta["seed"] = int(data.get("seed", seed))
         meta["env_id"] = str(data.get("env_id", suite))
         meta["lr"] = float(data["lr"]) if data.get("lr") is not None else np.nan
     if not sep or not algo or not model:

@@ -1,7 +1,8 @@
 """The ``paper/`` folder: figures, tables, videos and a README generated from the analysis outputs.
 
-:func:`build_paper` copies what ``avlib analyze`` wrote (listed in its ``manifest.json``) into ``paper/``
-and writes ``paper/README.md`` from those same files, so every number in it is a pipeline output.
+:func:`build_paper` copies the tables ``avlib analyze`` wrote (listed in ``tables/manifest.json``) into
+``paper/tables``, draws the figures into ``paper/figures`` from its ``curves.csv``, and writes
+``paper/README.md`` from those same files, so every number in it is a pipeline output.
 :func:`write_video` turns rendered RGB frames of an evaluation rollout into a GIF or MP4.
 """
 
@@ -94,7 +95,7 @@ def _copy(src: Path, dst: Path) -> None:
 
 
 def _read_manifest(analysis_dir: Path) -> dict:
-    path = analysis_dir / "manifest.json"
+    path = analysis_dir / "tables" / "manifest.json"
     if not path.exists():
         raise FileNotFoundError(f"{path}: missing; run `avlib analyze RUNS --out {analysis_dir}` first")
     return json.loads(path.read_text())
@@ -102,27 +103,35 @@ def _read_manifest(analysis_dir: Path) -> dict:
 
 def build_paper(analysis_dir: str | Path, paper_dir: str | Path, analysis_stage: str = "analysis",
                 paper_stage: str = "paper") -> Path:
-    """Copy the figures and tables of ``analysis_dir`` into ``paper_dir`` and write its README.
+    """Write ``paper_dir``: tables copied from ``analysis_dir``, figures drawn from its curves, and the README.
+
+    Write the evaluation videos into ``paper_dir/videos`` (:func:`write_video`) before calling this, so
+    the README lists them.
 
     Args:
-        analysis_dir: output folder of ``avlib analyze`` (holds ``manifest.json``).
-        paper_dir: the ``paper/`` folder; videos already in ``paper_dir/videos`` are listed too.
+        analysis_dir: output folder of ``avlib analyze`` (holds ``curves.csv`` and ``tables/manifest.json``).
+        paper_dir: the ``paper/`` folder.
         analysis_stage, paper_stage: DVC stage names credited in the README.
 
     Returns:
         The README's path.
     """
+    from avlib import plots
+    from avlib.analysis.pipeline import read_curves
+
     analysis_dir, paper_dir = Path(analysis_dir), Path(paper_dir)
     manifest = _read_manifest(analysis_dir)
-    for fig in manifest["figures"]:
-        for name in fig["files"]:
-            _copy(analysis_dir / name, paper_dir / "figures" / Path(name).name)
+    manifest["location"] = Path(os.path.relpath(analysis_dir.resolve(), paper_dir.resolve().parent)).as_posix()
     for table in manifest["tables"]:
         for name in table["files"]:
-            _copy(analysis_dir / name, paper_dir / "tables" / name)
-    _copy(analysis_dir / "metrics.json", paper_dir / "metrics.json")
+            _copy(analysis_dir / "tables" / name, paper_dir / "tables" / name)
+    settings = manifest["settings"]
+    figs = plots.plot_paper_figures(read_curves(analysis_dir), paper_dir / "figures", window=settings["rolling_window"],
+                                    bar=settings["convergence_bar"], spread=settings["spread"])
+    figures = [{"name": f.spec.name, "paper_ref": f.spec.paper_ref, "title": f.spec.title, "plotted": f.plotted,
+                "missing": f.missing, "files": [p.relative_to(paper_dir).as_posix() for p in f.files]} for f in figs]
     readme = paper_dir / "README.md"
-    write_text(readme, readme_text(analysis_dir, paper_dir, manifest, analysis_stage, paper_stage))
+    write_text(readme, readme_text(analysis_dir, paper_dir, manifest, figures, analysis_stage, paper_stage))
     return readme
 
 
@@ -132,9 +141,9 @@ def _headline(analysis_dir: Path) -> list[str]:
     from avlib.analysis.tables import fmt_episode, fmt_p
 
     keys = ["suite", "config"]
-    t1 = pd.read_csv(analysis_dir / "table1.csv")
-    iqm = pd.read_csv(analysis_dir / "final_iqm.csv").set_index(keys)
-    conv = pd.read_csv(analysis_dir / "convergence.csv").set_index(keys)
+    t1 = pd.read_csv(analysis_dir / "tables" / "table1.csv")
+    iqm = pd.read_csv(analysis_dir / "tables" / "final_iqm.csv").set_index(keys)
+    conv = pd.read_csv(analysis_dir / "tables" / "convergence.csv").set_index(keys)
     lines = []
     for _, row in t1.iterrows():
         key = (row["suite"], row["config"])
@@ -148,10 +157,11 @@ def _headline(analysis_dir: Path) -> list[str]:
     return lines
 
 
-def readme_text(analysis_dir: Path, paper_dir: Path, manifest: dict, analysis_stage: str, paper_stage: str) -> str:
+def readme_text(analysis_dir: Path, paper_dir: Path, manifest: dict, figures: list[dict], analysis_stage: str,
+                paper_stage: str) -> str:
     """The text of ``paper/README.md`` (see :func:`build_paper`)."""
     from avlib.analysis.readme import render
 
     videos = sorted(p.relative_to(paper_dir).as_posix() for p in (paper_dir / "videos").glob("*")
                     if p.suffix.lower() in VIDEO_SUFFIXES) if (paper_dir / "videos").is_dir() else []
-    return render(analysis_dir, manifest, videos, _headline(analysis_dir), analysis_stage, paper_stage)
+    return render(analysis_dir, manifest, figures, videos, _headline(analysis_dir), analysis_stage, paper_stage)

@@ -1,7 +1,15 @@
 """The analysis stage: from a folder of runs to every table, statistic, metrics file and figure.
 
 :func:`analyze` is what ``avlib analyze RUNS --out DIR`` and the ``30_analysis`` notebook call. Besides
-the files it writes ``manifest.json``, the index the paper README is generated from.
+the files it writes ``tables/manifest.json``, the index the paper README is generated from.
+
+Layout of the output folder (``data/analysis`` in the pipeline)::
+
+    tables/       table1.{csv,md,tex}, final_iqm, improvement, trend, convergence, driving (.csv + .md),
+                  final_scores.csv (per run), curves_<suite>.csv (wide), manifest.json
+    metrics.json  headline numbers per configuration (``dvc metrics show``)
+    curves.csv    trial-mean eval return per (suite, config, episode) (``dvc plots show``, y = eval_return_mean)
+    figures/      figure2, figure1_left, figure3 (.png + .pdf), unless ``figures=False``
 """
 
 from __future__ import annotations
@@ -39,6 +47,16 @@ class Analysis:
     metrics: dict
     figures: list = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+
+    @property
+    def table1(self) -> pd.DataFrame:
+        """The paper's Table 1."""
+        return self.tables["table1"]
+
+    @property
+    def iqm(self) -> pd.DataFrame:
+        """IQM of final performance with CIs, per configuration."""
+        return self.tables["final_iqm"]
 
 
 def compute(runs: pd.DataFrame, cfg: AnalysisConfig) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, pd.DataFrame]]:
@@ -106,19 +124,31 @@ def write_tables(tabs: dict[str, pd.DataFrame], out: Path) -> dict[str, list[str
     return files
 
 
+CURVE_COLUMNS = {"mean": "eval_return_mean", "rolling": "eval_return_rolling", "std": "eval_return_std",
+                 "min": "eval_return_min", "max": "eval_return_max"}
+"""Columns of ``curves.csv`` (the trial statistics of :func:`avlib.analysis.summary.curves`, renamed)."""
+
+
 def write_curves(curve: pd.DataFrame, out: Path) -> list[str]:
-    """The plots CSV (long: suite, config, episode, eval_return = trial mean) and one wide CSV per suite."""
-    long = curve.rename(columns={"mean": "eval_return"})[
-        ["suite", "config", "episode", "eval_return", "rolling", "std", "min", "max", "n_seeds"]]
+    """The plots CSV ``curves.csv`` (long) and one wide ``tables/curves_<suite>.csv`` per suite."""
+    long = curve.rename(columns=CURVE_COLUMNS)[["suite", "config", "episode", *CURVE_COLUMNS.values(), "n_seeds"]]
     _write_csv(long, out / "curves.csv")
     names = ["curves.csv"]
     for suite, s in long.groupby("suite", sort=False):
         # DVC plots cannot split a long table by a column; a wide file per suite gives one line per config.
-        wide = s.pivot(index="episode", columns="config", values="eval_return")
+        wide = s.pivot(index="episode", columns="config", values="eval_return_mean")
         wide = wide[list(dict.fromkeys(s["config"]))].reset_index()
-        _write_csv(wide, out / f"curves_{suite}.csv")
-        names.append(f"curves_{suite}.csv")
+        _write_csv(wide, out / "tables" / f"curves_{suite}.csv")
+        names.append(f"tables/curves_{suite}.csv")
     return names
+
+
+def read_curves(analysis_dir: str | Path) -> pd.DataFrame:
+    """``curves.csv`` back in the form :mod:`avlib.plots` draws (inverse of :func:`write_curves`)."""
+    path = Path(analysis_dir) / "curves.csv"
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: missing; run `avlib analyze RUNS --out {analysis_dir}` first")
+    return pd.read_csv(path).rename(columns={v: k for k, v in CURVE_COLUMNS.items()})
 
 
 def analyze(runs_root: str | Path, out_dir: str | Path, cfg: AnalysisConfig | None = None,
@@ -130,7 +160,8 @@ def analyze(runs_root: str | Path, out_dir: str | Path, cfg: AnalysisConfig | No
         out_dir: output folder (created); each file is written atomically.
         cfg: analysis settings (defaults: last 20 episodes, window 20, bar 100, 5000 resamples, seed 0).
         lrs: learning rate per ``(suite, config)`` for runs whose ``run.json`` lacks one.
-        figures: also draw the paper's figures into ``out_dir/figures``.
+        figures: also draw the paper's figures into ``out_dir/figures`` (the ``paper`` stage draws its own copy
+            from ``curves.csv`` with :func:`avlib.analysis.paper.build_paper`).
 
     Returns:
         The computed tables, curves and metrics.
@@ -141,24 +172,22 @@ def analyze(runs_root: str | Path, out_dir: str | Path, cfg: AnalysisConfig | No
     out = Path(out_dir)
     loaded = load.load_runs(runs_root, lrs)
     curve, final, tabs = compute(loaded.episodes, cfg)
-    files = write_tables(tabs, out)
-    _write_csv(final, out / "final_scores.csv")
-    files["final_scores"] = ["final_scores.csv"]
-    files["curves"] = write_curves(curve, out)
+    files = write_tables(tabs, out / "tables")
+    _write_csv(final, out / "tables" / "final_scores.csv")
+    curve_files = write_curves(curve, out)
     met = metrics(tabs)
     write_json(out / "metrics.json", met)
     figs = plots.plot_paper_figures(curve, out / "figures", window=cfg.rolling_window, bar=cfg.convergence_bar,
                                     spread=cfg.spread) if figures else []
-    notes = loaded.notes + [f"{f.spec.name}: no runs for {', '.join(f.missing)} (skipped)" for f in figs if f.missing]
+    missing = sorted({c for f in figs for c in f.missing})
+    notes = loaded.notes + ([f"figures: no runs for {', '.join(missing)} (skipped)"] if missing else [])
     manifest = {
         "settings": asdict(cfg),
         "tables": [{"name": n, "paper_ref": TABLES[n][0], "title": TABLES[n][1], "files": files[n]} for n in TABLES],
-        "data": {"final_scores": files["final_scores"], "curves": files["curves"], "metrics": ["metrics.json"]},
-        "figures": [{"name": f.spec.name, "paper_ref": f.spec.paper_ref, "title": f.spec.title, "suite": f.spec.suite,
-                     "files": [str(p.relative_to(out)) for p in f.files], "plotted": f.plotted, "missing": f.missing}
-                    for f in figs],
+        "data": {"final_scores": ["tables/final_scores.csv"], "curves": curve_files, "metrics": ["metrics.json"]},
+        "configs": [f"{s}/{c}" for s, c in tabs["table1"][["suite", "config"]].itertuples(index=False)],
         "runs": int(loaded.episodes.groupby(["suite", "config", "seed"]).ngroups),
         "notes": notes,
     }
-    write_json(out / "manifest.json", manifest)
+    write_json(out / "tables" / "manifest.json", manifest)
     return Analysis(loaded.episodes, curve, tabs, final, met, figs, notes)

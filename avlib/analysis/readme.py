@@ -15,32 +15,33 @@ READING_TABLE1 = (
 
 def _section(title: str, analysis_dir: Path, name: str, stage: str, files: list[str]) -> list[str]:
     listed = ", ".join(f"[`tables/{f}`](tables/{f})" for f in files) if files else f"`{name}`"
-    body = (analysis_dir / f"{name}.md").read_text().rstrip()
+    body = (analysis_dir / "tables" / f"{name}.md").read_text().rstrip()
     return [f"### {title}", "", f"Made by stage `{stage}` (`avlib analyze`); files: {listed}.", "", body, ""]
 
 
-def _figures(manifest: dict, analysis_stage: str) -> list[str]:
+def _figures(figures: list[dict], paper_stage: str) -> list[str]:
     lines = ["## Figures", "", "| Paper | Figure | Files | Stage | Shows | Not run |", "|---|---|---|---|---|---|"]
-    for fig in manifest["figures"]:
-        files = ", ".join(f"[`figures/{Path(f).name}`](figures/{Path(f).name})" for f in fig["files"])
-        lines.append(f"| {fig['paper_ref']} | {fig['title']} | {files} | `{analysis_stage}` | "
+    for fig in figures:
+        files = ", ".join(f"[`{f}`]({f})" for f in fig["files"])
+        lines.append(f"| {fig['paper_ref']} | {fig['title']} | {files} | `{paper_stage}` | "
                      f"{', '.join(fig['plotted']) or '—'} | {', '.join(fig['missing']) or '—'} |")
     lines.append("")
-    for fig in manifest["figures"]:
-        png = next((Path(f).name for f in fig["files"] if f.endswith(".png")), None)
+    for fig in figures:
+        png = next((f for f in fig["files"] if f.endswith(".png")), None)
         if png and fig["plotted"]:
-            lines += [f"![{fig['paper_ref']}: {fig['title']}](figures/{png})", ""]
+            lines += [f"![{fig['paper_ref']}: {fig['title']}]({png})", ""]
     return lines
 
 
-def render(analysis_dir: Path, manifest: dict, videos: list[str], headline: list[str], analysis_stage: str,
-           paper_stage: str) -> str:
+def render(analysis_dir: Path, manifest: dict, figures: list[dict], videos: list[str], headline: list[str],
+           analysis_stage: str, paper_stage: str) -> str:
     """Assemble the README from the manifest, the Markdown tables and the headline sentences."""
     settings = manifest["settings"]
     lines = [
         "# Paper outputs", "",
-        f"Every file in this folder is a pipeline output: stage `{analysis_stage}` computes the tables and figures from "
-        f"the training runs, stage `{paper_stage}` copies them here and writes this README. Regenerate with "
+        f"Every file in this folder is a pipeline output: stage `{analysis_stage}` computes the tables and the curves "
+        f"from the training runs; stage `{paper_stage}` copies the tables here, draws the figures from the curves, "
+        f"renders the videos and writes this README. Regenerate with "
         f"`dvc repro {paper_stage}`; do not edit by hand.", "",
         f"Runs analysed: {manifest['runs']}. Final performance = mean evaluation return over the last "
         f"{settings['last_k']} episodes of each run (fewer when runs are shorter); rolling window "
@@ -49,7 +50,7 @@ def render(analysis_dir: Path, manifest: dict, videos: list[str], headline: list
         f"{settings['confidence']:.0%} intervals; figure band: {settings['spread']}.", "",
         "## Key numbers", "", *headline, "",
     ]
-    lines += _figures(manifest, analysis_stage)
+    lines += _figures(figures, paper_stage)
     lines += ["## Tables", ""]
     for table in manifest["tables"]:
         title = f"{table['paper_ref']}: {table['title']}" if table["paper_ref"] != "beyond the paper" else \
@@ -59,8 +60,9 @@ def render(analysis_dir: Path, manifest: dict, videos: list[str], headline: list
             lines += [READING_TABLE1, ""]
     lines += ["## Videos", ""]
     lines += [f"- [`{v}`]({v}) (stage `{paper_stage}`)" for v in videos] or ["No evaluation videos were rendered."]
-    lines += ["", "## Metrics", "", f"[`metrics.json`](metrics.json): headline numbers per configuration "
-              f"(`dvc metrics show`), made by stage `{analysis_stage}`.", ""]
+    where = manifest.get("location", "the analysis folder")
+    lines += ["", "## Metrics", "", f"`{where}/metrics.json`: headline numbers per configuration (`dvc metrics show`), "
+              f"made by stage `{analysis_stage}`; `{where}/curves.csv` feeds `dvc plots show`.", ""]
     if manifest.get("notes"):
         lines += ["## Notes", "", *[f"- {n}" for n in manifest["notes"]], ""]
     return "\n".join(lines)

@@ -23,24 +23,15 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def settings(args: argparse.Namespace):
     """The analysis settings and learning rates: flags override the params file, which overrides defaults."""
-    from dataclasses import asdict
+    from avlib.analysis.config import from_params
 
-    from avlib.analysis.config import AnalysisConfig
-    from avlib.schema import from_data
-
-    values: dict = {}
-    lrs: dict[tuple[str, str], float] = {}
+    params = None
     if args.params is not None:
         from avlib import config
 
         params = config.load(args.params)
-        values |= asdict(getattr(params, "analysis", AnalysisConfig()))
-        values |= {"rolling_window": params.protocol.rolling_window, "convergence_bar": params.protocol.convergence_bar}
-        lrs = {(suite, exp.name): exp.lr for suite in ("vista", "racecar") for exp in getattr(params.experiments, suite)}
-    flags = {"last_k": args.last_k, "rolling_window": args.window, "convergence_bar": args.bar,
-             "bootstrap_reps": args.reps, "bootstrap_seed": args.seed, "spread": args.spread}
-    values |= {k: v for k, v in flags.items() if v is not None}
-    return from_data(AnalysisConfig, values, "analyze"), lrs
+    return from_params(params, last_k=args.last_k, rolling_window=args.window, convergence_bar=args.bar,
+                       bootstrap_reps=args.reps, bootstrap_seed=args.seed, spread=args.spread)
 
 
 def _run(args: argparse.Namespace) -> int:
