@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 from avlib.schema import bounded
 
@@ -16,6 +17,8 @@ class ReinforceConfig:
     """Standardize the returns of each episode before the update (as the 6.S191 lab)."""
     ent_coef: float = bounded(0.0, 0.0, 1.0, doc="entropy bonus")
     max_grad_norm: float = bounded(2.0, 0.0, 1e6, lo_open=True, doc="gradient clipping")
+    minibatch_size: int = bounded(256, 1, 100000, doc="steps per forward pass of the update (gradients accumulate; "
+                                  "bounds memory, not the math)")
 
 
 @dataclass
@@ -23,6 +26,8 @@ class A2CConfig:
     """A2C: critic advantage, parallel environment workers."""
 
     num_envs: int = bounded(3, 1, 64, doc="parallel environment workers (paper: 3)")
+    vector: Literal["async", "sync"] = "async"
+    """Workers in subprocesses (``async``, gymnasium.vector.AsyncVectorEnv) or in-process (``sync``)."""
     n_steps: int = bounded(10, 1, 100000, doc="steps per worker between updates")
     gamma: float = bounded(0.95, 0.0, 1.0, doc="discount factor")
     gae_lambda: float = bounded(1.0, 0.0, 1.0, doc="GAE lambda (1 = n-step returns)")
@@ -39,6 +44,8 @@ class PPOConfig:
     epochs: int = bounded(10, 1, 1000, doc="optimisation epochs over each batch")
     minibatch_size: int = bounded(32, 1, 100000, doc="minibatch size")
     clip: float = bounded(0.2, 0.0, 1.0, lo_open=True, hi_open=True, doc="surrogate clip epsilon")
+    normalize_advantage: bool = True
+    """Standardize advantages within each minibatch (as SB3 and CleanRL)."""
     gamma: float = bounded(0.95, 0.0, 1.0, doc="discount factor")
     gae_lambda: float = bounded(0.9, 0.0, 1.0, doc="GAE lambda")
     vf_coef: float = bounded(0.5, 0.0, 100.0, doc="value-loss weight")

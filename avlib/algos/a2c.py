@@ -1,0 +1,26 @@
+"""A2C (Mnih et al. 2016, synchronous): critic advantages from parallel workers, one step per rollout."""
+
+from __future__ import annotations
+
+from torch.nn import functional as F
+
+from avlib.algos.base import Algorithm
+from avlib.algos.buffer import Batch
+
+
+class A2C(Algorithm):
+    """``-mean(A * log pi) + vf_coef * MSE(V, R) - ent_coef * H`` on each ``n_steps x num_envs`` rollout."""
+
+    name = "a2c"
+
+    def update(self, batch: Batch) -> dict[str, float]:
+        """One gradient step on the whole rollout."""
+        logp, entropy, value = self.evaluate(batch.obs, batch.actions)
+        pg = -(batch.advantages * logp).mean()
+        vf = F.mse_loss(value, batch.returns)
+        ent = entropy.mean()
+        loss = pg + self.cfg.vf_coef * vf - self.cfg.ent_coef * ent
+        norm = self.step(loss)
+        return {"policy_loss": pg.item(), "value_loss": vf.item(), "entropy": ent.item(), "grad_norm": norm}
+
+

@@ -1,0 +1,86 @@
+"""Rollout memory (the paper's Memory class): what Algorithm 1 keeps per step for the update."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+
+@dataclass
+class Batch:
+    """One update's data, flattened over (steps, workers) and on the training device."""
+
+    obs: torch.Tensor
+    """``(B, H, W, C)`` uint8 observations."""
+    actions: torch.Tensor
+    """``(B, A)`` sampled actions (normalized space, before clipping to the env's bounds)."""
+    logp: torch.Tensor
+    """``(B,)`` log-probabilities under the policy that collected them."""
+    values: torch.Tensor
+    """``(B,)`` critic values at collection time."""
+    advantages: torch.Tensor
+    """``(B,)`` the algorithm's advantage (REINFORCE: the discounted return)."""
+    returns: torch.Tensor
+    """``(B,)`` the critic's targets."""
+
+    def __len__(self) -> int:
+        return int(self.obs.shape[0])
+
+
+class RolloutBuffer:
+    """Per-step storage between updates; observations stay uint8 on the device they were collected on."""
+
+    def __init__(self) -> None:
+        self.clear()
+
+    def clear(self) -> None:
+        """Drop everything collected so far."""
+        self.obs: list[torch.Tensor] = []
+        self.actions: list[torch.Tensor] = []
+        self.logp: list[torch.Tensor] = []
+        self.values: list[np.ndarray] = []
+        self.rewards: list[np.ndarray] = []
+        self.terminated: list[np.ndarray] = []
+        self.truncated: list[np.ndarray] = []
+        self.final_values: list[np.ndarray] = []
+
+    def __len__(self) -> int:
+        return len(self.rewards)
+
+    def add(self, obs: torch.Tensor, actions: torch.Tensor, logp: torch.Tensor, values: np.ndarray, rewards: np.ndarray,
+            terminated: np.ndarray, truncated: np.ndarray, final_values: np.ndarray) -> None:
+        """Store one vector step; ``final_values`` is ``V(final obs)`` where a worker's episode was truncated."""
+        self.obs.append(obs)
+        self.actions.append(actions)
+        self.logp.append(logp)
+        self.values.append(values)
+        self.rewards.append(rewards)
+        self.terminated.append(terminated)
+        self.truncated.append(truncated)
+        self.final_values.append(final_values)
+
+    def arrays(self, last_values: np.ndarray) -> dict[str, np.ndarray]:
+        """``(T, N)`` float64 arrays for :mod:`avlib.algos.returns`.
+
+        ``next_values[t]`` is ``V(s_{t+1})``: the next row's value inside an episode, ``final_values`` after a
+        truncation, and ``last_values`` (the state the rollout stopped in) after the last row.
+        """
+        values = np.stack(self.values).astype(np.float64)
+        terminated = np.stack(self.terminated).astype(np.float64)
+        truncated = np.stack(self.truncated).astype(np.float64)
+        ends = np.maximum(terminated, truncated)
+        following = np.concatenate([values[1:], last_values[None].astype(np.float64)])
+        next_values = np.where(truncated > 0, np.stack(self.final_values).astype(np.float64), following)
+        return {"rewards": np.stack(self.rewards).astype(np.float64), "values": values, "next_values": next_values,
+                "terminated": terminated, "ends": ends}
+
+    def batch(self, advantages: np.ndarray, returns: np.ndarray, device: torch.device) -> Batch:
+        """Flatten everything (step-major) into a :class:`Batch` on ``device``."""
+        def flat(x: np.ndarray) -> torch.Tensor:
+            return torch.as_tensor(x.reshape(-1), dtype=torch.float32, device=device)
+
+        return Batch(obs=torch.cat(self.obs).to(device), actions=torch.cat(self.actions).to(device),
+                     logp=torch.cat(self.logp).to(device), values=flat(np.stack(self.values)),
+                     advantages=flat(advantages), returns=flat(returns))

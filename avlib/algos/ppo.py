@@ -1,0 +1,48 @@
+"""PPO (Schulman et al. 2017): the clipped surrogate objective, several epochs over each batch."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from avlib.algos.base import Algorithm
+from avlib.algos.buffer import Batch
+
+
+class PPO(Algorithm):
+    """``epochs`` passes of shuffled minibatches over each rollout of the single worker."""
+
+    name = "ppo"
+
+    def __init__(self, policy: torch.nn.Module, cfg: object, lr: float) -> None:
+        super().__init__(policy, cfg, lr)
+        self.num_envs = 1  # the paper runs PPO with one worker to show its stable step.
+
+    def update(self, batch: Batch) -> dict[str, float]:
+        """Clipped-surrogate epochs; diagnostics are means over all minibatch steps."""
+        n, mb, clip = len(batch), self.cfg.minibatch_size, self.cfg.clip
+        stats: dict[str, list[float]] = {k: [] for k in ("policy_loss", "value_loss", "entropy", "grad_norm", "approx_kl",
+                                                         "clip_frac")}
+        for _ in range(self.cfg.epochs):
+            order = torch.randperm(n)
+            for start in range(0, n, mb):
+                idx = order[start:start + mb].to(batch.obs.device)
+                adv = batch.advantages[idx]
+                if self.cfg.normalize_advantage and len(idx) > 1:
+                    adv = (adv - adv.mean()) / (adv.std(correction=0) + 1e-8)
+                logp, entropy, value = self.evaluate(batch.obs[idx], batch.actions[idx])
+                log_ratio = logp - batch.logp[idx]
+                ratio = log_ratio.exp()
+                pg = torch.max(-adv * ratio, -adv * ratio.clamp(1 - clip, 1 + clip)).mean()
+                vf = F.mse_loss(value, batch.returns[idx])
+                ent = entropy.mean()
+                loss = pg + self.cfg.vf_coef * vf - self.cfg.ent_coef * ent
+                stats["grad_norm"].append(self.step(loss))
+                with torch.no_grad():
+                    stats["approx_kl"].append(((ratio - 1) - log_ratio).mean().item())
+                    stats["clip_frac"].append(((ratio - 1).abs() > clip).float().mean().item())
+                stats["policy_loss"].append(pg.item())
+                stats["value_loss"].append(vf.item())
+                stats["entropy"].append(ent.item())
+        return {k: float(np.mean(v)) for k, v in stats.items()}

@@ -1,0 +1,48 @@
+"""REINFORCE (Williams 1992): the policy gradient weighted by Monte-Carlo discounted returns, no critic."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from avlib.algos.base import Algorithm
+from avlib.algos.buffer import Batch, RolloutBuffer
+from avlib.algos.returns import discounted_returns
+
+
+class Reinforce(Algorithm):
+    """One gradient step per episode on ``-mean(G_t * log pi(a_t|s_t))``."""
+
+    name = "reinforce"
+    uses_critic = False
+
+    def __init__(self, policy: torch.nn.Module, cfg: object, lr: float) -> None:
+        super().__init__(policy, cfg, lr)
+        self.n_steps = None  # Monte-Carlo returns need the whole episode.
+        self.num_envs = 1
+
+    def targets(self, buffer: RolloutBuffer, last_values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Discounted returns, standardized over the episode when ``normalize_returns`` (variance reduction)."""
+        a = buffer.arrays(last_values)
+        returns = discounted_returns(a["rewards"], a["ends"], self.cfg.gamma)
+        adv = returns
+        if self.cfg.normalize_returns and returns.size > 1:
+            adv = (returns - returns.mean()) / (returns.std() + 1e-8)
+        return adv, returns
+
+    def update(self, batch: Batch) -> dict[str, float]:
+        """Accumulate the gradient over chunks of ``minibatch_size`` steps (bounds memory, same math), then step."""
+        n = len(batch)
+        pg_total = ent_total = 0.0
+        for start in range(0, n, self.cfg.minibatch_size):
+            sl = slice(start, start + self.cfg.minibatch_size)
+            logp, entropy, _ = self.evaluate(batch.obs[sl], batch.actions[sl])
+            pg = -(batch.advantages[sl] * logp).sum() / n
+            ent = entropy.sum() / n
+            loss = pg - self.cfg.ent_coef * ent
+            self._check(loss.item(), "loss")
+            loss.backward()
+            pg_total += pg.item()
+            ent_total += ent.item()
+        norm = self.step()
+        return {"policy_loss": pg_total, "entropy": ent_total, "grad_norm": norm}

@@ -1,0 +1,58 @@
+"""``avlib train``: one (env, algorithm, model, seed) run by the paper's Algorithm 1."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``avlib train`` to ``parser``."""
+    parser.add_argument("--env", required=True, help="Gymnasium id, e.g. avlib/VistaLaneObstacle-v0")
+    parser.add_argument("--algo", required=True, help="reinforce, a2c or ppo")
+    parser.add_argument("--model", required=True, help="cnn, vit or resnet50")
+    parser.add_argument("--seed", type=int, required=True, help="the run's seed")
+    parser.add_argument("--episodes", type=int, default=None, help="training episodes (default: the profile's budget)")
+    parser.add_argument("--out", required=True, help="run folder (episodes.csv, run.json, checkpoint.pt)")
+    parser.add_argument("--trace", action="append", default=None, metavar="DIR",
+                        help="VISTA trace folder (repeatable; default the hard trace of params.yaml)")
+    parser.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"), help="training device")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    parser.add_argument("--params", default=None, metavar="FILE", help="params file (default: params.yaml)")
+    parser.add_argument("--profile", default=None, help="override the params file's profile")
+    parser.add_argument("--lr", type=float, default=None, help="learning rate (default: params.yaml experiments)")
+    parser.add_argument("--env-kwargs", default=None, metavar="JSON",
+                        help="extra gymnasium.make arguments as a JSON object, e.g. '{\"height\": 64}'")
+    parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(func=_run)
+
+
+def parse_env_kwargs(text: str | None) -> dict:
+    """The ``--env-kwargs`` JSON object (plain data only)."""
+    if not text:
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"--env-kwargs: {text!r} is not valid JSON ({exc.msg})") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"--env-kwargs: {text!r} must be a JSON object")
+    return value
+
+
+def _run(args: argparse.Namespace) -> int:
+    from avlib import config
+
+    params = config.load(args.params, profile=args.profile)
+    if args.threads is not None:
+        import torch
+
+        torch.set_num_threads(args.threads)
+    from avlib.train import run_spec, train
+
+    spec = run_spec(params, args.env, args.algo, args.model, args.seed, episodes=args.episodes, traces=args.trace,
+                    lr=args.lr, env_kwargs=parse_env_kwargs(args.env_kwargs))
+    csv_path = train(spec, args.out, device=args.device, resume=args.resume, progress=not args.no_progress)
+    print(f"wrote {csv_path}")
+    return 0

@@ -1,0 +1,79 @@
+"""Policies by name: ``create_policy("cnn" | "vit" | "resnet50", obs_space, action_space, cfg)``.
+
+Every policy is an :class:`~avlib.models.policy.ActorCritic`: an encoder exposing ``features_dim`` and
+actor/critic MLP heads, returning ``(mu, sigma, value)`` for a batch of uint8 HWC images.
+
+Example:
+    >>> import gymnasium, numpy as np
+    >>> from avlib.models import create_policy
+    >>> from avlib.models.config import ModelsConfig
+    >>> obs = gymnasium.spaces.Box(0, 255, (70, 310, 3), np.uint8)
+    >>> act = gymnasium.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    >>> create_policy("cnn", obs, act, ModelsConfig()).features_dim
+    4096
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+from avlib.models.config import ModelsConfig
+
+if TYPE_CHECKING:
+    from torch import nn
+
+    from avlib.models.policy import ActorCritic
+
+
+def _cnn(h: int, w: int, c: int, cfg: ModelsConfig) -> tuple[nn.Module, int, type]:
+    from torch import nn
+
+    from avlib.models.cnn import CNNEncoder
+
+    return CNNEncoder(h, w, c, cfg.cnn), cfg.cnn.head_hidden, nn.ReLU
+
+
+def _vit(h: int, w: int, c: int, cfg: ModelsConfig) -> tuple[nn.Module, int, type]:
+    from torch import nn
+
+    from avlib.models.vit import ViTEncoder
+
+    return ViTEncoder(h, w, c, cfg.vit), cfg.vit.head_hidden, nn.GELU
+
+
+def _resnet50(h: int, w: int, c: int, cfg: ModelsConfig) -> tuple[nn.Module, int, type]:
+    from torch import nn
+
+    from avlib.models.resnet import ResNet50Encoder
+
+    return ResNet50Encoder(h, w, c, cfg.resnet50), cfg.resnet50.head_hidden, nn.ReLU
+
+
+POLICIES: dict[str, Callable[[int, int, int, ModelsConfig], tuple]] = {"cnn": _cnn, "vit": _vit, "resnet50": _resnet50}
+"""The registry: name -> builder of (encoder, head width, head activation)."""
+
+
+def create_policy(name: str, obs_space: object, action_space: object, cfg: ModelsConfig | None = None) -> ActorCritic:
+    """Build the named policy for an environment's spaces.
+
+    Args:
+        name: a key of :data:`POLICIES`.
+        obs_space: a Box of HWC images (uint8 0..255).
+        action_space: a 1-D Box; the policy's Gaussian lives in [-1, 1] per dimension.
+        cfg: ``params.models``; defaults when omitted.
+
+    Raises:
+        ValueError: unknown name, or an observation size the network cannot take (naming the size).
+    """
+    from avlib.models.layers import image_shape
+    from avlib.models.policy import ActorCritic
+
+    if name not in POLICIES:
+        raise ValueError(f"unknown model {name!r}; choose one of {', '.join(POLICIES)}")
+    shape = getattr(action_space, "shape", None)
+    if shape is None or len(shape) != 1:
+        raise ValueError(f"{name}: needs a 1-D Box action space, got {action_space}")
+    cfg = cfg or ModelsConfig()
+    encoder, hidden, act = POLICIES[name](*image_shape(obs_space, name), cfg)
+    return ActorCritic(encoder, int(shape[0]), hidden, cfg.init_sigma, cfg.min_sigma, act=act)

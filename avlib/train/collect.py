@@ -1,0 +1,114 @@
+"""Lines 4-16 of Algorithm 1: collect one training episode, updating the policy as the algorithm asks."""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from avlib.algos.base import Algorithm, TrainingDiverged
+from avlib.algos.buffer import RolloutBuffer
+from avlib.models.policy import log_prob_entropy
+from avlib.seeding import train_seeds
+from avlib.train.envs import ActionScaler
+
+
+@dataclass
+class EpisodeStats:
+    """What one protocol training episode reports."""
+
+    returns: list[float] = field(default_factory=list)
+    """Returns of every worker episode that finished."""
+    steps: int = 0
+    """Environment steps over all workers."""
+    updates: int = 0
+    collect_s: float = 0.0
+    update_s: float = 0.0
+    diagnostics: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
+
+
+class Collector:
+    """Steps the training workers with batched inference and calls the algorithm's update.
+
+    A protocol episode lasts until every worker has finished one episode; a worker that finishes early is
+    reset (same step) and keeps collecting, and the episodes still running at the end are cut and treated as
+    truncated (bootstrapped). The policy acts in eval mode and learns in train mode, which matters only for
+    ResNet50's BatchNorm (running statistics while acting, batch statistics in the update). Every episode starts from ``reset(seed=...)`` with seeds from
+    :func:`avlib.seeding.train_seeds`, so a checkpoint at an episode boundary needs no simulator state.
+    """
+
+    def __init__(self, envs: object, algo: Algorithm, seed: int, device: torch.device) -> None:
+        self.envs, self.algo, self.seed, self.device = envs, algo, seed, device
+        self.scaler = ActionScaler(envs.single_action_space)
+        self.buffer = RolloutBuffer()
+
+    def run_episode(self, episode: int) -> EpisodeStats:
+        """Collect protocol episode ``episode`` (0-based) and update along the way."""
+        n = self.envs.num_envs
+        stats = EpisodeStats()
+        self.algo.policy.eval()  # BatchNorm (ResNet50) acts with running statistics, also at batch size 1
+        obs, _ = self.envs.reset(seed=train_seeds(self.seed, episode, n))
+        finished_once = np.zeros(n, dtype=bool)
+        ep_return = np.zeros(n)
+        t0 = time.perf_counter()
+        while not finished_once.all():
+            obs, done, rewards = self._step(obs)
+            ep_return += rewards
+            for i in np.flatnonzero(done):
+                stats.returns.append(float(ep_return[i]))
+                ep_return[i] = 0.0
+            finished_once |= done
+            stats.steps += n
+            full = self.algo.n_steps is not None and len(self.buffer) >= self.algo.n_steps
+            if full or finished_once.all():
+                t1 = time.perf_counter()
+                stats.collect_s += t1 - t0
+                for key, value in self._update(obs).items():
+                    stats.diagnostics[key].append(value)
+                stats.updates += 1
+                t0 = time.perf_counter()
+                stats.update_s += t0 - t1
+        stats.collect_s += time.perf_counter() - t0
+        return stats
+
+    def _step(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        policy = self.algo.policy
+        with torch.no_grad():
+            obs_t = torch.from_numpy(obs).to(self.device)
+            mu, sigma, value = policy(obs_t)
+            action = mu + sigma * torch.randn_like(mu)
+            logp, _ = log_prob_entropy(mu, sigma, action)
+        action_np = action.cpu().numpy()
+        if not np.isfinite(action_np).all():
+            raise TrainingDiverged(f"{self.algo.name}: the policy produced a NaN/inf action after {self.algo.updates} "
+                                   f"updates; lower the learning rate (the last good checkpoint is kept)")
+        next_obs, rewards, terminated, truncated, info = self.envs.step(self.scaler(action_np))
+        final_values = np.zeros(len(rewards))
+        cut = truncated & ~terminated
+        if cut.any() and self.algo.uses_critic:
+            # Bootstrap a time-limit cut from the true final state, not from the reset observation.
+            idx = np.flatnonzero(cut)
+            final = np.stack([info["final_obs"][i] for i in idx])
+            final_values[idx] = self._values(final)
+        self.buffer.add(obs_t, action, logp, value.cpu().numpy(), np.asarray(rewards, np.float64), terminated,
+                        truncated, final_values)
+        return next_obs, terminated | truncated, np.asarray(rewards, np.float64)
+
+    def _values(self, obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return self.algo.policy(torch.from_numpy(np.ascontiguousarray(obs)).to(self.device))[2].cpu().numpy()
+
+    def _update(self, obs: np.ndarray) -> dict[str, float]:
+        # Rows that did not end bootstrap from the state the rollout stopped in (a protocol-episode cut too).
+        last = self._values(obs) if self.algo.uses_critic else np.zeros(self.envs.num_envs)
+        advantages, returns = self.algo.targets(self.buffer, last)
+        batch = self.buffer.batch(advantages, returns, self.device)
+        self.buffer.clear()
+        self.algo.policy.train()
+        try:
+            return self.algo.update(batch)
+        finally:
+            self.algo.policy.eval()

@@ -1,0 +1,106 @@
+"""Environments for training: observation settings per model, worker vectors, action scaling.
+
+The trainer is environment-agnostic: it gets a Gymnasium id plus keyword arguments; only
+:func:`env_kwargs` knows which observation each avlib simulator must produce for which network.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import gymnasium
+
+    from avlib.config import Params
+
+
+def env_kwargs(env_id: str, model: str, params: Params, traces: list[str | Path] | None = None) -> dict[str, Any]:
+    """Keyword arguments of ``gymnasium.make(env_id, ...)`` for training ``model`` on it.
+
+    VISTA renders the ViT's 144x144 crop for ``vit`` and the 70x310 ROI for the CNNs; Racecar's camera size
+    comes from ``params.envs.racecar.image_size``. Other ids (user or test environments) get none.
+
+    Args:
+        env_id: Gymnasium id.
+        model: network name (``cnn``, ``vit``, ``resnet50``).
+        params: the experiment parameters.
+        traces: VISTA trace folders; default the hard trace ``params.traces.hard_trace`` under ``data/traces``.
+    """
+    from avlib import paths
+    from avlib.envs import suite_of
+
+    try:
+        suite = suite_of(env_id)
+    except ValueError:
+        return {}
+    if suite == "vista":
+        folders = traces or [paths.TRACES / params.traces.hard_trace]
+        return {"trace_paths": [str(Path(t)) for t in folders], "obs": "vit" if model == "vit" else "cnn"}
+    return {"image_size": params.envs.racecar.image_size}
+
+
+def max_episode_steps(env_id: str, params: Params) -> int | None:
+    """The time limit ``params.envs`` sets for an avlib environment (``None``: the registration's own)."""
+    from avlib.envs import suite_of
+
+    try:
+        suite = suite_of(env_id)
+    except ValueError:
+        return None
+    return getattr(params.envs, suite).max_episode_steps
+
+
+def env_factory(env_id: str, kwargs: dict[str, Any], max_steps: int | None) -> Callable[[], gymnasium.Env]:
+    """A thunk that makes one environment instance (module-level, so subprocess workers can build it)."""
+    return _Factory(env_id, dict(kwargs), max_steps)
+
+
+class _Factory:
+    def __init__(self, env_id: str, kwargs: dict[str, Any], max_steps: int | None) -> None:
+        self.env_id, self.kwargs, self.max_steps = env_id, kwargs, max_steps
+
+    def __call__(self) -> gymnasium.Env:
+        import gymnasium
+
+        import avlib  # noqa: F401 - registers the avlib ids inside subprocess workers
+
+        extra = {} if self.max_steps is None else {"max_episode_steps": self.max_steps}
+        try:
+            return gymnasium.make(self.env_id, **extra, **self.kwargs)
+        except gymnasium.error.Error as exc:
+            raise ValueError(f"cannot make environment {self.env_id!r} with {self.kwargs}: {exc}") from None
+
+
+def make_vector_env(factory: Callable[[], gymnasium.Env], num_envs: int, mode: str = "sync") -> gymnasium.vector.VectorEnv:
+    """``num_envs`` workers with same-step autoreset (the final observation arrives in ``info``).
+
+    Args:
+        factory: builds one environment.
+        num_envs: workers; one worker always runs in-process.
+        mode: ``async`` (subprocesses, the default for A2C on the real simulators) or ``sync``.
+    """
+    from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv
+
+    if mode not in ("async", "sync"):
+        raise ValueError(f"vector mode {mode!r} is not allowed; choose async or sync")
+    cls = AsyncVectorEnv if mode == "async" and num_envs > 1 else SyncVectorEnv
+    return cls([factory] * num_envs, autoreset_mode=AutoresetMode.SAME_STEP)
+
+
+class ActionScaler:
+    """Maps the policy's [-1, 1] action to the environment's Box bounds (clipped), unbounded dims unchanged."""
+
+    def __init__(self, space: gymnasium.spaces.Box) -> None:
+        low, high = np.asarray(space.low, np.float64), np.asarray(space.high, np.float64)
+        self.bounded = np.isfinite(low) & np.isfinite(high)
+        self.low, self.high = np.where(self.bounded, low, -1.0), np.where(self.bounded, high, 1.0)
+        self.dtype = space.dtype
+
+    def __call__(self, action: np.ndarray) -> np.ndarray:
+        """Environment action for a (batch of) normalized action(s)."""
+        scaled = self.low + (np.clip(action, -1.0, 1.0) + 1.0) * 0.5 * (self.high - self.low)
+        return np.where(self.bounded, scaled, action).astype(self.dtype)

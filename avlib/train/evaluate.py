@@ -1,0 +1,43 @@
+"""Line 17 of Algorithm 1: run the current policy's mean action on a fresh environment instance."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import torch
+
+from avlib.train.envs import ActionScaler
+
+
+def evaluate_episode(factory: Callable[[], Any], policy: torch.nn.Module, seed: int, device: torch.device) -> dict[str, Any]:
+    """One evaluation episode until termination or the time limit.
+
+    The environment is built for this episode and closed after it (the paper's "new instance"), reset with
+    an evaluation seed, and driven by the Gaussian's mean (no exploration noise).
+
+    Returns:
+        ``return``, ``steps``, ``completion`` (0..1 from ``info``, NaN when the env reports none) and
+        ``terminal`` (``info["terminal"]``, else ``time_limit`` for a truncation, else ``done``).
+    """
+    env = factory()
+    policy.eval()
+    try:
+        scaler = ActionScaler(env.action_space)
+        obs, info = env.reset(seed=seed)
+        total, steps = 0.0, 0
+        while True:
+            with torch.no_grad():
+                mu = policy(torch.from_numpy(np.ascontiguousarray(obs)[None]).to(device))[0][0]
+            obs, reward, terminated, truncated, info = env.step(scaler(mu.cpu().numpy()))
+            total += float(reward)
+            steps += 1
+            if terminated or truncated:
+                break
+    finally:
+        env.close()
+    terminal = info.get("terminal") or ("time_limit" if truncated and not terminated else "done")
+    completion = info.get("completion")
+    return {"return": total, "steps": steps, "completion": float("nan") if completion is None else float(completion),
+            "terminal": str(terminal)}

@@ -1,0 +1,73 @@
+"""The run folder's tables and metadata: ``episodes.csv`` and ``run.json``."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import platform
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+from avlib import io as avio
+
+COLUMNS = ("episode", "train_return", "train_steps", "train_episodes", "eval_return", "eval_steps", "eval_completion",
+           "eval_terminal", "env_steps", "updates", "policy_loss", "value_loss", "entropy", "grad_norm", "approx_kl",
+           "clip_frac", "train_s", "eval_s", "wall_s")
+"""``episodes.csv`` columns, one row per protocol episode (1-based ``episode``)."""
+TIME_COLUMNS = ("train_s", "eval_s", "wall_s")
+"""Wall-clock columns: the only ones that differ between two runs of the same seed."""
+
+
+def _cell(value: Any) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return ""
+    if isinstance(value, float):
+        return repr(value)  # shortest exact round-trip, so equal runs give byte-equal files
+    return str(value)
+
+
+def csv_text(rows: list[dict[str, Any]]) -> str:
+    """The CSV text of ``rows`` (missing diagnostics are empty cells)."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(COLUMNS)
+    for row in rows:
+        writer.writerow([_cell(row.get(c)) for c in COLUMNS])
+    return buf.getvalue()
+
+
+def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    """Rewrite ``episodes.csv`` atomically."""
+    avio.write_text(path, csv_text(rows))
+
+
+def environment_info() -> dict[str, Any]:
+    """Package versions, platform and git commit, for ``run.json``."""
+    import gymnasium
+    import numpy
+    import torch
+
+    import avlib
+
+    return {"python": sys.version.split()[0], "platform": platform.platform(), "avlib": avlib.__version__,
+            "torch": torch.__version__, "numpy": numpy.__version__, "gymnasium": gymnasium.__version__,
+            "torch_threads": torch.get_num_threads(), "git_commit": _git_commit()}
+
+
+def _git_commit() -> str | None:
+    from avlib import paths
+
+    try:
+        out = subprocess.run(["git", "-C", str(paths.ROOT), "rev-parse", "HEAD"], capture_output=True, text=True,
+                             timeout=10, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    commit = out.stdout.strip()
+    if out.returncode != 0 or not commit:
+        return None
+    dirty = subprocess.run(["git", "-C", str(paths.ROOT), "status", "--porcelain", "--untracked-files=no"],
+                           capture_output=True, text=True, timeout=10, check=False).stdout.strip()
+    return commit + ("-dirty" if dirty else "")

@@ -1,0 +1,105 @@
+"""A run's full description: everything a run is a pure function of, resolved from ``params.yaml``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from avlib.algos.config import AlgosConfig
+from avlib.models.config import ModelsConfig
+from avlib.schema import to_data
+
+if TYPE_CHECKING:
+    from avlib.config import Params, Protocol
+
+
+@dataclass
+class RunSpec:
+    """One (env, algorithm, model, seed, parameters) run; stored in ``run.json`` and the checkpoint."""
+
+    env_id: str
+    algo: str
+    model: str
+    seed: int
+    episodes: int
+    lr: float
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    max_episode_steps: int | None = None
+    algos: AlgosConfig = field(default_factory=AlgosConfig)
+    models: ModelsConfig = field(default_factory=ModelsConfig)
+    protocol: Protocol | None = None
+    deterministic: bool = True
+
+    def __post_init__(self) -> None:
+        from avlib.algos import ALGORITHMS
+        from avlib.config import Protocol
+        from avlib.models import POLICIES
+
+        if self.algo not in ALGORITHMS:
+            raise ValueError(f"--algo {self.algo!r} is unknown; choose one of {', '.join(ALGORITHMS)}")
+        if self.model not in POLICIES:
+            raise ValueError(f"--model {self.model!r} is unknown; choose one of {', '.join(POLICIES)}")
+        if self.episodes < 1:
+            raise ValueError(f"--episodes {self.episodes} must be at least 1")
+        self.protocol = self.protocol or Protocol()
+        workers = self.algos.a2c.num_envs if self.algo == "a2c" else 1
+        if self.episodes * workers > self.protocol.eval_seed_offset:
+            raise ValueError(f"{self.episodes} episodes x {workers} workers would reuse evaluation seeds; raise "
+                             f"protocol.eval_seed_offset above {self.episodes * workers}")
+
+    def to_data(self) -> dict[str, Any]:
+        """Plain data (JSON/YAML-ready, and loadable with ``torch.load(weights_only=True)``)."""
+        return {"env_id": self.env_id, "algo": self.algo, "model": self.model, "seed": self.seed,
+                "episodes": self.episodes, "lr": self.lr, "env_kwargs": to_data(self.env_kwargs),
+                "max_episode_steps": self.max_episode_steps, "algo_config": to_data(getattr(self.algos, self.algo)),
+                "model_config": to_data(getattr(self.models, self.model)),
+                "policy_head": {"init_sigma": self.models.init_sigma, "min_sigma": self.models.min_sigma},
+                "protocol": to_data(self.protocol), "deterministic": self.deterministic}
+
+
+def experiment_lr(params: Params, env_id: str, algo: str, model: str) -> float:
+    """Learning rate of (algo, model) from ``params.experiments`` (Table 1): the env's suite first, then any suite."""
+    from avlib.config import Experiment
+    from avlib.envs import suite_of
+
+    try:
+        suites = [suite_of(env_id), "vista", "racecar"]
+    except ValueError:
+        suites = ["vista", "racecar"]
+    for suite in suites:
+        for exp in getattr(params.experiments, suite):
+            if (exp.algo, exp.model) == (algo, model):
+                return exp.lr
+    return Experiment(algo, model).lr  # type: ignore[arg-type]
+
+
+def run_spec(params: Params, env_id: str, algo: str, model: str, seed: int, episodes: int | None = None,
+             traces: list[str | Path] | None = None, lr: float | None = None,
+             env_kwargs: dict[str, Any] | None = None) -> RunSpec:
+    """Resolve a run from parameters; explicit arguments override what ``params`` says.
+
+    Args:
+        params: the experiment parameters (``avlib.config.load()``).
+        env_id: Gymnasium id.
+        algo, model: registry names.
+        seed: the run's seed.
+        episodes: training episodes; default the active profile's budget for the env's suite.
+        traces: VISTA trace folders (default the hard trace).
+        lr: learning rate; default from ``params.experiments``.
+        env_kwargs: extra ``gymnasium.make`` arguments, merged over the model's observation settings.
+    """
+    from avlib.envs import suite_of
+    from avlib.train.envs import env_kwargs as model_env_kwargs
+    from avlib.train.envs import max_episode_steps
+
+    if episodes is None:
+        try:
+            episodes = params.budget.episodes(suite_of(env_id))  # type: ignore[arg-type]
+        except ValueError:
+            raise ValueError(f"--episodes is required for the non-avlib environment {env_id!r}") from None
+    kwargs = {**model_env_kwargs(env_id, model, params, traces), **(env_kwargs or {})}
+    return RunSpec(env_id=env_id, algo=algo, model=model, seed=seed, episodes=episodes,
+                   lr=lr if lr is not None else experiment_lr(params, env_id, algo, model), env_kwargs=kwargs,
+                   max_episode_steps=max_episode_steps(env_id, params), algos=params.algos, models=params.models,
+                   protocol=params.protocol)
