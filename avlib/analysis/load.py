@@ -129,9 +129,12 @@ def _check_numeric(df: pd.DataFrame, csv: Path) -> None:
     numeric = [c for c in REQUIRED_COLUMNS if c != "eval_terminal"] + [c for c in OPTIONAL_NUMERIC if c in df.columns]
     for col in numeric:
         values = pd.to_numeric(df[col], errors="coerce")
-        bad = values.isna() & df[col].notna() if col not in FINITE_COLUMNS else ~np.isfinite(values.to_numpy(float))
+        if col in FINITE_COLUMNS:
+            bad = ~np.isfinite(values.to_numpy(float))
+        else:  # diagnostics may be empty (e.g. no value loss for REINFORCE) but never text
+            bad = (values.isna() & df[col].notna()).to_numpy()
         if bad.any():
-            row = int(np.flatnonzero(bad.to_numpy())[0])
+            row = int(np.flatnonzero(bad)[0])
             raise RunsError(f"{csv}: column {col} row {row + 1}: {df[col].iloc[row]!r} is not a finite number; "
                             "fix or remove the row")
         df[col] = values

@@ -1,0 +1,352 @@
+"""Analysis: statistics on constructed curves with known answers, run loading, and the analysis stage."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats as sps
+
+from avlib.analysis import AnalysisConfig, RunsError, analyze, load_runs, stats, trend
+from avlib.analysis.config import from_params
+from avlib.analysis.load import read_run
+from avlib.analysis.paper import build_paper, write_video
+from avlib.analysis.synthetic import write_run, write_synthetic_runs
+
+SMALL = {("vista", "ppo-cnn"): (5e-5, 100.0, 150.0), ("vista", "a2c-cnn"): (5e-5, 40.0, 160.0),
+         ("vista", "reinforce-cnn"): (5e-5, 20.0, 40.0), ("racecar", "a2c-resnet50"): (5e-5, 10.0, 25.0)}
+FAST = AnalysisConfig(bootstrap_reps=300)
+
+
+@pytest.fixture(scope="module")
+def runs_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("runs")
+    write_synthetic_runs(root, episodes=40, seeds=(0, 1, 2), configs=SMALL, seed=1)
+    return root
+
+
+@pytest.fixture(scope="module")
+def analysis(runs_root: Path, tmp_path_factory: pytest.TempPathFactory):
+    out = tmp_path_factory.mktemp("analysis")
+    return analyze(runs_root, out, FAST, figures=False), out
+
+
+# --- statistics ------------------------------------------------------------------------------------------------
+
+def test_pearson_of_a_perfect_line_is_one_and_matches_scipy() -> None:
+    r, p = stats.pearson_trend(3.0 * np.arange(50) + 2.0)
+    assert r == pytest.approx(1.0) and p < 1e-30
+    r, _ = stats.pearson_trend(-np.arange(10.0), np.arange(1, 11))
+    assert r == pytest.approx(-1.0)
+    y = np.random.default_rng(0).normal(size=40)
+    ref = sps.pearsonr(np.arange(40), y)
+    assert stats.pearson_trend(y) == (pytest.approx(ref.statistic), pytest.approx(ref.pvalue))
+
+
+def test_pearson_and_spearman_are_nan_for_a_flat_or_tiny_curve() -> None:
+    assert all(math.isnan(v) for v in stats.pearson_trend(np.zeros(20)))
+    assert all(math.isnan(v) for v in stats.spearman_trend(np.array([1.0, 2.0])))
+    rho, _ = stats.spearman_trend(np.exp(np.arange(10.0)))  # monotone, not linear
+    assert rho == pytest.approx(1.0)
+
+
+def test_iqm_hand_computed() -> None:
+    assert stats.iqm([4, 1, 3, 2]) == 2.5  # drops 1 and 4
+    assert stats.iqm(np.arange(1, 9)) == 4.5  # mean of 3, 4, 5, 6
+    assert stats.iqm([10, 1, 100, 2, 3]) == 5.0  # floor(5/4) = 1 cut each end: mean of 2, 3, 10
+    assert stats.iqm([7.0]) == 7.0
+    x = np.random.default_rng(3).normal(size=37)
+    assert stats.iqm(x) == pytest.approx(sps.trim_mean(x, 0.25))
+    np.testing.assert_allclose(stats.iqm(np.array([[1, 2, 3, 4], [5, 6, 7, 800]]), axis=1), [2.5, 6.5])
+
+
+def test_bootstrap_ci_is_deterministic_for_a_seed_and_contains_the_true_value() -> None:
+    scores = 10.0 + np.linspace(-2.0, 2.0, 41) ** 3  # symmetric about 10: the IQM is exactly 10
+    a = stats.stratified_bootstrap_ci(scores, reps=2000, seed=5)
+    b = stats.stratified_bootstrap_ci(scores, reps=2000, seed=5)
+    c = stats.stratified_bootstrap_ci(scores, reps=2000, seed=6)
+    assert a == b and a != c
+    assert a.value == pytest.approx(10.0) and a.low < 10.0 < a.high
+    wide = stats.stratified_bootstrap_ci(scores, reps=2000, seed=5, confidence=0.99)
+    assert wide.low <= a.low and wide.high >= a.high
+
+
+def test_bootstrap_ci_covers_the_true_iqm_about_95_percent_of_the_time() -> None:
+    rng = np.random.default_rng(11)
+    covered = 0
+    for i in range(100):
+        ci = stats.stratified_bootstrap_ci(rng.normal(10.0, 1.0, 40), reps=1000, seed=i)
+        covered += ci.low < 10.0 < ci.high
+    assert 85 <= covered <= 100, covered
+
+
+def test_bootstrap_is_stratified_by_task() -> None:
+    # Resampling within each task keeps 3 scores of task A and 5 of task B in every resample, so the pooled
+    # mean never moves; an unstratified bootstrap over all 8 scores would spread it.
+    ci = stats.stratified_bootstrap_ci([np.zeros(3), np.ones(5)], statistic=lambda a: a.mean(axis=1), reps=500)
+    assert (ci.value, ci.low, ci.high) == (0.625, 0.625, 0.625)
+    two_d = stats.stratified_bootstrap_ci(np.array([[0.0, 1.0], [0.0, 1.0]]), statistic=lambda a: a.mean(axis=1))
+    assert (two_d.low, two_d.high) == (0.5, 0.5)
+    with pytest.raises(ValueError, match="at least one run"):
+        stats.stratified_bootstrap_ci([np.zeros(3), np.array([])])
+
+
+def test_probability_of_improvement() -> None:
+    dominated = stats.probability_of_improvement(np.array([5.0, 6, 7]), np.array([1.0, 2, 3]), reps=500)
+    assert (dominated.value, dominated.low, dominated.high) == (1.0, 1.0, 1.0)
+    assert stats.probability_of_improvement(np.array([1.0, 2]), np.array([5.0, 6]), reps=200).value == 0.0
+    assert stats.probability_of_improvement(np.array([1.0, 3]), np.array([2.0]), reps=200).value == 0.5
+    assert stats.probability_of_improvement(np.array([2.0, 2]), np.array([2.0, 2]), reps=200).value == 0.5  # ties: half
+    x, y = np.random.default_rng(1).normal(1, 1, 20), np.random.default_rng(2).normal(0, 1, 20)
+    mw = sps.mannwhitneyu(x, y).statistic / (20 * 20)
+    ci = stats.probability_of_improvement(x, y, reps=1000)
+    assert ci.value == pytest.approx(mw) and ci.low < ci.value < ci.high
+    with pytest.raises(ValueError, match="same tasks"):
+        stats.probability_of_improvement([x, x], [y])
+
+
+# --- trend tests -----------------------------------------------------------------------------------------------
+
+def test_mann_kendall_hand_computed() -> None:
+    up = trend.mann_kendall(np.array([1.0, 2.0, 3.0, 4.0]))
+    assert up.s == 6 and up.tau == 1.0 and up.sen_slope == 1.0
+    mixed = trend.mann_kendall(np.array([3.0, 1.0, 2.0]))
+    assert mixed.s == -1  # (3,1) down, (3,2) down, (1,2) up
+    assert trend.sen_slope(2.5 * np.arange(30.0) + 1) == pytest.approx(2.5)
+
+
+def _ar1(n: int, phi: float, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    x = np.zeros(n)
+    for i in range(1, n):
+        x[i] = phi * x[i - 1] + rng.normal()
+    return x
+
+
+def test_trend_tests_separate_white_noise_from_a_trend() -> None:
+    noise = np.random.default_rng(0).normal(size=250)
+    line = 0.02 * np.arange(250) + np.random.default_rng(1).normal(size=250)
+    assert trend.mann_kendall(noise).p > 0.05 and trend.pearson_effective_n(noise)[1] > 0.05
+    assert trend.mann_kendall(line).p < 1e-6 and trend.pearson_effective_n(line)[1] < 1e-6
+
+
+def test_autocorrelation_widens_the_trend_p_value() -> None:
+    # AR(1) noise without trend fools the independent-episode tests; the corrections must be more cautious.
+    walk = _ar1(250, 0.9, seed=0)
+    mk = trend.mann_kendall(walk)
+    r, p_eff, n_eff = trend.pearson_effective_n(walk)
+    assert mk.correction > 2 and mk.p > mk.p_naive and mk.p_naive < 1e-3
+    assert n_eff < 50 and p_eff > stats.pearson_trend(walk)[1]
+    assert r == pytest.approx(stats.pearson_trend(walk)[0])
+    white = trend.mann_kendall(np.random.default_rng(0).normal(size=250))
+    assert white.correction >= 1.0  # floored: chance negative lags never shrink the variance
+
+
+def test_rolling_mean_and_convergence() -> None:
+    np.testing.assert_allclose(trend.rolling_mean(np.array([1.0, 2, 3, 4]), 2), [1, 1.5, 2.5, 3.5])
+    episodes = np.arange(1, 8)
+    y = np.array([0, 0, 200, 200, 50, 200, 200.0])
+    assert trend.convergence_episode(y, episodes, bar=100, window=1) == 6  # the dip at episode 5 resets it
+    assert trend.convergence_episode(y, episodes, bar=100, window=3) == 4  # rolling: 0,0,67,133,150,150,150
+    assert trend.convergence_episode(y[:5], episodes[:5], bar=100, window=1) is None
+    assert trend.convergence_episode(np.full(5, 150.0), episodes[:5], bar=100, window=20) == 1
+
+
+# --- loading ---------------------------------------------------------------------------------------------------
+
+def test_load_runs_builds_one_tidy_table(runs_root: Path) -> None:
+    runs = load_runs(runs_root)
+    df = runs.episodes
+    assert list(df.columns[:7]) == ["suite", "config", "algo", "model", "seed", "env_id", "lr"]
+    assert len(df) == 4 * 3 * 40 and runs.notes == []
+    assert set(df["config"]) == {c for _, c in SMALL} and set(df["seed"]) == {0, 1, 2}
+    assert df.loc[df.config == "a2c-resnet50", "suite"].unique().tolist() == ["racecar"]
+    assert "time_limit" in set(df["eval_terminal"])  # empty terminal cells mean truncation
+
+
+def _one_run(root: Path, name: str = "seed0", n: int = 5, **meta) -> Path:
+    rng = np.random.default_rng(0)
+    kwargs = {"algo": "ppo", "model": "cnn", "seed": 0, "lr": 5e-5, "env_id": "avlib/VistaLane-v0"} | meta
+    return write_run(root / "vista" / "ppo-cnn" / name, np.linspace(0, 100, n), rng, **kwargs)
+
+
+def test_missing_column_names_the_file_and_the_column(tmp_path: Path) -> None:
+    run = _one_run(tmp_path)
+    csv = run / "episodes.csv"
+    pd.read_csv(csv).drop(columns=["eval_completion"]).to_csv(csv, index=False)
+    with pytest.raises(RunsError, match=r"episodes\.csv: missing column\(s\) eval_completion"):
+        load_runs(tmp_path)
+    with pytest.raises(ValueError, match=str(csv)):
+        read_run(run)
+
+
+def test_bad_cells_and_repeated_episodes_are_named(tmp_path: Path) -> None:
+    run = _one_run(tmp_path)
+    csv = run / "episodes.csv"
+    df = pd.read_csv(csv)
+    df["eval_return"] = df["eval_return"].astype(object)
+    df.loc[2, "eval_return"] = "oops"
+    df.to_csv(csv, index=False)
+    with pytest.raises(RunsError, match=r"column eval_return row 3: 'oops' is not a finite number"):
+        read_run(run)
+    df = pd.read_csv(csv)
+    df["eval_return"] = 1.0
+    df.loc[3, "episode"] = df.loc[2, "episode"]
+    df.to_csv(csv, index=False)
+    with pytest.raises(RunsError, match="appears twice"):
+        read_run(run)
+
+
+def test_trial_slots_skipped_markers_and_metadata(tmp_path: Path) -> None:
+    _one_run(tmp_path, "trial0", seed=7, lr=None)
+    skipped = tmp_path / "vista" / "ppo-cnn" / "trial1"
+    skipped.mkdir()
+    (skipped / "skipped.json").write_text("{}")
+    runs = load_runs(tmp_path, lrs={("vista", "ppo-cnn"): 3e-4})
+    assert runs.episodes["seed"].unique().tolist() == [7]  # run.json's seed, not the slot number
+    assert runs.episodes["lr"].unique().tolist() == [3e-4]  # from params where run.json has none
+    with pytest.raises(FileNotFoundError, match="no runs found"):
+        load_runs(tmp_path / "vista")
+    _one_run(tmp_path, "seed3", seed=4)
+    with pytest.raises(RunsError, match="contradicts the folder name"):
+        load_runs(tmp_path)
+
+
+def test_incomplete_runs_are_noted(tmp_path: Path) -> None:
+    run = _one_run(tmp_path, n=6)
+    meta = json.loads((run / "run.json").read_text())
+    (run / "run.json").write_text(json.dumps(meta | {"episodes": 10}))
+    assert "6 of 10 planned episodes" in load_runs(tmp_path).notes[0]
+
+
+# --- the analysis stage ----------------------------------------------------------------------------------------
+
+def test_table1_is_pearson_of_the_trial_mean(analysis) -> None:
+    result, out = analysis
+    table = pd.read_csv(out / "tables" / "table1.csv")
+    assert table["config"].tolist() == ["reinforce-cnn", "a2c-cnn", "ppo-cnn", "a2c-resnet50"]  # paper order
+    runs = result.runs
+    for row in table.itertuples():
+        mean = runs[runs.config == row.config].groupby("episode")["eval_return"].mean()
+        ref = sps.pearsonr(mean.index.to_numpy(), mean.to_numpy())
+        assert row.pearson_r == pytest.approx(ref.statistic, abs=1e-12) and row.p_value == pytest.approx(ref.pvalue)
+        assert row.trials == 3 and row.episodes == 40 and row.lr == 5e-5
+    md = (out / "tables" / "table1.md").read_text()
+    assert md.startswith("| Suite | Algorithm | NN | LR | PC | p-value |") and "| VISTA | PPO | CNN | 5e-5 |" in md
+    tex = (out / "tables" / "table1.tex").read_text()
+    assert r"\begin{tabular}" in tex and r"\toprule" in tex and "REINFORCE & CNN & 5e-5" in tex
+
+
+def test_final_iqm_improvement_and_driving_tables(analysis) -> None:
+    result, _ = analysis
+    final = result.final
+    assert (final["k"] == 20).all() and len(final) == 12
+    iqm = result.iqm.set_index("config")
+    for config, f in final.groupby("config"):
+        assert iqm.loc[config, "iqm"] == pytest.approx(stats.iqm(f["final"].to_numpy()))
+        assert iqm.loc[config, "ci_low"] <= iqm.loc[config, "iqm"] <= iqm.loc[config, "ci_high"]
+    poi = result.tables["improvement"]
+    assert set(poi["suite"]) == {"vista"} and len(poi) == 3  # racecar has a single configuration
+    pair = poi[(poi.x == "reinforce-cnn") & (poi.y == "a2c-cnn")].iloc[0]
+    assert pair.p_improvement == 0.0  # synthetic REINFORCE ends far below A2C
+    driving = result.tables["driving"]
+    shares = driving.filter(like="share_").sum(axis=1)
+    np.testing.assert_allclose(shares, 1.0)
+    runs = result.runs
+    r = runs[runs.config == "ppo-cnn"]
+    expected = r["eval_terminal"].eq("crash").sum() / (r["eval_distance_m"].sum() / 1000)
+    assert driving.set_index("config").loc["ppo-cnn", "collisions_per_km"] == pytest.approx(expected)
+
+
+def test_short_runs_shrink_the_final_window(tmp_path: Path) -> None:
+    write_synthetic_runs(tmp_path / "runs", episodes=6, seeds=(0, 1), configs={("vista", "ppo-cnn"): (5e-5, 0, 10)})
+    result = analyze(tmp_path / "runs", tmp_path / "out", FAST, figures=False)
+    assert result.final["k"].unique().tolist() == [6]
+    conv = result.tables["convergence"].iloc[0]
+    assert pd.isna(conv["episode"]) and "never" in (tmp_path / "out" / "tables" / "convergence.md").read_text()
+
+
+def test_metrics_json_and_plots_csv(analysis) -> None:
+    _, out = analysis
+    metrics = json.loads((out / "metrics.json").read_text(), parse_constant=lambda c: pytest.fail(f"{c} in JSON"))
+    assert set(metrics) == {"vista/reinforce-cnn", "vista/a2c-cnn", "vista/ppo-cnn", "racecar/a2c-resnet50"}
+    entry = metrics["vista/ppo-cnn"]
+    assert {"pearson_r", "pearson_p", "iqm_final", "iqm_ci_low", "iqm_ci_high", "mk_p_hamed_rao", "convergence_episode",
+            "completion_mean", "collisions_per_km"} <= set(entry)
+    assert all(not isinstance(v, dict | list) for v in entry.values())
+    curves = pd.read_csv(out / "curves.csv")
+    assert list(curves.columns[:4]) == ["suite", "config", "episode", "eval_return_mean"]
+    assert len(curves) == 4 * 40 and (curves["n_seeds"] == 3).all()
+    wide = pd.read_csv(out / "tables" / "curves_vista.csv")
+    assert list(wide.columns) == ["episode", "reinforce-cnn", "a2c-cnn", "ppo-cnn"]
+
+
+def test_analysis_outputs_are_deterministic(runs_root: Path, analysis, tmp_path: Path) -> None:
+    _, first = analysis
+    analyze(runs_root, tmp_path, FAST, figures=False)
+    for name in ("tables/table1.csv", "tables/final_iqm.csv", "tables/improvement.csv", "tables/trend.csv",
+                 "metrics.json", "curves.csv"):
+        assert (tmp_path / name).read_bytes() == (first / name).read_bytes(), name
+
+
+def test_settings_from_params_and_flags() -> None:
+    from avlib import config
+
+    params = config.Params()
+    params.protocol.rolling_window = 7
+    cfg, lrs = from_params(params, last_k=5, convergence_bar=None)
+    assert (cfg.rolling_window, cfg.last_k, cfg.convergence_bar) == (7, 5, 100.0)
+    assert lrs[("vista", "ppo-vit")] == 5e-6 and lrs[("racecar", "a2c-resnet50")] == 5e-5
+    with pytest.raises(ValueError, match="last_k"):
+        from_params(None, last_k=0)
+
+
+def test_analyze_command(runs_root: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from avlib.commands import analyze as command
+
+    parser = argparse.ArgumentParser()
+    command.register(parser)
+    args = parser.parse_args([str(runs_root), "--out", str(tmp_path), "--reps", "200", "--no-figures"])
+    assert args.func(args) == 0
+    assert "vista/ppo-cnn: PC" in capsys.readouterr().out and (tmp_path / "tables" / "table1.tex").exists()
+    args = parser.parse_args([str(tmp_path / "nothing"), "--out", str(tmp_path)])
+    with pytest.raises(FileNotFoundError, match="runs folder does not exist"):
+        args.func(args)
+
+
+# --- paper outputs ---------------------------------------------------------------------------------------------
+
+def test_paper_readme_is_generated_from_the_outputs(analysis, tmp_path: Path) -> None:
+    result, out = analysis
+    paper = tmp_path / "paper"
+    write_video([np.zeros((16, 16, 3), np.uint8)] * 2, paper / "videos" / "ppo-cnn.gif")
+    text = build_paper(out, paper).read_text()
+    assert "Table 1" in text and "figures/figure2.png" in text and "videos/ppo-cnn.gif" in text
+    assert "Figure 1 (left)" in text and "ppo-vit, a2c-vit" in text  # not run: listed, not drawn
+    row = result.table1.set_index("config").loc["a2c-cnn"]
+    assert f"PC {row.pearson_r:.3f}" in text
+    iqm = result.iqm.set_index("config").loc["a2c-cnn"]
+    assert f"final IQM {iqm.iqm:.1f} (95% CI {iqm.ci_low:.1f} to {iqm.ci_high:.1f}" in text
+    assert (paper / "tables" / "table1.tex").exists() and (paper / "figures" / "figure3.pdf").exists()
+
+
+def test_write_video_gif_and_mp4(tmp_path: Path) -> None:
+    import imageio.v3 as iio
+
+    frames = [np.full((24, 32, 3), 20 * i, np.uint8) for i in range(6)]
+    gif = write_video(frames, tmp_path / "v.gif", fps=10)
+    back = iio.imread(gif)
+    assert back.shape == (6, 24, 32, 3) and back[3].mean() == pytest.approx(60, abs=2)
+    mp4 = write_video([f / 255.0 for f in frames], tmp_path / "v.mp4")
+    assert mp4.stat().st_size > 0 and not list(tmp_path.glob(".*tmp*"))
+    with pytest.raises(ValueError, match="frame 1 has shape"):
+        write_video([frames[0], np.zeros((5, 5, 3), np.uint8)], tmp_path / "bad.gif")
+    with pytest.raises(ValueError, match="no frames"):
+        write_video([], tmp_path / "empty.gif")
+    with pytest.raises(ValueError, match="suffix"):
+        write_video(frames, tmp_path / "v.avi")
