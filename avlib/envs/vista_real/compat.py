@@ -149,3 +149,28 @@ def available() -> tuple[bool, str]:
     except VistaUnavailableError as exc:
         return False, str(exc)
     return True, ""
+
+
+def render_check() -> str:
+    """Render one tiny pyrender frame offscreen; return the OpenGL renderer's name (e.g. ``llvmpipe``).
+
+    Raises:
+        VistaUnavailableError: no headless OpenGL context could be made (EGL/Mesa system packages missing).
+    """
+    import_vista()
+    import numpy as np
+    import pyrender
+
+    try:
+        renderer = pyrender.OffscreenRenderer(8, 8)
+        from OpenGL.GL import GL_RENDERER, glGetString
+
+        name = glGetString(GL_RENDERER).decode()
+        scene = pyrender.Scene(ambient_light=[1.0, 1.0, 1.0], bg_color=[0, 0, 0])
+        scene.add(pyrender.PerspectiveCamera(yfov=1.0), pose=np.eye(4))
+        renderer.render(scene, flags=pyrender.constants.RenderFlags.FLAT)
+        renderer.delete()
+    except Exception as exc:  # pyrender/PyOpenGL raise many types when EGL is absent
+        raise VistaUnavailableError(f"headless OpenGL (PYOPENGL_PLATFORM={os.environ.get('PYOPENGL_PLATFORM')}) "
+                                    f"failed: {type(exc).__name__}: {exc}; {INSTALL_HINT}") from None
+    return name
