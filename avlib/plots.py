@@ -96,7 +96,8 @@ def plot_learning_curves(curve: pd.DataFrame, spec: FigureSpec, out_dir: str | P
         _draw(ax, c, config, ALGO_COLORS.get(config.split("-")[0], "#7f7f7f"), spread)
         result.plotted.append(config)
     if not result.plotted:
-        ax.text(0.5, 0.5, "no runs for this figure yet", transform=ax.transAxes, ha="center", va="center", color="0.4")
+        ax.set_ylim(0, 1.5 * bar if bar > 0 else 1.0)
+        ax.text(0.5, 0.3, "no runs for this figure yet", transform=ax.transAxes, ha="center", va="center", color="0.4")
     ax.axhline(bar, color="0.35", linestyle="--", linewidth=1.0, label=f"convergence bar ({bar:g})")
     ax.set_xlabel("Episode")
     ax.set_ylabel("Cumulative evaluation reward")

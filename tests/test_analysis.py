@@ -51,6 +51,7 @@ def test_pearson_of_a_perfect_line_is_one_and_matches_scipy() -> None:
 def test_pearson_and_spearman_are_nan_for_a_flat_or_tiny_curve() -> None:
     assert all(math.isnan(v) for v in stats.pearson_trend(np.zeros(20)))
     assert all(math.isnan(v) for v in stats.spearman_trend(np.array([1.0, 2.0])))
+    assert stats.pearson_trend(np.array([3.0, 1.0])) == (pytest.approx(-1.0), pytest.approx(1.0))  # as scipy
     rho, _ = stats.spearman_trend(np.exp(np.arange(10.0)))  # monotone, not linear
     assert rho == pytest.approx(1.0)
 

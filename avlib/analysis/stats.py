@@ -30,12 +30,13 @@ class Interval:
 def pearson_trend(y: np.ndarray, x: np.ndarray | None = None) -> tuple[float, float]:
     """Pearson r between ``x`` (default: 0..n-1, the episode number) and ``y``, with its two-sided p-value.
 
-    Returns ``(nan, nan)`` when the test is undefined (fewer than 3 points or a constant series), instead
-    of scipy's warning, so a flat curve of a run that never learned still yields a table row.
+    Returns ``(nan, nan)`` when scipy's test is undefined (fewer than 2 points or a constant series),
+    instead of its warning, so a flat curve of a run that never learned still yields a table row. Two
+    points give scipy's answer, r = +-1 with p = 1.
     """
     y = np.asarray(y, float)
     x = np.arange(len(y), dtype=float) if x is None else np.asarray(x, float)
-    if len(y) < 3 or np.ptp(y) == 0 or np.ptp(x) == 0:
+    if len(y) < 2 or np.ptp(y) == 0 or np.ptp(x) == 0:
         return math.nan, math.nan
     res = sps.pearsonr(x, y)
     return float(res.statistic), float(res.pvalue)

@@ -121,10 +121,11 @@ def trend_table(curve: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for (suite, config), c in _groups(curve):
         y, x = c["mean"].to_numpy(), c["episode"].to_numpy()
-        r, p_eff, n_eff = trend.pearson_effective_n(y, x)
+        r, p = stats.pearson_trend(y, x)
+        _, p_eff, n_eff = trend.pearson_effective_n(y, x)
         rho, p_rho = stats.spearman_trend(y, x)
         mk = trend.mann_kendall(y)
-        rows.append({"suite": suite, "config": config, "pearson_r": r, "pearson_p": stats.pearson_trend(y, x)[1],
+        rows.append({"suite": suite, "config": config, "pearson_r": r, "pearson_p": p,
                      "pearson_p_neff": p_eff, "n_eff": n_eff, "spearman_rho": rho, "spearman_p": p_rho,
                      "mk_tau": mk.tau, "mk_p": mk.p_naive, "mk_p_hamed_rao": mk.p, "mk_correction": mk.correction,
                      "sen_slope": mk.sen_slope})
