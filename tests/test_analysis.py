@@ -351,3 +351,21 @@ def test_write_video_gif_and_mp4(tmp_path: Path) -> None:
         write_video([], tmp_path / "empty.gif")
     with pytest.raises(ValueError, match="suffix"):
         write_video(frames, tmp_path / "v.avi")
+
+
+def test_reads_the_trainers_own_csv_format(tmp_path: Path) -> None:
+    records = pytest.importorskip("avlib.train.records")
+    rows = [{"episode": i, "train_return": 10.0 * i, "train_steps": 50, "eval_return": 12.0 * i, "eval_steps": 60,
+             "eval_completion": 0.1 * i, "eval_terminal": "out_of_lane" if i % 2 else None, "env_steps": 50 * i,
+             "wall_s": 1.5 * i, "policy_loss": 0.1, "value_loss": None, "entropy": 0.9, "grad_norm": 1.0}
+            for i in range(1, 6)]  # 1-based episodes; REINFORCE leaves value_loss empty
+    run = tmp_path / "vista" / "reinforce-cnn" / "trial0"
+    run.mkdir(parents=True)
+    records.write_csv(run / "episodes.csv", rows)
+    (run / "run.json").write_text(json.dumps({"algo": "reinforce", "model": "cnn", "seed": 3, "lr": 5e-5,
+                                              "env_id": "avlib/VistaLaneObstacle-v0", "episodes": 5}))
+    df = load_runs(tmp_path).episodes
+    assert df["episode"].tolist() == [1, 2, 3, 4, 5] and df["value_loss"].isna().all()
+    assert df["eval_terminal"].tolist() == ["out_of_lane", "time_limit"] * 2 + ["out_of_lane"]
+    result = analyze(tmp_path, tmp_path / "out", FAST, figures=False)
+    assert result.table1["pearson_r"].iloc[0] == pytest.approx(1.0)

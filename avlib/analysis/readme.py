@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from avlib.plots import SPREAD_TEXT
+
 READING_TABLE1 = (
     "PC is Pearson's r between the episode number and the evaluation reward averaged over the trials, as in the "
     "paper. It measures how linear the trend is, not how well the car drives (an early plateau gives r near 0), "
@@ -47,7 +49,7 @@ def render(analysis_dir: Path, manifest: dict, figures: list[dict], videos: list
         f"{settings['last_k']} episodes of each run (fewer when runs are shorter); rolling window "
         f"{settings['rolling_window']} episodes; convergence bar {settings['convergence_bar']:g}; "
         f"{settings['bootstrap_reps']} bootstrap resamples (seed {settings['bootstrap_seed']}), "
-        f"{settings['confidence']:.0%} intervals; figure band: {settings['spread']}.", "",
+        f"{settings['confidence']:.0%} intervals; figure band: {SPREAD_TEXT.get(settings['spread'], settings['spread'])}.", "",
         "## Key numbers", "", *headline, "",
     ]
     lines += _figures(figures, paper_stage)

@@ -144,6 +144,6 @@ def driving_columns(df: pd.DataFrame) -> list[Column]:
     """Columns of the driving table; one share column per terminal cause present."""
     cols: list[Column] = [("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)), ("config", "Configuration", _cfg),
                           ("completion_mean", "Completion", fmt_num), ("completion_final", "Completion (last K)", fmt_num)]
-    cols += [(c, c.removeprefix("share_").replace("_", " "), fmt_num) for c in df.columns if c.startswith("share_")]
+    cols += [(c, c.removeprefix("share_").replace("_", " ") + " share", fmt_num) for c in df.columns if c.startswith("share_")]
     cols += [("collisions_per_km", "Collisions/km", fmt_num)]
     return cols

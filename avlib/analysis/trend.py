@@ -9,9 +9,9 @@ corrections are computed side by side:
   ``rho_k`` is the lag-k autocorrelation of the ranks of the Sen-slope-detrended series, keeping only the
   lags significant at 5% (Anderson's bounds). It is rank-based, so spikes do not dominate it. The factor
   is floored at 1 (the correction only ever widens the null distribution).
-- **Pearson with an effective sample size**: ``n_eff = n (1 - rho_1) / (1 + rho_1)`` from the lag-1
-  autocorrelation of the residuals of the linear fit (positive rho_1 only), and a t-test on ``n_eff - 2``
-  degrees of freedom.
+- **Pearson with an effective sample size** (as Santer et al. 2000 do for trends of autocorrelated series):
+  ``n_eff = n (1 - rho_1) / (1 + rho_1)`` from the lag-1 autocorrelation of the residuals of the linear
+  fit (positive rho_1 only), and a t-test on ``n_eff - 2`` degrees of freedom.
 """
 
 from __future__ import annotations
