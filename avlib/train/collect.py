@@ -36,8 +36,9 @@ class Collector:
     A protocol episode lasts until every worker has finished one episode; a worker that finishes early is
     reset (same step) and keeps collecting, and the episodes still running at the end are cut and treated as
     truncated (bootstrapped). The policy acts in eval mode and learns in train mode, which matters only for
-    ResNet50's BatchNorm (running statistics while acting, batch statistics in the update). Every episode starts from ``reset(seed=...)`` with seeds from
-    :func:`avlib.seeding.train_seeds`, so a checkpoint at an episode boundary needs no simulator state.
+    ResNet50's BatchNorm (running statistics while acting, batch statistics in the update). Every episode
+    starts from ``reset(seed=...)`` with seeds from :func:`avlib.seeding.train_seeds`, so a checkpoint at an
+    episode boundary needs no simulator state.
     """
 
     def __init__(self, envs: object, algo: Algorithm, seed: int, device: torch.device) -> None:

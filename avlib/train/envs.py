@@ -21,37 +21,43 @@ if TYPE_CHECKING:
 def env_kwargs(env_id: str, model: str, params: Params, traces: list[str | Path] | None = None) -> dict[str, Any]:
     """Keyword arguments of ``gymnasium.make(env_id, ...)`` for training ``model`` on it.
 
-    VISTA renders the ViT's 144x144 crop for ``vit`` and the 70x310 ROI for the CNNs; Racecar's camera size
-    comes from ``params.envs.racecar.image_size``. Other ids (user or test environments) get none.
+    VISTA renders the ViT's 144x144 crop for ``vit`` and the 70x310 ROI for the CNNs, and takes the task
+    settings of ``params.envs.vista``; Racecar's camera size comes from ``params.envs.racecar.image_size``.
+    Other ids (user or test environments) get none.
 
     Args:
         env_id: Gymnasium id.
         model: network name (``cnn``, ``vit``, ``resnet50``).
         params: the experiment parameters.
-        traces: VISTA trace folders; default the hard trace ``params.traces.hard_trace`` under ``data/traces``.
+        traces: VISTA trace folders; default the hard trace ``params.traces.hard_trace`` of the recorded traces.
     """
     from avlib import paths
     from avlib.envs import suite_of
+    from avlib.schema import to_data
 
     try:
         suite = suite_of(env_id)
     except ValueError:
         return {}
     if suite == "vista":
-        folders = traces or [paths.TRACES / params.traces.hard_trace]
-        return {"trace_paths": [str(Path(t)) for t in folders], "obs": "vit" if model == "vit" else "cnn"}
+        folders = traces or [paths.SYNTHETIC_TRACES / params.traces.hard_trace]
+        task = {k: v for k, v in to_data(params.envs.vista).items() if k != "id"}
+        task["max_episode_steps"] = max_episode_steps(env_id, params)
+        return {"trace_paths": [str(Path(t)) for t in folders], "obs": "vit" if model == "vit" else "cnn", **task}
     return {"image_size": params.envs.racecar.image_size}
 
 
 def max_episode_steps(env_id: str, params: Params) -> int | None:
-    """The time limit ``params.envs`` sets for an avlib environment (``None``: the registration's own)."""
+    """The time limit of an avlib environment: ``params.envs`` capped by the profile (``None`` for other ids)."""
     from avlib.envs import suite_of
 
     try:
         suite = suite_of(env_id)
     except ValueError:
         return None
-    return getattr(params.envs, suite).max_episode_steps
+    limit = getattr(params.envs, suite).max_episode_steps
+    cap = params.budget.max_episode_steps
+    return limit if cap is None else min(limit, cap)
 
 
 def env_factory(env_id: str, kwargs: dict[str, Any], max_steps: int | None) -> Callable[[], gymnasium.Env]:

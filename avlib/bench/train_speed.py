@@ -1,0 +1,243 @@
+"""``avlib bench train``: environment steps/s of training and peak memory, optionally against SB3.
+
+``--impl avlib`` times avlib's collector and update (the protocol's evaluation episodes excluded, as SB3's
+``learn`` has none); ``--impl sb3`` runs Stable-Baselines3's PPO/A2C with the same encoder as its features
+extractor, the same heads' width, the same hyperparameters and the same environment. ``--impl both`` runs
+each in its own subprocess (so each peak RSS is its own), alternating ``--repeat`` times, and reports the
+median. Results are upserted into ``bench/train_speed.csv`` and ``bench/train_speed.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+FIELDS = ("env", "obs", "algo", "model", "impl", "steps", "seconds", "steps_per_s", "updates", "peak_rss_mb", "threads",
+          "device", "repeats")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``avlib bench train``."""
+    parser.add_argument("--env", required=True, help="Gymnasium id")
+    parser.add_argument("--algo", required=True, help="reinforce, a2c or ppo")
+    parser.add_argument("--model", required=True, help="cnn, vit or resnet50")
+    parser.add_argument("--steps", type=int, default=2048, help="environment steps to train for")
+    parser.add_argument("--impl", default="avlib", choices=("avlib", "sb3", "both"), help="implementation(s) to time")
+    parser.add_argument("--repeat", type=int, default=1, help="alternating repetitions with --impl both (median)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--params", default=None, metavar="FILE", help="params file (default: params.yaml)")
+    parser.add_argument("--trace", action="append", default=None, metavar="DIR", help="VISTA trace folder (repeatable)")
+    parser.add_argument("--env-kwargs", default=None, metavar="JSON", help="extra gymnasium.make arguments (JSON)")
+    parser.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"))
+    parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
+    parser.add_argument("--out", default=None, metavar="DIR", help="results folder (default: bench/)")
+    parser.add_argument("--result-json", default=None, help=argparse.SUPPRESS)  # one measurement, for --impl both
+
+
+def run(args: argparse.Namespace) -> int:
+    """Measure, print, and record the results."""
+    if args.impl == "both":
+        results = _side_by_side(args)
+    else:
+        results = [_measure(args, args.impl)]
+        if args.result_json:
+            Path(args.result_json).write_text(json.dumps(results[0]))
+            return 0
+    for r in results:
+        print(f"{r['impl']:>5} {r['algo']}-{r['model']} on {r['env']} ({r['obs']}): {r['steps_per_s']:.1f} steps/s, "
+              f"{r['steps']} steps in {r['seconds']:.1f} s, {r['updates']} updates, peak RSS {r['peak_rss_mb']:.0f} MB")
+    if len(results) == 2:
+        print(f"avlib / sb3 = {results[0]['steps_per_s'] / results[1]['steps_per_s']:.2f}x")
+    _record(results, Path(args.out) if args.out else None)
+    return 0
+
+
+def _side_by_side(args: argparse.Namespace) -> list[dict[str, Any]]:
+    runs: dict[str, list[dict[str, Any]]] = {"avlib": [], "sb3": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(max(1, args.repeat)):
+            for impl in ("avlib", "sb3") if k % 2 == 0 else ("sb3", "avlib"):
+                out = Path(tmp) / f"{impl}{k}.json"
+                cmd = [sys.executable, "-m", "avlib", "bench", "train", *_forward(args), "--impl", impl,
+                       "--result-json", str(out)]
+                subprocess.run(cmd, check=True)
+                runs[impl].append(json.loads(out.read_text()))
+    merged = []
+    for rs in runs.values():
+        best = dict(rs[0])
+        best["steps_per_s"] = statistics.median(r["steps_per_s"] for r in rs)
+        best["seconds"] = statistics.median(r["seconds"] for r in rs)
+        best["peak_rss_mb"] = max(r["peak_rss_mb"] for r in rs)
+        best["repeats"] = len(rs)
+        merged.append(best)
+    return merged
+
+
+def _forward(args: argparse.Namespace) -> list[str]:
+    out = ["--env", args.env, "--algo", args.algo, "--model", args.model, "--steps", str(args.steps), "--seed",
+           str(args.seed), "--device", args.device]
+    for flag, value in (("--params", args.params), ("--env-kwargs", args.env_kwargs), ("--threads", args.threads)):
+        if value is not None:
+            out += [flag, str(value)]
+    for trace in args.trace or []:
+        out += ["--trace", trace]
+    return out
+
+
+def _spec(args: argparse.Namespace):
+    from avlib import config
+    from avlib.commands.train import parse_env_kwargs
+    from avlib.train import run_spec
+
+    params = config.load(args.params) if args.params or _has_params() else config.Params()
+    return run_spec(params, args.env, args.algo, args.model, args.seed, episodes=1, traces=args.trace,
+                    env_kwargs=parse_env_kwargs(args.env_kwargs))
+
+
+def _has_params() -> bool:
+    from avlib import paths
+
+    return paths.PARAMS.exists()
+
+
+def _measure(args: argparse.Namespace, impl: str) -> dict[str, Any]:
+    import resource
+
+    import torch
+
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
+    spec = _spec(args)
+    steps, seconds, updates, obs_shape, device = (_time_avlib if impl == "avlib" else _time_sb3)(spec, args)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
+    return {"env": args.env, "obs": "x".join(map(str, obs_shape)), "algo": args.algo, "model": args.model, "impl": impl,
+            "steps": steps, "seconds": seconds, "steps_per_s": steps / seconds, "updates": updates,
+            "peak_rss_mb": peak, "threads": torch.get_num_threads(), "device": device, "repeats": 1}
+
+
+def _time_avlib(spec, args: argparse.Namespace) -> tuple[int, float, int, tuple, str]:
+    from avlib import seeding
+    from avlib.algos import create_algorithm
+    from avlib.models import create_policy
+    from avlib.train.collect import Collector
+    from avlib.train.envs import env_factory, make_vector_env
+    from avlib.train.loop import resolve_device
+
+    device = resolve_device(args.device)
+    seeding.seed_everything(spec.seed, spec.deterministic)
+    factory = env_factory(spec.env_id, spec.env_kwargs, spec.max_episode_steps)
+    mode = spec.algos.a2c.vector if spec.algo == "a2c" else "sync"
+    probe = factory()
+    obs_space, act_space = probe.observation_space, probe.action_space
+    probe.close()
+    algo = create_algorithm(spec.algo, create_policy(spec.model, obs_space, act_space, spec.models).to(device),
+                            spec.algos, spec.lr)
+    envs = make_vector_env(factory, algo.num_envs, mode)
+    collector = Collector(envs, algo, spec.seed, device)
+    steps, seconds, episode = 0, 0.0, 0
+    try:
+        while steps < args.steps:
+            stats = collector.run_episode(episode)
+            steps += stats.steps
+            seconds += stats.collect_s + stats.update_s
+            episode += 1
+    finally:
+        envs.close()
+    return steps, seconds, algo.updates, obs_space.shape, str(device)
+
+
+def _time_sb3(spec, args: argparse.Namespace) -> tuple[int, float, int, tuple, str]:
+    import math
+    import time
+
+    import gymnasium
+    import torch
+    from stable_baselines3 import A2C, PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    from avlib.models import create_policy
+    from avlib.train.envs import env_factory
+
+    if spec.algo not in ("ppo", "a2c"):
+        raise ValueError(f"--impl sb3 supports ppo and a2c, not {spec.algo!r}")
+    factory = env_factory(spec.env_id, spec.env_kwargs, spec.max_episode_steps)
+    probe = factory()
+    hwc, act_space = probe.observation_space, probe.action_space
+    probe.close()
+    reference = create_policy(spec.model, hwc, act_space, spec.models)
+
+    class AvlibEncoder(BaseFeaturesExtractor):
+        """avlib's encoder as SB3's features extractor; SB3 hands it CHW images, the encoder reads HWC."""
+
+        def __init__(self, observation_space: gymnasium.spaces.Box) -> None:
+            encoder = create_policy(spec.model, hwc, act_space, spec.models).encoder
+            super().__init__(observation_space, encoder.features_dim)
+            self.encoder = encoder
+
+        def forward(self, obs: torch.Tensor) -> torch.Tensor:
+            return self.encoder(obs.permute(0, 2, 3, 1))
+
+    def make_env() -> gymnasium.Env:
+        # The same [-1, 1] action scale as avlib's policy.
+        return gymnasium.wrappers.RescaleAction(factory(), -1.0, 1.0)
+
+    cfg = getattr(spec.algos, spec.algo)
+    n_envs = cfg.num_envs if spec.algo == "a2c" else 1
+    vec_cls = SubprocVecEnv if spec.algo == "a2c" and cfg.vector == "async" and n_envs > 1 else DummyVecEnv
+    env = make_vec_env(make_env, n_envs=n_envs, seed=spec.seed, vec_env_cls=vec_cls)
+    head = reference.actor[0].out_features
+    policy_kwargs = {"features_extractor_class": AvlibEncoder, "net_arch": {"pi": [head], "vf": [head]},
+                     "activation_fn": type(reference.actor[1]), "normalize_images": False,
+                     "log_std_init": math.log(spec.models.init_sigma), "optimizer_class": torch.optim.Adam}
+    common = {"learning_rate": spec.lr, "n_steps": cfg.n_steps, "gamma": cfg.gamma, "gae_lambda": cfg.gae_lambda,
+              "ent_coef": cfg.ent_coef, "vf_coef": cfg.vf_coef, "max_grad_norm": cfg.max_grad_norm, "seed": spec.seed,
+              "device": args.device if args.device != "auto" else "auto", "policy_kwargs": policy_kwargs, "verbose": 0}
+    if spec.algo == "ppo":
+        model = PPO("MlpPolicy", env, batch_size=cfg.minibatch_size, n_epochs=cfg.epochs, clip_range=cfg.clip,
+                    normalize_advantage=cfg.normalize_advantage, **common)
+    else:
+        model = A2C("MlpPolicy", env, use_rms_prop=False, normalize_advantage=False, **common)
+    start = time.perf_counter()
+    model.learn(total_timesteps=args.steps)
+    seconds = time.perf_counter() - start
+    updates = int(model.logger.name_to_value.get("train/n_updates", 0)) or model._n_updates
+    env.close()
+    return int(model.num_timesteps), seconds, updates, hwc.shape, str(model.device)
+
+
+def _record(results: list[dict[str, Any]], out_dir: Path | None) -> None:
+    import csv
+
+    from avlib import io as avio
+    from avlib import paths
+
+    out = out_dir or paths.BENCH
+    path = out / "train_speed.csv"
+    rows: list[dict[str, Any]] = []
+    if path.exists():
+        with open(path, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    key = ("env", "obs", "algo", "model", "impl", "device")
+    fresh = {tuple(str(r[k]) for k in key): r for r in results}
+    rows = [r for r in rows if tuple(str(r[k]) for k in key) not in fresh] + results
+    rows.sort(key=lambda r: tuple(str(r[k]) for k in key))
+    with avio.atomic_open(path, "w") as fh:
+        writer = csv.DictWriter(fh, fieldnames=FIELDS, extrasaction="ignore", lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+    lines = ["# Training throughput", "", "Written by `avlib bench train` (evaluation episodes excluded).", "",
+             "| env | obs | algo | model | impl | device | threads | steps | steps/s | updates | peak RSS MB |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['env']} | {r['obs']} | {r['algo']} | {r['model']} | {r['impl']} | {r['device']} | "
+                     f"{r['threads']} | {r['steps']} | {float(r['steps_per_s']):.1f} | {r['updates']} | "
+                     f"{float(r['peak_rss_mb']):.0f} |")
+    avio.write_text(out / "train_speed.md", "\n".join(lines) + "\n")

@@ -1,0 +1,130 @@
+"""The protocol on the tiny image env: every (algo, model) pair trains, runs are deterministic, NaN stops a run."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+import torch
+from image_env import ENV_ID
+
+from avlib import config
+from avlib.algos.base import TrainingDiverged
+from avlib.train import Trainer, run_spec, train
+from avlib.train import checkpoint as ckpt
+from avlib.train.records import COLUMNS, TIME_COLUMNS
+
+SIZES = {"cnn": 64, "vit": 32, "resnet50": 32}
+PAIRS = [("reinforce", "cnn"), ("a2c", "cnn"), ("ppo", "cnn"), ("a2c", "vit"), ("ppo", "vit"), ("a2c", "resnet50")]
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    # The test machine's cores are shared; one thread is faster and leaves the others alone.
+    old = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(old)
+
+
+def tiny_params() -> config.Params:
+    """Small networks and short rollouts, so each pair trains in a second or two."""
+    params = config.Params()
+    vit = params.models.vit
+    vit.patch_size, vit.embed_dim, vit.depth, vit.num_heads, vit.head_hidden = 8, 32, 1, 2, 64
+    params.models.cnn.head_hidden = 32
+    params.models.resnet50.head_hidden = 32
+    params.algos.a2c.vector, params.algos.a2c.n_steps = "sync", 5
+    params.algos.ppo.n_steps, params.algos.ppo.epochs, params.algos.ppo.minibatch_size = 8, 2, 4
+    params.protocol.checkpoint_every = 1
+    return params
+
+
+def spec_for(algo: str, model: str, seed: int = 0, episodes: int = 2, params: config.Params | None = None, **env):
+    kwargs = {"height": SIZES[model], "width": SIZES[model], "max_steps": 12, **env}
+    return run_spec(params or tiny_params(), ENV_ID, algo, model, seed, episodes=episodes, env_kwargs=kwargs)
+
+
+def read_rows(path: Path, drop_time: bool = True) -> list[dict[str, str]]:
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return [{k: v for k, v in r.items() if not (drop_time and k in TIME_COLUMNS)} for r in rows]
+
+
+@pytest.mark.parametrize(("algo", "model"), PAIRS)
+def test_every_pair_trains_and_writes_a_valid_run(tmp_path: Path, algo: str, model: str) -> None:
+    out = tmp_path / "run"
+    csv_path = train(spec_for(algo, model), out, device="cpu", progress=False)
+    with open(csv_path, newline="") as fh:
+        reader = csv.DictReader(fh)
+        assert tuple(reader.fieldnames or ()) == COLUMNS
+        rows = list(reader)
+    assert [r["episode"] for r in rows] == ["1", "2"]
+    for r in rows:
+        assert float(r["eval_steps"]) >= 1 and 0.0 < float(r["eval_completion"]) <= 1.0
+        assert r["eval_terminal"] in ("out_of_lane", "time_limit")
+        assert int(r["updates"]) >= 1 and float(r["grad_norm"]) > 0
+        assert (r["value_loss"] == "") == (algo == "reinforce")
+        assert (r["clip_frac"] != "") == (algo == "ppo")
+    assert int(rows[1]["env_steps"]) > int(rows[0]["env_steps"])
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "complete" and meta["spec"]["algo"] == algo and meta["device"] == "cpu"
+    assert meta["environment"]["torch"] == torch.__version__
+    state = ckpt.load(out / "checkpoint.pt", torch.device("cpu"))
+    assert state["episode"] == 2 and len(state["rows"]) == 2
+
+
+def test_a2c_runs_three_workers(tmp_path: Path) -> None:
+    train(spec_for("a2c", "cnn", episodes=1), tmp_path / "r", device="cpu", progress=False)
+    row = read_rows(tmp_path / "r" / "episodes.csv")[0]
+    assert int(row["train_episodes"]) >= 3 and int(row["train_steps"]) % 3 == 0
+
+
+@pytest.mark.parametrize(("algo", "model"), [("ppo", "cnn"), ("a2c", "cnn"), ("reinforce", "cnn")])
+def test_same_seed_gives_identical_csv(tmp_path: Path, algo: str, model: str) -> None:
+    runs = [read_rows(train(spec_for(algo, model, seed=s, episodes=3), tmp_path / f"{i}", device="cpu", progress=False))
+            for i, s in enumerate([7, 7, 8])]
+    assert runs[0] == runs[1]
+    assert runs[0] != runs[2]
+
+
+def test_nan_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path: Path) -> None:
+    out = tmp_path / "nan"
+    # max_steps 12 with can_fail off: episode 1 is clean, NaN rewards start at the 15th training step.
+    spec = spec_for("ppo", "cnn", episodes=4, can_fail=False, nan_reward_at=15)
+    with pytest.raises(TrainingDiverged, match="NaN|nan"):
+        train(spec, out, device="cpu", progress=False)
+    state = ckpt.load(out / "checkpoint.pt", torch.device("cpu"))
+    assert state["episode"] == 1
+    assert all(torch.isfinite(v).all() for v in state["policy"].values() if v.is_floating_point())
+    assert len(read_rows(out / "episodes.csv")) == 1
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "diverged" and "nan" in meta["error"].lower()
+
+
+def test_refuses_to_overwrite_and_checks_settings_on_resume(tmp_path: Path) -> None:
+    out = tmp_path / "r"
+    train(spec_for("ppo", "cnn", episodes=1), out, device="cpu", progress=False)
+    with pytest.raises(ValueError, match="already holds a run"):
+        Trainer(spec_for("ppo", "cnn", episodes=1), out, device="cpu")
+    with pytest.raises(ValueError, match="different settings.*seed"):
+        Trainer(spec_for("ppo", "cnn", seed=3, episodes=2), out, device="cpu", resume=True)
+
+
+def test_in_process_resume_extends_a_finished_run_identically(tmp_path: Path) -> None:
+    full = read_rows(train(spec_for("a2c", "cnn", episodes=3), tmp_path / "full", device="cpu", progress=False))
+    train(spec_for("a2c", "cnn", episodes=2), tmp_path / "part", device="cpu", progress=False)
+    resumed = read_rows(train(spec_for("a2c", "cnn", episodes=3), tmp_path / "part", device="cpu", resume=True,
+                              progress=False))
+    assert resumed == full
+
+
+def test_bad_inputs_get_clear_errors() -> None:
+    with pytest.raises(ValueError, match="--algo 'dqn'"):
+        spec_for("dqn", "cnn")
+    with pytest.raises(ValueError, match="cnn: observation 32x32 is too small"):
+        Trainer(spec_for("ppo", "cnn", height=32, width=32), "/nonexistent-never-written", device="cpu")
+    with pytest.raises(ValueError, match="--episodes is required"):
+        run_spec(tiny_params(), ENV_ID, "ppo", "cnn", 0)

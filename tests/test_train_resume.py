@@ -1,0 +1,89 @@
+"""A run killed with SIGKILL and restarted with ``--resume`` ends with the uninterrupted run's CSV."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from avlib import config
+from avlib.train.records import TIME_COLUMNS
+
+TESTS = Path(__file__).resolve().parent
+EPISODES = 12
+# ``avlib train`` through avlib.cli.main (its error handling included), with only this subcommand registered so
+# the test does not depend on the other subcommands' modules.
+ONLY_TRAIN = "import avlib.cli as c; c.COMMANDS = {'train': c.COMMANDS['train']}; raise SystemExit(c.main())"
+
+
+def _params_file(tmp_path: Path) -> Path:
+    params = config.Params()
+    params.models.cnn.head_hidden = 32
+    params.algos.ppo.n_steps, params.algos.ppo.epochs, params.algos.ppo.minibatch_size = 8, 2, 4
+    params.protocol.checkpoint_every = 2
+    path = tmp_path / "params.yaml"
+    path.write_text(config.dump(params))
+    return path
+
+
+def _command(out: Path, params: Path, resume: bool = False) -> list[str]:
+    cmd = [sys.executable, "-c", ONLY_TRAIN, "train", "--env", "image_env:avlib-test/Image-v0", "--algo", "ppo",
+           "--model", "cnn", "--seed", "3", "--episodes", str(EPISODES), "--out", str(out), "--params", str(params),
+           "--device", "cpu", "--threads", "1", "--no-progress", "--env-kwargs", '{"height": 64, "width": 64, "max_steps": 16}']
+    return cmd + (["--resume"] if resume else [])
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")]),
+            "PYTHONHASHSEED": "0"}
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as fh:
+        return [{k: v for k, v in r.items() if k not in TIME_COLUMNS} for r in csv.DictReader(fh)]
+
+
+def _lines(path: Path) -> int:
+    try:
+        return len(path.read_text().splitlines())
+    except FileNotFoundError:
+        return 0
+
+
+def test_sigkill_then_resume_matches_uninterrupted_run(tmp_path: Path) -> None:
+    params = _params_file(tmp_path)
+    full, killed = tmp_path / "full", tmp_path / "killed"
+    subprocess.run(_command(full, params), env=_env(), check=True, capture_output=True, timeout=300)
+
+    proc = subprocess.Popen(_command(killed, params), env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 240
+    # Kill once two checkpoints (4 episodes) are on disk, mid-way through the next ones.
+    while _lines(killed / "episodes.csv") < 5 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    if proc.poll() is not None:
+        pytest.fail(f"the run ended before it could be killed: {proc.stderr.read().decode()[-2000:]}")
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+    partial = _rows(killed / "episodes.csv")
+    assert 4 <= len(partial) < EPISODES
+
+    done = subprocess.run(_command(killed, params, resume=True), env=_env(), capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert _rows(killed / "episodes.csv") == _rows(full / "episodes.csv")
+    assert len(_rows(full / "episodes.csv")) == EPISODES
+
+
+def test_cli_reports_bad_input_in_one_line(tmp_path: Path) -> None:
+    params = _params_file(tmp_path)
+    cmd = _command(tmp_path / "x", params)
+    cmd[cmd.index("--model") + 1] = "mlp"
+    out = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2
+    assert "--model 'mlp' is unknown" in out.stderr and "Traceback" not in out.stderr
