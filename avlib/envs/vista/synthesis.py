@@ -85,15 +85,20 @@ class CameraModel:
 
     Args:
         camera: the calibration at the size views are synthesized at (VISTA's ``config['size']``).
-        source: the calibration of the recorded frames, if they are stored at another size; the resize is then
-            folded into the homographies, so frames are sampled once, at their native resolution.
+        source: the calibration of the recorded frames, if they are stored at another size. The resize VISTA
+            applies to the video (pixel centres aligned, as ``cv2.resize``) is folded into the homographies, so
+            frames are sampled once, at their native resolution.
     """
 
     def __init__(self, camera: CameraParams, source: CameraParams | None = None) -> None:
         self.camera = camera
         self.K = camera.K
         self.K_inv = np.linalg.inv(self.K)
-        self.K_src = (source or camera).K
+        source = source or camera
+        sx, sy = source.width / camera.width, source.height / camera.height
+        resize = np.array([[sx, 0.0, 0.5 * sx - 0.5], [0.0, sy, 0.5 * sy - 0.5], [0.0, 0.0, 1.0]])
+        self.K_src = resize @ self.K
+        """Synthesis-size camera pixels to recorded-frame pixels, after the camera's own projection."""
         self.height_m = camera.height_m
         self.pitch = camera.pitch
         c, s = math.cos(self.pitch), math.sin(self.pitch)
