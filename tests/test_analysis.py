@@ -369,3 +369,10 @@ def test_reads_the_trainers_own_csv_format(tmp_path: Path) -> None:
     assert df["eval_terminal"].tolist() == ["out_of_lane", "time_limit"] * 2 + ["out_of_lane"]
     result = analyze(tmp_path, tmp_path / "out", FAST, figures=False)
     assert result.table1["pearson_r"].iloc[0] == pytest.approx(1.0)
+
+
+def test_terminal_causes_of_several_eval_episodes_are_counted_each() -> None:
+    from avlib.analysis.summary import terminal_causes
+
+    causes = terminal_causes(pd.Series(["crash|out_of_lane", "time_limit", "crash|"]))
+    assert causes.tolist() == ["crash", "out_of_lane", "time_limit", "crash", "time_limit"]

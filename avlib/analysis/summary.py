@@ -147,19 +147,28 @@ def convergence_table(runs: pd.DataFrame, curve: pd.DataFrame, cfg: AnalysisConf
     return out
 
 
+def terminal_causes(terminal: pd.Series) -> pd.Series:
+    """One cause per evaluation episode: the trainer joins the causes of several eval episodes with ``|``."""
+    from avlib.analysis.load import TIME_LIMIT
+
+    causes = terminal.astype(str).str.split("|").explode().str.strip()
+    return causes.replace("", TIME_LIMIT)
+
+
 def driving_table(runs: pd.DataFrame, final: pd.DataFrame) -> pd.DataFrame:
     """Track completion, terminal-cause shares and collisions per km of the evaluation episodes."""
-    causes = sorted(runs["eval_terminal"].unique())
+    all_causes = sorted(terminal_causes(runs["eval_terminal"]).unique())
     rows = []
     for (suite, config), r in _groups(runs):
         k = int(final[(final.suite == suite) & (final.config == config)].k.iloc[0])
         tail = r.groupby("seed", group_keys=False).tail(k)
-        share = r["eval_terminal"].value_counts(normalize=True)
+        causes = terminal_causes(r["eval_terminal"])
+        share = causes.value_counts(normalize=True)
         row = {"suite": suite, "config": config, "completion_mean": float(r.eval_completion.mean()),
-               "completion_final": float(tail.eval_completion.mean()), "eval_episodes": len(r)}
-        row |= {f"share_{c}": float(share.get(c, 0.0)) for c in causes}
+               "completion_final": float(tail.eval_completion.mean()), "eval_episodes": len(causes)}
+        row |= {f"share_{c}": float(share.get(c, 0.0)) for c in all_causes}
         km = r["eval_distance_m"].sum() / 1000.0 if "eval_distance_m" in r and r["eval_distance_m"].notna().any() else np.nan
-        crashes = int(r["eval_terminal"].isin(COLLISION_CAUSES).sum())
+        crashes = int(causes.isin(COLLISION_CAUSES).sum())
         row |= {"km": km, "collisions": crashes, "collisions_per_km": crashes / km if km and km > 0 else np.nan}
         rows.append(row)
     return pd.DataFrame(rows)
