@@ -129,7 +129,7 @@ def _decode_to(video: Path, count: int, size: tuple[int, int], cache: Path) -> N
 
 def write_trace(out_dir: str | Path, frames_rgb_iter: Iterable[np.ndarray], times: np.ndarray, speeds: np.ndarray,
                 yaw_rates: np.ndarray, camera: CameraParams, labels: Sequence[Sequence[str]] | None = None,
-                quality: int = 95) -> Path:
+                quality: int = 95, extra_files: dict[str, str] | None = None) -> Path:
     """Write a trace folder in VISTA's format; the folder appears complete or not at all.
 
     Args:
@@ -140,6 +140,7 @@ def write_trace(out_dir: str | Path, frames_rgb_iter: Iterable[np.ndarray], time
         camera: the calibration written to ``params.xml``.
         labels: optional 6 label fields per frame (time_of_day, weather, road_type, maneuver, direction, tag).
         quality: MJPG quality (0-100).
+        extra_files: more text files to place in the folder (name -> content), e.g. ``avlib_world.json``.
 
     Returns:
         ``out_dir`` as a Path.
@@ -158,6 +159,8 @@ def write_trace(out_dir: str | Path, frames_rgb_iter: Iterable[np.ndarray], time
             raise ValueError(f"write_trace: {n} frames given for {times.size} times")
         _write_tables(tmp, times, speeds, yaw_rates, labels)
         camera.save(tmp / "params.xml")
+        for name, text in (extra_files or {}).items():
+            write_text(tmp / name, text)
         _replace_dir(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
