@@ -80,8 +80,7 @@ stages:
       - avlib/analysis
       - data/runs
     params:
-      - protocol.rolling_window
-      - protocol.convergence_bar
+      - analysis
       - experiments
     outs:
       - data/analysis/tables
@@ -105,10 +104,9 @@ stages:
       - data/runs
       - data/analysis/tables
       - data/analysis/metrics.json
+      - data/analysis/curves.csv
     params:
       - profile
-      - protocol.rolling_window
-      - protocol.convergence_bar
     outs:  # not cached: the paper's figures and tables are committed with the source
       - paper/figures:
           cache: false

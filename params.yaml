@@ -29,8 +29,6 @@ protocol:
   eval_seed_offset: 10000
   trials: [0, 1, 2, 3]               # DVC matrix slots; trial k uses the active profile's k-th seed
   checkpoint_every: 10
-  rolling_window: 20
-  convergence_bar: 100.0
 
 # Trace prep: 2 roads x forward/reverse; the dusk_glare drive is the paper's hard 5:46 PM trace.
 traces:
@@ -105,3 +103,13 @@ experiments:
     - {algo: ppo, model: vit, lr: 5.0e-6}
   racecar:
     - {algo: a2c, model: resnet50, lr: 5.0e-5}
+
+# The analysis stage: Table 1 and the statistics beyond the paper.
+analysis:
+  last_k: 20                          # final performance: mean eval return over the last 20 episodes of a run
+  rolling_window: 20
+  convergence_bar: 100.0              # paper: converged = a cumulative reward of 100 or more, consistently
+  bootstrap_reps: 5000
+  bootstrap_seed: 0
+  confidence: 0.95
+  spread: minmax                      # band around the mean curve: range over trials

@@ -23,7 +23,7 @@ COMMANDS = {
 
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser (every subcommand registered)."""
-    parser = argparse.ArgumentParser(prog="avlib", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="avlib", description="Policy-gradient deep RL benchmarks on driving simulators.")
     parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name, help_text in COMMANDS.items():

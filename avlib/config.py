@@ -21,6 +21,7 @@ import yaml
 
 from avlib import paths
 from avlib.algos.config import AlgosConfig
+from avlib.analysis.config import AnalysisConfig
 from avlib.envs.racecar.config import RacecarEnvConfig
 from avlib.envs.vista.config import TracesConfig, VistaEnvConfig
 from avlib.models.config import ModelsConfig
@@ -115,8 +116,6 @@ class Protocol:
     eval_seed_offset: int = bounded(10_000, 0, 2**30, doc="evaluation seeds are disjoint from training seeds")
     trials: list[int] = bounded([0, 1, 2, 3], 0, 63, doc="trial slots of the DVC matrix; trial k uses the profile's k-th seed")
     checkpoint_every: int = bounded(10, 1, 100000, doc="episodes between checkpoints")
-    rolling_window: int = bounded(20, 1, 10000, doc="window of the rolling mean in the figures")
-    convergence_bar: float = bounded(100.0, None, None, doc="cumulative reward that counts as converged")
 
 
 @dataclass
@@ -133,6 +132,8 @@ class Params:
     models: ModelsConfig = field(default_factory=ModelsConfig)
     algos: AlgosConfig = field(default_factory=AlgosConfig)
     experiments: Experiments = field(default_factory=Experiments)
+    analysis: AnalysisConfig = field(default_factory=AnalysisConfig)
+    """Final-performance window, bootstrap settings and figure band of the analysis stage."""
 
     def __post_init__(self) -> None:
         if self.profile not in self.profiles:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from avlib import paths
 from avlib.io import write_json
@@ -66,10 +66,8 @@ def train_trial(params: Params, suite: str, algo: str, model: str, lr: float, tr
                                           "reason": f"profile {params.profile!r} runs {len(params.budget.seeds)} trials"})
         return None
     experiment = Experiment(algo, model, float(lr))  # type: ignore[arg-type]
-    env_overrides: dict[str, Any] = {}
-    if suite == "vista":
-        env_overrides["trace_paths"] = [str(hard_trace(params))]
-    run_experiment(params, suite, experiment, seed, out, device=device, env_overrides=env_overrides)
+    traces = [hard_trace(params)] if suite == "vista" else None
+    run_experiment(params, suite, experiment, seed, out, device=device, traces=traces)
     return out
 
 
@@ -93,13 +91,65 @@ def plot_run(run_dir: Path | None) -> None:
 # --- analysis / paper -------------------------------------------------------------------------------------------
 
 @dataclass
+class AnalysisView:
+    """The analysis stage's result, as the notebook shows it."""
+
+    table1: pd.DataFrame
+    iqm: pd.DataFrame
+    final: pd.DataFrame
+    notes: list[str]
+
+
+def analyze(params: Params, runs_dir: str | Path, out_dir: str | Path) -> AnalysisView:
+    """Stage ``analysis``: Table 1 and the statistics beyond it, from every run under ``runs_dir``."""
+    from avlib.analysis import analyze as run_analysis
+    from avlib.analysis.config import from_params
+
+    cfg, lrs = from_params(params)
+    result = run_analysis(runs_dir, out_dir, cfg, lrs=lrs, figures=False)  # the paper stage draws the figures
+    return AnalysisView(result.tables["table1"], result.tables["final_iqm"], result.final, result.notes)
+
+
+@dataclass
 class PaperOutputs:
     """What the ``paper`` stage wrote."""
 
+    readme: Path
     figures: list[Path] = field(default_factory=list)
-    tables: list[Path] = field(default_factory=list)
     videos: list[Path] = field(default_factory=list)
-    readme: Path | None = None
+
+
+def record_videos(params: Params, runs_dir: Path, out_dir: Path, size: tuple[int, int] = (200, 320)) -> list[Path]:
+    """One evaluation video per configuration: its first trial's final policy, mean action, a fixed reset seed.
+
+    Frames are rendered by the environment (VISTA: the full synthesized frame with the obstacle; Racecar: the
+    chase camera), downscaled to ``size`` and written as MP4 (small enough to keep with the paper).
+    """
+    import cv2
+
+    from avlib.analysis.paper import write_video
+    from avlib.rollout import rollout
+
+    videos = []
+    for suite in ("vista", "racecar"):
+        for exp in getattr(params.experiments, suite):
+            runs = sorted(p for p in (runs_dir / suite / exp.name).glob("trial*") if (p / "checkpoint.pt").is_file())
+            if not runs:
+                continue
+            episode = rollout(runs[0], seed=params.protocol.eval_seed_offset - 1)
+            frames = [cv2.resize(f, (size[1], size[0]), interpolation=cv2.INTER_AREA) for f in episode.frames]
+            videos.append(write_video(frames, out_dir / f"{suite}-{exp.name}.mp4", fps=15.0))
+    return videos
+
+
+def make_paper(params: Params, runs_dir: str | Path, analysis_dir: str | Path, out_dir: str | Path) -> PaperOutputs:
+    """Stage ``paper``: evaluation videos of each configuration's final policy, then figures, tables and README."""
+    from avlib.analysis.paper import build_paper
+
+    out = Path(out_dir)
+    videos = record_videos(params, Path(runs_dir), out / "videos")
+    readme = build_paper(analysis_dir, out)
+    return PaperOutputs(readme, sorted((out / "figures").glob("*.png")), videos)
 
 
 def show_image(path: str | Path) -> None:

@@ -80,7 +80,9 @@ def test_figures_videos_and_readme_exist(repo: tuple[Path, dict[str, str]]) -> N
         for ext in ("png", "pdf"):
             path = root / "paper/figures" / f"{name}.{ext}"
             assert path.stat().st_size > 1000, path
-    assert list((root / "paper/videos").glob("*.gif")), "an evaluation video per configuration"
+    videos = {p.stem for p in (root / "paper/videos").glob("*.mp4")}
+    assert videos == {"vista-reinforce-cnn", "vista-a2c-cnn", "vista-ppo-cnn", "vista-a2c-vit", "vista-ppo-vit",
+                      "racecar-a2c-resnet50"}, videos
     readme = (root / "paper/README.md").read_text()
     assert "figure2" in readme and "Table 1" in readme
     metrics = json.loads((root / "data/analysis/metrics.json").read_text())

@@ -29,8 +29,7 @@ class AnalysisConfig:
 def from_params(params: object | None = None, **overrides: object) -> tuple[AnalysisConfig, dict[tuple[str, str], float]]:
     """Analysis settings and Table 1 learning rates from :class:`avlib.config.Params`, with overrides.
 
-    ``params.analysis`` (if the params schema has that section) gives the settings, ``params.protocol`` the
-    rolling window and convergence bar, ``params.experiments`` the learning rate per ``(suite, config)``;
+    ``params.analysis`` gives the settings, ``params.experiments`` the learning rate per ``(suite, config)``;
     keyword ``overrides`` that are not ``None`` win over all of them.
 
     Returns:
@@ -44,8 +43,6 @@ def from_params(params: object | None = None, **overrides: object) -> tuple[Anal
     lrs: dict[tuple[str, str], float] = {}
     if params is not None:
         values |= asdict(getattr(params, "analysis", AnalysisConfig()))
-        protocol = params.protocol  # type: ignore[attr-defined]
-        values |= {"rolling_window": protocol.rolling_window, "convergence_bar": protocol.convergence_bar}
         experiments = params.experiments  # type: ignore[attr-defined]
         lrs = {(suite, exp.name): exp.lr for suite in ("vista", "racecar") for exp in getattr(experiments, suite, [])}
     values |= {k: v for k, v in overrides.items() if v is not None}

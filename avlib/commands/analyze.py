@@ -10,7 +10,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("runs", help="runs folder: <suite>/<algo>-<model>/seed<k>/episodes.csv below it (e.g. data/runs)")
     parser.add_argument("--out", required=True, help="output folder for tables, metrics.json, curves.csv and figures/")
     parser.add_argument("--params", default=None,
-                        help="params file: learning rates for runs without one, protocol.rolling_window and convergence_bar")
+                        help="params file: learning rates for runs without one, and the analysis section")
     parser.add_argument("--last-k", type=int, default=None, help="final performance over the last K episodes (default 20)")
     parser.add_argument("--window", type=int, default=None, help="rolling-mean window (default: params or 20)")
     parser.add_argument("--bar", type=float, default=None, help="convergence bar (default: params or 100)")
