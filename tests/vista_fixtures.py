@@ -53,3 +53,17 @@ def frame_cache_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 def tiny_trace(tmp_path: Path, frame_cache_dir: Path) -> Path:
     """A 30-frame 100x160 trace driving straight at 10 m/s."""
     return write_tiny_trace(tmp_path / "tiny")
+
+
+def record_tiny_trace(out: Path, road: int | str = "straight", seconds: float = 1.0, size: tuple[int, int] = TINY,
+                      lighting: str = "noon", reverse: bool = False, seed: int = 0) -> Path:
+    """A real recording through the 3-D world (``avlib_world.json`` included), small enough for tests."""
+    from avlib.envs.vista.recorder import record_trace
+
+    return record_trace(out, road=road, reverse=reverse, lighting=lighting, seconds=seconds, size=size, seed=seed)
+
+
+@pytest.fixture(scope="session")
+def recorded_straight(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One 1 s recording on the straight road at 100x160, shared by the tests of a session (read it, don't edit)."""
+    return record_tiny_trace(tmp_path_factory.mktemp("recorded") / "straight")

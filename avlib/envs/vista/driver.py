@@ -60,7 +60,9 @@ def drive_lane(lane: Centerline, n: int, fps: float, rng: np.random.Generator, s
         kappa = k_lane - (omega**2 * (lat - wander[k]) + 2 * zeta * omega * v * math.sin(e_psi)) / v**2 + jitter[k]
         poses[k], speeds[k], kappas[k] = (x, y, psi), v, kappa
         x, y, psi = _arc(x, y, psi, kappa, v * dt)
-    return Drive(times=t0 + np.arange(n) * dt, speeds=speeds, yaw_rates=speeds * kappas, poses=poses)
+    # Times exactly as the trace's CSV files will hold them (microseconds), so the world file agrees bit for bit.
+    times = np.array([float(f"{t:.6f}") for t in t0 + np.arange(n) * dt])
+    return Drive(times=times, speeds=speeds, yaw_rates=speeds * kappas, poses=poses)
 
 
 def _arc(x: float, y: float, psi: float, kappa: float, ds: float) -> tuple[float, float, float]:
