@@ -1,0 +1,100 @@
+"""``avlib bench fidelity TRACE``: how far from the recorded path synthesized views stay faithful.
+
+Real data has no ground truth for a novel view; a trace recorded by ``avlib traces synth`` does, because
+its 3-D world is stored beside it. For sample frames we move the ego sideways (0 to 1.5 m) and turn it
+(0 to 10 degrees) away from the recorded pose, synthesize the view from the recorded frame exactly as the
+environments do (FIXED_PLANE, observation ROI and full frame) and compare it with the true view rendered
+from the world at that pose. The drop in PSNR is the error model of data-driven simulation: parallax of
+everything off the ground plane, disoccluded (black) borders, and the recording's own compression.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from avlib import paths
+
+COLUMNS = ["sweep", "lateral_m", "yaw_deg", "psnr_roi_db", "psnr_full_db", "black_roi_pct", "frames"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``avlib bench fidelity``."""
+    parser.add_argument("trace", type=Path, help="a trace folder recorded by `avlib traces synth` (with avlib_world.json)")
+    parser.add_argument("--out", type=Path, default=paths.BENCH, help="folder for fidelity_<trace>.csv (default: bench/)")
+    parser.add_argument("--frames", type=int, default=4, help="sample frames spread over the trace (default: 4)")
+    parser.add_argument("--lateral-steps", type=int, default=6, help="lateral offsets from 0 to 1.5 m (default: 6 steps)")
+    parser.add_argument("--yaw-steps", type=int, default=5, help="yaw offsets from 0 to 10 degrees (default: 5 steps)")
+
+
+def psnr(a, b) -> float:
+    """Peak signal-to-noise ratio in dB of two uint8 images of the same shape."""
+    import numpy as np
+
+    mse = float(np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2))
+    return float("inf") if mse == 0.0 else 10.0 * math.log10(255.0 ** 2 / mse)
+
+
+def offsets(lateral_steps: int, yaw_steps: int) -> list[tuple[str, float, float]]:
+    """(sweep, lateral m, yaw degrees): a lateral sweep at yaw 0 and a yaw sweep at lateral 0."""
+    rows = [("lateral", 1.5 * i / lateral_steps, 0.0) for i in range(lateral_steps + 1)]
+    return rows + [("yaw", 0.0, 10.0 * i / yaw_steps) for i in range(1, yaw_steps + 1)]
+
+
+def measure(trace_dir: Path, n_frames: int, sweep: list[tuple[str, float, float]]) -> list[dict]:
+    """Mean PSNR of synthesized against true views per offset, over ``n_frames`` sample frames."""
+    import numpy as np
+
+    from avlib.envs.vista.dynamics import compose
+    from avlib.envs.vista.routes import SIM_SIZE
+    from avlib.envs.vista.synthesis import CameraModel, cnn_region, full_region, synthesize
+    from avlib.envs.vista.trace import Trace
+    from avlib.envs.vista.world import RoadWorld
+
+    trace, world = Trace.load(trace_dir), RoadWorld.load(trace_dir)
+    frames = trace.frames()
+    camera = trace.camera.resized(*SIM_SIZE)
+    model, identity = CameraModel(camera, trace.camera), CameraModel(camera)
+    roi, full = cnn_region(camera), full_region(camera)
+    good = np.flatnonzero(trace.good_frames)
+    picks = good[np.linspace(0, good.size - 1, n_frames + 2).round().astype(int)[1:-1]]
+    rows = []
+    for name, lateral, yaw_deg in sweep:
+        rel = (lateral, 0.0, math.radians(yaw_deg))
+        scores = []
+        for i in picks.tolist():
+            true = world.render_view(np.array(compose(tuple(world.human_poses[i]), *rel)), camera, size=SIM_SIZE)
+            synth_full = synthesize(model, np.asarray(frames[i]), rel, full)
+            synth_roi = synthesize(model, np.asarray(frames[i]), rel, roi)
+            true_roi = synthesize(identity, true, (0.0, 0.0, 0.0), roi)
+            scores.append((psnr(synth_roi, true_roi), psnr(synth_full, true), float((synth_roi.max(2) == 0).mean())))
+        s = np.array(scores)
+        rows.append({"sweep": name, "lateral_m": round(lateral, 3), "yaw_deg": round(yaw_deg, 2),
+                     "psnr_roi_db": round(float(s[:, 0].mean()), 2), "psnr_full_db": round(float(s[:, 1].mean()), 2),
+                     "black_roi_pct": round(100.0 * float(s[:, 2].mean()), 2), "frames": len(picks)})
+    return rows
+
+
+def run(args: argparse.Namespace) -> int:
+    """Measure, print the table and write ``<out>/fidelity_<trace>.csv``; 2 on a trace without a world."""
+    import pandas as pd
+
+    from avlib.io import atomic_open
+
+    if args.frames < 1 or args.lateral_steps < 1 or args.yaw_steps < 1:
+        print("avlib bench fidelity: --frames, --lateral-steps and --yaw-steps must be >= 1")
+        return 2
+    try:
+        rows = measure(args.trace, args.frames, offsets(args.lateral_steps, args.yaw_steps))
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"avlib bench fidelity: {exc}")
+        return 2
+    table = pd.DataFrame(rows, columns=COLUMNS)
+    print(f"FIXED_PLANE fidelity on {args.trace} (synthesized vs true view; ROI = the 70x310 observation)")
+    print(table.to_string(index=False))
+    out = Path(args.out) / f"fidelity_{Path(args.trace).name}.csv"
+    with atomic_open(out, "w") as fh:
+        table.to_csv(fh, index=False)
+    print(f"wrote {out}")
+    return 0
