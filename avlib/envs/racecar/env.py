@@ -51,7 +51,8 @@ class RacecarLaneEnv(gymnasium.Env):
     ## Starting State
     ``reset(options={"mode": "grid"})`` (default ``start``): on the centre line at the track's start, heading along
     it, rolling at the target speed. ``"random"``: a uniform point of the track, +-0.3 w lateral, +-0.2 rad heading.
-    Progress and laps count from the start pose.
+    ``options={"backwards": True}`` turns the car against the driving direction. Progress and laps count from the
+    start pose.
 
     ## Episode Termination
     ``terminated`` with ``info["terminal"]`` = "crash" (any contact with the walls), "off_track" (``|d| > w +
@@ -92,7 +93,8 @@ class RacecarLaneEnv(gymnasium.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
-        mode = (options or {}).get("mode", self.cfg.start)
+        options = options or {}
+        mode = options.get("mode", self.cfg.start)
         if mode not in ("grid", "random"):
             raise ValueError(f"reset option mode={mode!r} is not supported; use 'grid' or 'random'")
         line = self.track
@@ -102,6 +104,8 @@ class RacecarLaneEnv(gymnasium.Env):
             w = float(line.half_width[line.nearest_index(line.pose_at(s0)[0])])
             lateral = float(self.np_random.uniform(-0.3, 0.3)) * w
             dyaw = float(self.np_random.uniform(-0.2, 0.2))
+        if options.get("backwards", False):
+            dyaw += np.pi
         speed = self.cfg.target_speed if self.cfg.control == "steer" else 0.0
         xy = self._world.place_car(s0, lateral, dyaw, speed)
         self._laps = LapCounter(line, xy)
