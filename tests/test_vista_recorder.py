@@ -125,7 +125,7 @@ def test_prepare_traces_records_resumes_and_checks_raw(tmp_path, frame_cache_dir
     params.traces.size = (32, 48)
     params.profiles[params.profile].trace_seconds = 0.3
     out = tmp_path / "traces"
-    paths = prepare_traces(params, out, progress=False)
+    paths = prepare_traces(params, out, progress=False, workers=2)
     assert [p.name for p in paths] == [r.name for r in params.traces.recordings]
     assert all(Trace.load(p).num_frames == 9 for p in paths) and (out / "contact_sheet.png").stat().st_size > 1000
     stamp = (paths[0] / "camera_front.avi").stat().st_mtime_ns

@@ -103,36 +103,67 @@ def _render(world: RoadWorld, camera: CameraParams, name: str, progress: bool) -
         yield world.render_view(pose, camera)
 
 
-def prepare_traces(params, out_dir: str | Path, progress: bool = True) -> list[Path]:
+def prepare_traces(params, out_dir: str | Path, progress: bool = True, workers: int | None = None) -> list[Path]:
     """The trace-prep stage: record every drive of ``params.traces`` and check the real traces in ``out_dir/raw``.
 
     A recording whose folder already holds a valid trace made with the same settings is kept (a killed
-    stage resumes where it stopped). Writes ``out_dir/contact_sheet.png``.
+    stage resumes where it stopped). Recordings run in parallel processes, one per CPU core. Writes
+    ``out_dir/contact_sheet.png``.
 
     Args:
         params: an :class:`avlib.config.Params`.
         out_dir: where the trace folders go (``data/traces``).
+        progress: show progress bars.
+        workers: processes to record with (default: one per core, at most one per recording).
 
     Returns:
         The trace folders, recorded ones first, then valid real ones.
     """
     out = Path(out_dir)
-    size = tuple(params.traces.size)
+    size = tuple(int(v) for v in params.traces.size)
     seconds = float(params.budget.trace_seconds)
-    done = []
+    jobs, folders = [], []
     for rec in params.traces.recordings:
         folder = out / rec.name
-        wanted = {"road": str(rec.road), "reverse": bool(rec.reverse), "lighting": rec.lighting, "seconds": seconds,
-                  "seed": int(rec.seed), "fps": 30.0, "size": list(size)}
+        folders.append(folder)
+        job = (str(folder), str(rec.road), bool(rec.reverse), rec.lighting, seconds, size, int(rec.seed))
+        wanted = {"road": job[1], "reverse": job[2], "lighting": job[3], "seconds": seconds, "seed": job[6],
+                  "fps": 30.0, "size": list(size)}
         if not _up_to_date(folder, wanted):
-            record_trace(folder, rec.road, rec.reverse, rec.lighting, seconds, size, rec.seed, progress=progress)
-        done.append(folder)
+            jobs.append(job)
+    _run_jobs(jobs, progress, workers)
     raw = out / "raw"
     real = [Trace.load(d).path for d in sorted(raw.iterdir()) if d.is_dir()] if raw.is_dir() else []
     from avlib.envs.vista.contact import contact_sheet
 
-    contact_sheet(done + real, out / "contact_sheet.png")
-    return done + real
+    contact_sheet(folders + real, out / "contact_sheet.png")
+    return folders + real
+
+
+def _record_job(job: tuple, progress: bool = False) -> str:
+    folder, road, reverse, lighting, seconds, size, seed = job
+    return str(record_trace(folder, road, reverse, lighting, seconds, size, seed, progress=progress))
+
+
+def _run_jobs(jobs: list[tuple], progress: bool, workers: int | None) -> None:
+    import os
+
+    workers = min(len(jobs), workers or os.cpu_count() or 1)
+    if workers <= 1:
+        for job in jobs:
+            _record_job(job, progress)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from tqdm import tqdm
+
+    # spawn, not fork: each worker builds its own PyBullet client in a clean interpreter.
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(_record_job, job) for job in jobs]
+        for future in tqdm(as_completed(futures), total=len(futures), desc="recording traces", unit="trace",
+                           disable=not progress):
+            future.result()
 
 
 def _up_to_date(folder: Path, wanted: dict) -> bool:

@@ -93,9 +93,10 @@ def video_info(path: Path) -> tuple[int, int, int]:
 
 def _cache_file(video: Path, size: tuple[int, int]) -> Path:
     stat = video.stat()
-    key = f"{video.resolve()}|{stat.st_size}|{stat.st_mtime_ns}|{size[0]}x{size[1]}"
-    digest = hashlib.sha1(key.encode()).hexdigest()[:16]
-    return paths.DATA / "cache" / "frames" / f"{video.parent.name}-{size[0]}x{size[1]}-{digest}.npy"
+    folder = hashlib.sha1(str(video.resolve()).encode()).hexdigest()[:8]
+    key = f"{stat.st_size}|{stat.st_mtime_ns}"
+    digest = hashlib.sha1(key.encode()).hexdigest()[:12]
+    return paths.DATA / "cache" / "frames" / f"{video.parent.name}-{folder}-{size[0]}x{size[1]}-{digest}.npy"
 
 
 def frame_cache(video: Path, count: int, size: tuple[int, int]) -> np.ndarray:
@@ -103,6 +104,12 @@ def frame_cache(video: Path, count: int, size: tuple[int, int]) -> np.ndarray:
     cache = _cache_file(video, size)
     if not cache.exists():
         _decode_to(video, count, size, cache)
+        # A re-recorded trace leaves its old decoded copy behind (gigabytes at 400x640): drop it.
+        stem = cache.name.rsplit("-", 1)[0]
+        for old in cache.parent.glob(f"{stem}-*.npy"):
+            if old != cache:
+                with contextlib.suppress(OSError):
+                    old.unlink()
     return np.load(cache, mmap_mode="r")
 
 
@@ -161,6 +168,7 @@ def write_trace(out_dir: str | Path, frames_rgb_iter: Iterable[np.ndarray], time
         camera.save(tmp / "params.xml")
         for name, text in (extra_files or {}).items():
             write_text(tmp / name, text)
+        _share(tmp)
         _replace_dir(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -205,6 +213,15 @@ def _write_tables(folder: Path, times: np.ndarray, speeds: np.ndarray, yaw_rates
         # No header: VISTA parses every line's first field as a float.
         text = "\n".join(f"{t:.6f}," + ",".join(row) for t, row in zip(times, labels, strict=True))
         write_text(folder / "video_labels.csv", text + "\n")
+
+
+def _share(folder: Path) -> None:
+    """Give the folder and its files the usual permissions (temporary files are created private)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(folder, 0o777 & ~umask)
+    for f in folder.iterdir():
+        os.chmod(f, 0o666 & ~umask)
 
 
 def _replace_dir(tmp: Path, out: Path) -> None:
