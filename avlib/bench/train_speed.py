@@ -18,8 +18,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-FIELDS = ("env", "obs", "algo", "model", "impl", "steps", "seconds", "steps_per_s", "updates", "peak_rss_mb", "threads",
-          "device", "repeats")
+FIELDS = ("env", "obs", "algo", "model", "impl", "schedule", "steps", "seconds", "steps_per_s", "updates", "peak_rss_mb",
+          "threads", "device", "repeats")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, default=2048, help="environment steps to train for")
     parser.add_argument("--impl", default="avlib", choices=("avlib", "sb3", "both"), help="implementation(s) to time")
     parser.add_argument("--repeat", type=int, default=1, help="alternating repetitions with --impl both (median)")
+    parser.add_argument("--schedule", default="steps", choices=("steps", "protocol"),
+                        help="avlib's update schedule: every n_steps through episode ends (steps, as SB3's learn) or "
+                             "also at every episode end (protocol, Algorithm 1)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--params", default=None, metavar="FILE", help="params file (default: params.yaml)")
     parser.add_argument("--trace", action="append", default=None, metavar="DIR", help="VISTA trace folder (repeatable)")
@@ -58,14 +61,18 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+# A child measurement runs this module directly (not through the full CLI), in a fresh interpreter.
+_CHILD = ("import argparse, sys; from avlib.bench import train_speed as m; p = argparse.ArgumentParser(); "
+          "m.add_arguments(p); raise SystemExit(m.run(p.parse_args(sys.argv[1:])))")
+
+
 def _side_by_side(args: argparse.Namespace) -> list[dict[str, Any]]:
     runs: dict[str, list[dict[str, Any]]] = {"avlib": [], "sb3": []}
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(max(1, args.repeat)):
             for impl in ("avlib", "sb3") if k % 2 == 0 else ("sb3", "avlib"):
                 out = Path(tmp) / f"{impl}{k}.json"
-                cmd = [sys.executable, "-m", "avlib", "bench", "train", *_forward(args), "--impl", impl,
-                       "--result-json", str(out)]
+                cmd = [sys.executable, "-c", _CHILD, *_forward(args), "--impl", impl, "--result-json", str(out)]
                 subprocess.run(cmd, check=True)
                 runs[impl].append(json.loads(out.read_text()))
     merged = []
@@ -81,7 +88,7 @@ def _side_by_side(args: argparse.Namespace) -> list[dict[str, Any]]:
 
 def _forward(args: argparse.Namespace) -> list[str]:
     out = ["--env", args.env, "--algo", args.algo, "--model", args.model, "--steps", str(args.steps), "--seed",
-           str(args.seed), "--device", args.device]
+           str(args.seed), "--device", args.device, "--schedule", args.schedule]
     for flag, value in (("--params", args.params), ("--env-kwargs", args.env_kwargs), ("--threads", args.threads)):
         if value is not None:
             out += [flag, str(value)]
@@ -117,6 +124,7 @@ def _measure(args: argparse.Namespace, impl: str) -> dict[str, Any]:
     steps, seconds, updates, obs_shape, device = (_time_avlib if impl == "avlib" else _time_sb3)(spec, args)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
     return {"env": args.env, "obs": "x".join(map(str, obs_shape)), "algo": args.algo, "model": args.model, "impl": impl,
+            "schedule": args.schedule if impl == "avlib" else "steps",
             "steps": steps, "seconds": seconds, "steps_per_s": steps / seconds, "updates": updates,
             "peak_rss_mb": peak, "threads": torch.get_num_threads(), "device": device, "repeats": 1}
 
@@ -141,9 +149,10 @@ def _time_avlib(spec, args: argparse.Namespace) -> tuple[int, float, int, tuple,
     envs = make_vector_env(factory, algo.num_envs, mode)
     collector = Collector(envs, algo, spec.seed, device)
     steps, seconds, episode = 0, 0.0, 0
+    continuous = args.schedule == "steps"
     try:
         while steps < args.steps:
-            stats = collector.run_episode(episode)
+            stats = collector.run_episode(episode, max_steps=args.steps - steps, continuous=continuous)
             steps += stats.steps
             seconds += stats.collect_s + stats.update_s
             episode += 1
@@ -157,6 +166,7 @@ def _time_sb3(spec, args: argparse.Namespace) -> tuple[int, float, int, tuple, s
     import time
 
     import gymnasium
+    import numpy as np
     import torch
     from stable_baselines3 import A2C, PPO
     from stable_baselines3.common.env_util import make_vec_env
@@ -187,7 +197,8 @@ def _time_sb3(spec, args: argparse.Namespace) -> tuple[int, float, int, tuple, s
 
     def make_env() -> gymnasium.Env:
         # The same [-1, 1] action scale as avlib's policy.
-        return gymnasium.wrappers.RescaleAction(factory(), -1.0, 1.0)
+        one = np.ones(act_space.shape, np.float32)
+        return gymnasium.wrappers.RescaleAction(factory(), -one, one)
 
     cfg = getattr(spec.algos, spec.algo)
     n_envs = cfg.num_envs if spec.algo == "a2c" else 1
@@ -225,7 +236,7 @@ def _record(results: list[dict[str, Any]], out_dir: Path | None) -> None:
     if path.exists():
         with open(path, newline="") as fh:
             rows = list(csv.DictReader(fh))
-    key = ("env", "obs", "algo", "model", "impl", "device")
+    key = ("env", "obs", "algo", "model", "impl", "schedule", "device")
     fresh = {tuple(str(r[k]) for k in key): r for r in results}
     rows = [r for r in rows if tuple(str(r[k]) for k in key) not in fresh] + results
     rows.sort(key=lambda r: tuple(str(r[k]) for k in key))
@@ -234,10 +245,11 @@ def _record(results: list[dict[str, Any]], out_dir: Path | None) -> None:
         writer.writeheader()
         writer.writerows(rows)
     lines = ["# Training throughput", "", "Written by `avlib bench train` (evaluation episodes excluded).", "",
-             "| env | obs | algo | model | impl | device | threads | steps | steps/s | updates | peak RSS MB |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| env | obs | algo | model | impl | schedule | device | threads | steps | steps/s | updates | peak RSS MB |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['env']} | {r['obs']} | {r['algo']} | {r['model']} | {r['impl']} | {r['device']} | "
+        lines.append(f"| {r['env']} | {r['obs']} | {r['algo']} | {r['model']} | {r['impl']} | {r.get('schedule', '')} | "
+                     f"{r['device']} | "
                      f"{r['threads']} | {r['steps']} | {float(r['steps_per_s']):.1f} | {r['updates']} | "
                      f"{float(r['peak_rss_mb']):.0f} |")
     avio.write_text(out / "train_speed.md", "\n".join(lines) + "\n")

@@ -46,8 +46,17 @@ class Collector:
         self.scaler = ActionScaler(envs.single_action_space)
         self.buffer = RolloutBuffer()
 
-    def run_episode(self, episode: int) -> EpisodeStats:
-        """Collect protocol episode ``episode`` (0-based) and update along the way."""
+    def run_episode(self, episode: int, max_steps: int | None = None, continuous: bool = False) -> EpisodeStats:
+        """Collect protocol episode ``episode`` (0-based) and update along the way.
+
+        Args:
+            episode: protocol episode index (fixes the workers' reset seeds).
+            max_steps: stop after this many environment steps (benchmarks); the protocol passes none.
+            continuous: keep going through episode ends until ``max_steps``, updating only every ``n_steps``
+                (the schedule of SB3's ``learn``, for like-for-like throughput); the protocol passes False.
+        """
+        if continuous and max_steps is None:
+            raise ValueError("continuous collection needs max_steps")
         n = self.envs.num_envs
         stats = EpisodeStats()
         self.algo.policy.eval()  # BatchNorm (ResNet50) acts with running statistics, also at batch size 1
@@ -55,7 +64,7 @@ class Collector:
         finished_once = np.zeros(n, dtype=bool)
         ep_return = np.zeros(n)
         t0 = time.perf_counter()
-        while not finished_once.all():
+        while True:
             obs, done, rewards = self._step(obs)
             ep_return += rewards
             for i in np.flatnonzero(done):
@@ -63,8 +72,8 @@ class Collector:
                 ep_return[i] = 0.0
             finished_once |= done
             stats.steps += n
-            full = self.algo.n_steps is not None and len(self.buffer) >= self.algo.n_steps
-            if full or finished_once.all():
+            end = (not continuous and finished_once.all()) or (max_steps is not None and stats.steps >= max_steps)
+            if end or (self.algo.n_steps is not None and len(self.buffer) >= self.algo.n_steps):
                 t1 = time.perf_counter()
                 stats.collect_s += t1 - t0
                 for key, value in self._update(obs).items():
@@ -72,7 +81,8 @@ class Collector:
                 stats.updates += 1
                 t0 = time.perf_counter()
                 stats.update_s += t0 - t1
-        stats.collect_s += time.perf_counter() - t0
+            if end:
+                break
         return stats
 
     def _step(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -39,12 +39,13 @@ def env_kwargs(env_id: str, model: str, params: Params, traces: list[str | Path]
         suite = suite_of(env_id)
     except ValueError:
         return {}
+    # Both simulators take their task settings (params.envs.<suite>) as keyword arguments; the id picks the env
+    # and the time limit goes to gymnasium.make's TimeLimit (its own max_episode_steps argument), see max_episode_steps.
+    task = {k: v for k, v in to_data(getattr(params.envs, suite)).items() if k not in ("id", "max_episode_steps")}
     if suite == "vista":
         folders = traces or [paths.SYNTHETIC_TRACES / params.traces.hard_trace]
-        task = {k: v for k, v in to_data(params.envs.vista).items() if k != "id"}
-        task["max_episode_steps"] = max_episode_steps(env_id, params)
         return {"trace_paths": [str(Path(t)) for t in folders], "obs": "vit" if model == "vit" else "cnn", **task}
-    return {"image_size": params.envs.racecar.image_size}
+    return task  # includes image_size, the camera resolution the ResNet50 sees
 
 
 def max_episode_steps(env_id: str, params: Params) -> int | None:
@@ -77,7 +78,7 @@ class _Factory:
         extra = {} if self.max_steps is None else {"max_episode_steps": self.max_steps}
         try:
             return gymnasium.make(self.env_id, **extra, **self.kwargs)
-        except gymnasium.error.Error as exc:
+        except (gymnasium.error.Error, TypeError) as exc:
             raise ValueError(f"cannot make environment {self.env_id!r} with {self.kwargs}: {exc}") from None
 
 

@@ -99,6 +99,8 @@ class Trainer:
         self._write_meta("running")
         if self.episode == 0:
             self._save()
+        else:  # a kill between the checkpoint's and the CSV's rename leaves the CSV behind; the checkpoint rules
+            records.write_csv(self.csv_path, self.rows)
         start = time.perf_counter() - self.elapsed
         bar = tqdm(total=self.spec.episodes, initial=self.episode, disable=not progress, unit="ep",
                    desc=f"{self.spec.algo}-{self.spec.model} seed {self.spec.seed}")
