@@ -10,6 +10,7 @@ colour of the background by ``recoloring_factor`` so the car matches the recordi
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -75,6 +76,22 @@ def car_parts(length: float = 5.0, width: float = 2.0, wheel_base: float = 2.78)
     return parts
 
 
+@functools.lru_cache(maxsize=8)
+def _car_model(length: float, width: float, wheel_base: float) -> tuple:
+    """All parts merged: vertices, faces, faces padded to one length (first vertex repeated, for vectorized
+    bounds), normals, fixed colours, which faces take the paint, and each face's part index."""
+    parts = car_parts(length, width, wheel_base)
+    sizes = np.cumsum([0] + [len(p.vertices) for p in parts])
+    faces = [f + base for p, base in zip(parts, sizes, strict=False) for f in p.faces]
+    longest = max(len(f) for f in faces)
+    padded = np.array([np.pad(f, (0, longest - len(f)), mode="edge") for f in faces])
+    fixed = np.array([np.zeros(3) if p.colour is None else p.colour for p in parts for _ in p.faces], np.float64)
+    painted = np.array([p.colour is None for p in parts for _ in p.faces])
+    group = np.array([g for g, p in enumerate(parts) for _ in p.faces])
+    return (np.concatenate([p.vertices for p in parts]), faces, padded, np.concatenate([p.normals for p in parts]),
+            fixed, painted, group)
+
+
 def footprint(pose: tuple[float, float, float], length: float, width: float) -> np.ndarray:
     """Corners (4, 2) of a car's ground rectangle at ``pose`` (counter-clockwise)."""
     x, y, h = pose
@@ -100,25 +117,15 @@ class ObstacleCar:
         x, y, h = pose
         c, s = math.cos(h), math.sin(h)
         rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        verts, faces, normals, colours, group = [], [], [], [], []
-        for g, part in enumerate(car_parts(length, width, wheel_base)):
-            base = sum(len(v) for v in verts)
-            verts.append(part.vertices)
-            faces += [f + base for f in part.faces]
-            normals.append(part.normals)
-            colours += [paint if part.colour is None else part.colour] * len(part.faces)
-            group += [g] * len(part.faces)
-        self.vertices = np.concatenate(verts) @ rot.T + (x, y, 0.0)
-        self.faces = faces
-        width_max = max(len(f) for f in faces)
-        # Faces padded to one length (repeating their first vertex) make the per-face bounds one vectorized op.
-        self._padded = np.array([np.pad(f, (0, width_max - len(f)), mode="edge") for f in faces])
-        self.normals = np.concatenate(normals) @ rot.T
+        verts, self.faces, self._padded, normals, fixed, painted, self._group = _car_model(length, width, wheel_base)
+        self.vertices = verts @ rot.T + (x, y, 0.0)
+        self.normals = normals @ rot.T
         self.centres = self.vertices[self._padded].mean(1)
-        self.colours = np.array(colours, dtype=np.float64)
+        self.colours = np.where(painted[:, None], np.asarray(paint, np.float64), fixed)
         self.shade = AMBIENT + DIFFUSE * np.clip(self.normals @ LIGHT, 0.0, None)
-        self._group = np.array(group)
         self._wheel_centres = np.array([self.centres[self._group == g].mean(0) for g in range(4)])
+        self._homogeneous = np.concatenate([self.vertices, np.ones((len(self.vertices), 1))], 1)
+        self._normal_dot_centre = np.einsum("ij,ij->i", self.normals, self.centres)
         self.footprint = footprint(pose, length, width)
 
     def _order(self, cam_pos: np.ndarray) -> np.ndarray:
@@ -136,18 +143,20 @@ class ObstacleCar:
         import cv2
 
         cam_pos = np.array([ego[0], ego[1], model.height_m])
-        visible = np.einsum("ij,ij->i", self.normals, self.centres - cam_pos) < 0.0
-        cam = model.world_to_camera(ego, self.vertices)
-        z = cam[:, 2]
+        # A face is seen from its front side: n . (centre - camera) < 0.
+        visible = self._normal_dot_centre < self.normals @ cam_pos
+        uvw = self._homogeneous @ model.world_projection(ego, region).T
+        z = uvw[:, 2]
         if z.max() <= NEAR:
             return False
         all_front = z.min() > NEAR
         if all_front:
-            uv = region.from_full(model.project(cam))
+            uv = uvw[:, :2] / z[:, None]
             face_uv = uv[self._padded]
             inside = ((face_uv.max(1) >= -1.0) & (face_uv.min(1) <= (region.width, region.height))).all(1)
             visible &= inside
         else:
+            cam = model.world_to_camera(ego, self.vertices)
             visible &= (z[self._padded] > NEAR).any(1)
         if not visible.any():
             return False

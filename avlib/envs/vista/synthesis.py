@@ -132,6 +132,24 @@ class CameraModel:
         car = np.stack([c * dx + s * dy, -s * dx + c * dy, points[:, 2] - self.height_m], axis=1)
         return car @ self.P.T
 
+    def world_projection(self, pose: tuple[float, float, float], region: Region | None = None) -> np.ndarray:
+        """3x4 matrix taking homogeneous world points to homogeneous pixels of ``region`` (default: full frame).
+
+        The third output coordinate is the camera depth (z), since the last rows of K and of the region map
+        are (0, 0, 1).
+        """
+        x, y, h = pose
+        c, s = math.cos(h), math.sin(h)
+        car_from_world = np.array([[c, s, 0.0, -c * x - s * y], [-s, c, 0.0, s * x - c * y],
+                                   [0.0, 0.0, 1.0, -self.height_m]])
+        M = self.K @ self.P @ car_from_world
+        if region is None:
+            return M
+        sc = region.scale
+        region_from_full = np.array([[1.0 / sc, 0.0, (0.5 - region.x0) / sc - 0.5],
+                                     [0.0, 1.0 / sc, (0.5 - region.y0) / sc - 0.5], [0.0, 0.0, 1.0]])
+        return region_from_full @ M
+
     def project(self, cam: np.ndarray) -> np.ndarray:
         """Camera-axis points (n, 3) with z > 0 to full-frame pixel coordinates (n, 2)."""
         uvw = cam @ self.K.T
