@@ -20,7 +20,7 @@ profiles:
     vista_episodes: 2
     racecar_episodes: 2
     seeds: [0, 1]
-    trace_seconds: 6.0
+    trace_seconds: 10.0               # the shortest drive that holds the obstacle 50-60 m ahead with room to pass it
     max_episode_steps: 60
 
 # Algorithm 1: one training episode, then one evaluation episode on a fresh environment instance.

@@ -56,7 +56,7 @@ def _default_profiles() -> dict[str, Profile]:
     return {
         "paper": Profile(),
         "quick": Profile(vista_episodes=30, racecar_episodes=30, seeds=[0, 1], trace_seconds=30.0),
-        "smoke": Profile(vista_episodes=2, racecar_episodes=2, seeds=[0, 1], trace_seconds=6.0, max_episode_steps=60),
+        "smoke": Profile(vista_episodes=2, racecar_episodes=2, seeds=[0, 1], trace_seconds=10.0, max_episode_steps=60),
     }
 
 
