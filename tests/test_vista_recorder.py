@@ -67,6 +67,16 @@ def test_lane_markings_land_where_the_camera_geometry_predicts(recorded_straight
         near = cols[np.abs(cols - u) < 4]
         assert near.size and abs(near.mean() - u) <= 1.0, f"row {v}: line at {near.mean() if near.size else None}, " \
                                                             f"predicted {u:.2f} (fwd {fwd:.1f} m)"
+    # Dashes of the centre line, seen from straight above it: painted where s mod 18 is in [0, 3) or [9, 12).
+    x0 = 100.0
+    img = world.render_view(np.array([x0, 0.0, 0.0]), cam).astype(int)
+    rows = np.arange(int(cam.cy) + 10, cam.height)
+    s = x0 + cam.height_m / np.tan(np.arctan((rows - cam.cy) / cam.fy) + cam.pitch)
+    painted = img[rows, int(round(cam.cx))].min(-1) > 170
+    phase = s % 18.0
+    clear = (np.minimum(np.abs(phase - 3.0), np.abs(phase - 9.0)) > 0.3) & (np.abs(phase - 12.0) > 0.3) & (phase > 0.3)
+    expected = (phase < 3.0) | ((phase >= 9.0) & (phase < 12.0))
+    assert clear.sum() > 20 and np.array_equal(painted[clear], expected[clear])
     world.close()
 
 

@@ -22,14 +22,15 @@ ROAD_TEX_PERIOD = 18.0
 """m of road per repeat of the road texture (two 3 m dashes)."""
 
 
-def _noise(rng: np.random.Generator, shape: tuple[int, int], blur: int, amp: float) -> np.ndarray:
-    import cv2
-
-    n = rng.normal(0.0, 1.0, shape).astype(np.float32)
-    if blur > 1:
-        n = cv2.GaussianBlur(n, (0, 0), blur)
-        n /= max(float(n.std()), 1e-6)
-    return n * amp
+def _noise(rng: np.random.Generator, shape: tuple[int, int], blur: float, amp: float) -> np.ndarray:
+    """Periodic Gaussian-filtered noise (unit std times ``amp``): textures tile without seams."""
+    white = rng.normal(0.0, 1.0, shape)
+    if blur > 0:
+        fy, fx = np.fft.fftfreq(shape[0])[:, None], np.fft.rfftfreq(shape[1])[None, :]
+        kernel = np.exp(-2.0 * (np.pi * blur) ** 2 * (fx**2 + fy**2))
+        white = np.fft.irfft2(np.fft.rfft2(white) * kernel, s=shape)
+        white /= max(float(white.std()), 1e-9)
+    return (white * amp).astype(np.float32)
 
 
 def road_texture(seed: int = 7) -> np.ndarray:
@@ -55,8 +56,10 @@ def road_texture(seed: int = 7) -> np.ndarray:
     c = int(round(half * px_m))
     for start in (0.0, 9.0):  # dashed centre line: 3 m on, 6 m off
         r0, r1 = int(start * rows_m), int((start + 3.0) * rows_m)
-        cv2.rectangle(img, (c - int(0.075 * px_m), r0), (c + int(0.075 * px_m), r1), white, -1)
-    return np.clip(img, 0, 255).astype(np.uint8)
+        cv2.rectangle(img, (c - int(0.075 * px_m), r0), (c + int(0.075 * px_m), r1 - 1), white, -1)
+    # TinyRenderer maps texture v = 0 to the last image row: flip, so row 0 is arc length 0 (dashes at s mod 18 in
+    # [0, 3) and [9, 12), as world.markings() documents).
+    return np.ascontiguousarray(np.clip(img, 0, 255).astype(np.uint8)[::-1])
 
 
 def grass_texture(seed: int = 11) -> np.ndarray:
