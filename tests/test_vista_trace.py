@@ -79,7 +79,8 @@ def _write_vista_style(folder: Path, n: int = 60) -> np.ndarray:
     with open(folder / "camera_front.csv", "w") as f:
         f.write("#frame_num,ros_time\n" + "".join(f"{i},{t[i]:.6f}\n" for i in range(n)))
     with open(folder / "speed.csv", "w") as f:
-        f.write("# time,speed\n" + "".join(f"{t[i]:.6f},{speed[i]}\n" for i in range(n)))
+        # Row 20 logged twice, as real logs sometimes do: the repeat is dropped.
+        f.write("# time,speed\n" + "".join(f"{t[i]:.6f},{speed[i]}\n" * (2 if i == 20 else 1) for i in range(n)))
     with open(folder / "imu.csv", "w") as f:
         f.write("#time,ax,ay,az,rx,ry,rz,qx,qy,qz,qw\n")
         f.write("".join(f"{t[i]:.6f},0,0,9.8,0,0,{0.9 if i == 30 else 0.18},0,0,0,1\n" for i in range(n)))
@@ -127,6 +128,7 @@ def test_independent_vista_trace_loads_with_vista_rules(tmp_path, frame_cache_di
     (lambda p: _edit(p / "params.xml", "</rig>", ""), "params.xml: not readable XML"),
     (lambda p: _edit(p / "params.xml", 'value="45,44,67,121"', 'value="45,44,167,121"'), "roi (45, 44, 167, 121) is not in"),
     (lambda p: shutil.rmtree(p), "not a trace folder"),
+    (lambda p: _swap_rows(p / "speed.csv", 3, 4), "speed.csv data row 4: time goes backwards"),
 ])
 def test_broken_trace_gives_one_clear_error(tiny_trace, breakage, expected):  # noqa: F811
     breakage(tiny_trace)
@@ -140,6 +142,12 @@ def test_truncated_video_fails_on_decode(tiny_trace):  # noqa: F811
     (tiny_trace / "camera_front.avi").write_bytes(data[: len(data) // 2])
     with pytest.raises(TraceError, match="camera_front.avi"):
         Trace.load(tiny_trace).frames()
+
+
+def _swap_rows(path: Path, i: int, j: int) -> None:
+    lines = path.read_text().splitlines(keepends=True)
+    lines[i], lines[j] = lines[j], lines[i]
+    path.write_text("".join(lines))
 
 
 def _drop_last_line(path: Path) -> None:

@@ -72,9 +72,7 @@ class Trace:
             camera = camera.resized(height, width)
         speed = read_table(path / "speed.csv", min_cols=2)
         imu = read_table(path / "imu.csv", min_cols=7)
-        for name, table in (("speed.csv", speed), ("imu.csv", imu)):
-            if np.any(np.diff(table[:, 0]) <= 0):
-                raise TraceError(f"{path / name}: times in column 0 must increase strictly")
+        speed, imu = (_increasing(path / name, table) for name, table in (("speed.csv", speed), ("imu.csv", imu)))
         times = frames[:, 1].astype(np.float64)
         return cls(path, camera, times, speed, imu[:, 0], imu[:, 6], _label_mask(path, times))
 
@@ -123,6 +121,17 @@ def _load_camera(path: Path) -> CameraParams:
     except CameraParamsError as exc:
         raise TraceError(str(exc)) from None
     return camera
+
+
+def _increasing(path: Path, table: np.ndarray) -> np.ndarray:
+    """Rows in time order; a repeated time stamp (seen in real logs) keeps its first row."""
+    dt = np.diff(table[:, 0])
+    if np.any(dt < 0):
+        raise TraceError(f"{path} data row {int(np.argmax(dt < 0)) + 2}: time goes backwards; column 0 must not decrease")
+    table = table[np.r_[True, dt > 0]]
+    if len(table) < 2:
+        raise TraceError(f"{path}: fewer than 2 distinct times")
+    return table
 
 
 def _check_frames(path: Path, frames: np.ndarray, count: int) -> None:
