@@ -172,3 +172,28 @@ def test_cli_check(tiny_trace, capsys, monkeypatch):  # noqa: F811
     assert main(["traces", "check", str(tiny_trace)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "speed.csv: missing" in err
+
+
+def test_written_trace_parses_the_way_vista_reads_it(tiny_trace):  # noqa: F811
+    """VISTA 2.0.6 reads speed/imu with genfromtxt and no skip, camera_front.csv skipping one line, labels headerless."""
+    import csv
+    import xml.etree.ElementTree as ET
+
+    speed = np.genfromtxt(tiny_trace / "speed.csv", delimiter=",")
+    imu = np.genfromtxt(tiny_trace / "imu.csv", delimiter=",")
+    frames = np.genfromtxt(tiny_trace / "camera_front.csv", delimiter=",", skip_header=1, dtype=np.float64)
+    assert speed.shape == (30, 2) and imu.shape == (30, 11) and frames.shape == (30, 2)
+    assert np.isfinite(speed).all() and np.isfinite(imu).all() and np.array_equal(frames[:, 0], np.arange(30))
+    assert np.allclose(imu[:, 0], frames[:, 1]) and np.allclose(speed[:, 1], 10.0)
+    root = ET.fromstring(ET.tostring(ET.parse(tiny_trace / "params.xml").getroot()).lower())
+    cam = {c.get("name"): c for c in root.findall("sensors/camera")}["camera_front"]
+    props = {p.get("name"): p.get("value") for p in cam.findall("property")}
+    for key in ("position", "quaternion", "roi", "distortion"):
+        [float(v) for v in props[key].split(",")]
+    assert int(props["width"]) == 160 and int(props["height"]) == 100
+
+    labelled = write_tiny_trace(tiny_trace.parent / "labelled", labels=True)
+    with open(labelled / "video_labels.csv") as fh:
+        rows = list(csv.DictReader(fh, fieldnames=["timestamp", "time_of_day", "weather", "road_type", "maneuver",
+                                                   "direction", "tag"]))
+    assert len(rows) == 30 and all(float(r["timestamp"]) > 0 and r["tag"] for r in rows)
