@@ -174,6 +174,10 @@ def test_bad_input_errors(trace, tmp_path, monkeypatch):
         env.step(np.zeros(2, np.float32))
     _, _, _, _, info = env.step(np.array([5.0], np.float32))  # clipped to the bound, then too much rotation
     assert info["terminal"] == "max_rotation"
+    with pytest.raises(ValueError, match="start_index"):
+        env.reset(options={"start_index": 10_000})
+    with pytest.raises(ValueError, match="not supported"):
+        env.reset(options={"frame": 3})
     with pytest.raises(ParamsError, match="road_width"):
         make(VISTA_LANE, trace, road_width=-1.0)
     with pytest.raises(ValueError, match="obs="):

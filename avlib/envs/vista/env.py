@@ -126,8 +126,7 @@ class VistaLaneEnv(gym.Env):
         super().reset(seed=seed)
         r, s, start = sample_start(self.routes, self._candidates, self.np_random)
         if options:
-            r, s = int(options.get("trace_index", r)), int(options.get("segment_index", s))
-            start = int(options.get("start_index", start))
+            r, s, start = self._pinned_start(options, r, s, start)
         self._route_index, self._route, self._model = r, self.routes[r], self._models[r]
         self._path: RecordedPath = self._route.paths[s]
         self._start = start
@@ -136,6 +135,22 @@ class VistaLaneEnv(gym.Env):
         self._kappa, self._steps = 0.0, 0
         self._obstacle = self._spawn_obstacle() if self.with_obstacle else None
         return self._observe(), self._info(None)
+
+    def _pinned_start(self, options: dict, r: int, s: int, start: int) -> tuple[int, int, int]:
+        """Apply ``options`` keys ``trace_index``, ``segment_index``, ``start_index`` (checked against the traces)."""
+        unknown = set(options) - {"trace_index", "segment_index", "start_index"}
+        if unknown:
+            raise ValueError(f"reset options {sorted(unknown)} are not supported; use trace_index, segment_index, start_index")
+        r = int(options.get("trace_index", r))
+        if not 0 <= r < len(self.routes):
+            raise ValueError(f"reset option trace_index={r} is out of range (there are {len(self.routes)} traces)")
+        s = int(options.get("segment_index", s if s < len(self.routes[r].paths) else 0))
+        if not 0 <= s < len(self.routes[r].paths):
+            raise ValueError(f"reset option segment_index={s} is out of range ({len(self.routes[r].paths)} segments)")
+        start = int(options.get("start_index", min(start, len(self.routes[r].paths[s]) - 2)))
+        if not 0 <= start < len(self.routes[r].paths[s]) - 1:
+            raise ValueError(f"reset option start_index={start} must leave at least one recorded frame ahead")
+        return r, s, start
 
     def _spawn_obstacle(self) -> ObstacleCar:
         """VISTA's ado-car placement: on the recorded road U[a, b] m ahead, shifted sideways by U[c, d] m."""
