@@ -60,7 +60,10 @@ def test_same_seed_same_episode_bit_for_bit():
     a, b = small_env(), small_env()
     first = rollout(a, 5, 80, {"mode": "random"})
     assert_same(first, rollout(b, 5, 80, {"mode": "random"}))
-    assert_same(first, rollout(a, 5, 80, {"mode": "random"}))  # and again after an episode on the same env
+    a.reset(seed=0)
+    while not a.step(np.array([1.0], np.float32))[2]:  # an episode that ends at the wall on the same env ...
+        pass
+    assert_same(first, rollout(a, 5, 80, {"mode": "random"}))  # ... leaves no trace in the next one
     other = rollout(b, 6, 80, {"mode": "random"})
     assert not np.array_equal(first[0], other[0])
     a.close()

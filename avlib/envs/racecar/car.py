@@ -67,10 +67,14 @@ class Racecar:
         for link in REAR_WHEEL_LINKS:
             # Racecar-Gym raises the rear tyres' grip from 0.5 to 0.8.
             client.changeDynamics(self.body, link, lateralFriction=0.8)
-        if speed:
-            client.resetBaseVelocity(self.body, [speed * np.cos(yaw), speed * np.sin(yaw), 0.0])
+        self.place(x, y, yaw, speed)
         self._colors = {shape[1]: shape[7] for shape in client.getVisualShapeData(self.body)}
         self.visible = True
+
+    def place(self, x: float, y: float, yaw: float, speed: float = 0.0) -> None:
+        """Move the car to a pose on the floor, rolling forward at ``speed`` m/s."""
+        self.client.resetBasePositionAndOrientation(self.body, [x, y, 0.05], quat_yaw(yaw))
+        self.client.resetBaseVelocity(self.body, [speed * np.cos(yaw), speed * np.sin(yaw), 0.0], [0.0, 0.0, 0.0])
 
     def set_visible(self, visible: bool) -> None:
         """Show or hide the car's meshes (they cost 18-31 ms per rendered frame; the ego camera never needs them)."""

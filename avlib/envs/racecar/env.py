@@ -112,7 +112,7 @@ class RacecarLaneEnv(gymnasium.Env):
         self._steps = 0
         self._stuck_steps = 0
         obs = self._world.observe()
-        return obs, self._info(terminal=None, collision=False)
+        return obs, self._info(terminal=None, collision=False, speed=speed)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         if self._laps is None:
@@ -162,9 +162,9 @@ class RacecarLaneEnv(gymnasium.Env):
         if terminal not in ("crash", "off_track"):
             reward = c * float(ds > 0.0) - self.cfg.lane_weight * c * (self._laps.lateral / w) ** 2
         truncated = terminal == "time_limit"
-        return float(reward), terminal is not None and not truncated, truncated, self._info(terminal, collision)
+        return float(reward), terminal is not None and not truncated, truncated, self._info(terminal, collision, speed)
 
-    def _info(self, terminal: str | None, collision: bool) -> dict:
+    def _info(self, terminal: str | None, collision: bool, speed: float) -> dict:
         laps = self._laps
         length = self.track.length
         return {
@@ -175,7 +175,7 @@ class RacecarLaneEnv(gymnasium.Env):
             "lateral_m": laps.lateral,
             "wall_collision": collision,
             "wrong_way": laps.wrong_way,
-            "speed_mps": self._world.car.pose()[2],
+            "speed_mps": float(speed),
         }
 
     def car_pose(self) -> tuple[np.ndarray, float, float]:
@@ -219,16 +219,22 @@ class _World:
         self.client.changeVisualShape(self.scene.floor, -1, rgbaColor=[1.0, 1.0, 1.0, 1.0 if visible else 0.0])
 
     def place_car(self, s: float, lateral: float, dyaw: float, speed: float) -> np.ndarray:
-        """(Re)load the car at arc length ``s``; a fresh body each episode keeps episodes independent of the last."""
+        """Put the car at arc length ``s`` (+ ``lateral`` m, + ``dyaw`` rad), rolling at ``speed``.
+
+        The car is loaded once; every episode first restores the physics state saved right after loading (joint
+        states, contact caches), so an episode does not depend on the episodes before it, and then moves the car.
+        """
         from avlib.envs.racecar.car import Racecar
 
-        if self.car is not None:
-            self.client.removeBody(self.car.body)
         xy, heading = self.scene.line.pose_at(s)
-        i = self.scene.line.nearest_index(xy)
-        xy = xy + lateral * self.scene.line.normal[i]
-        self.car = Racecar(self.client, float(xy[0]), float(xy[1]), heading + dyaw, speed=speed)
-        self.car.set_visible(False)
+        xy = xy + lateral * self.scene.line.normal[self.scene.line.nearest_index(xy)]
+        if self.car is None:
+            start, start_heading = self.scene.line.pose_at(0.0)
+            self.car = Racecar(self.client, float(start[0]), float(start[1]), start_heading)
+            self.car.set_visible(False)
+            self._fresh = self.client.saveState()
+        self.client.restoreState(self._fresh)
+        self.car.place(float(xy[0]), float(xy[1]), heading + dyaw, speed)
         return xy
 
     def observe(self) -> np.ndarray:

@@ -92,14 +92,14 @@ def load_texture(client: Any, image_rgb: np.ndarray) -> int:
     fd, path = tempfile.mkstemp(suffix=".png", prefix="avlib_track_")
     os.close(fd)
     try:
-        cv2.imwrite(path, cv2.cvtColor(image_rgb, cv2.COLOR_RGB2BGR))
+        cv2.imwrite(path, cv2.cvtColor(image_rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 1])
         return client.loadTexture(path)
     finally:
         os.remove(path)
 
 
 def build_generated(client: Any, line: Centerline, name: str, seed: int, wall_offset: float = 0.4,
-                    wall_height: float = 0.5, texture_px: int = 2048) -> Scene:
+                    wall_height: float = 0.5, texture_px: int = 2048, floor_texture: bool = True) -> Scene:
     """Create floor and walls of a generated track in ``client``.
 
     Args:
@@ -109,6 +109,7 @@ def build_generated(client: Any, line: Centerline, name: str, seed: int, wall_of
         wall_offset: verge between the road edge and the wall, metres.
         wall_height: wall height, metres.
         texture_px: longest side of the ground texture.
+        floor_texture: also give the texture to PyBullet's floor (only needed when PyBullet draws the floor).
     """
     import pybullet as p
 
@@ -118,7 +119,8 @@ def build_generated(client: Any, line: Centerline, name: str, seed: int, wall_of
                                    normals=[[0.0, 0.0, 1.0]] * len(verts))
     col = client.createCollisionShape(p.GEOM_PLANE)
     floor = client.createMultiBody(0, col, vis)
-    client.changeVisualShape(floor, -1, textureUniqueId=load_texture(client, tex.image), rgbaColor=[1, 1, 1, 1])
+    if floor_texture:
+        client.changeVisualShape(floor, -1, textureUniqueId=load_texture(client, tex.image), rgbaColor=[1, 1, 1, 1])
 
     # Walls follow the road edges to within 1 cm, with few vertices on the straights: cheap to render.
     sides = [simplify(line.offset(line.half_width + wall_offset)), simplify(line.offset(-line.half_width - wall_offset))]

@@ -33,7 +33,8 @@ def load_track(client: Any, cfg: RacecarEnvConfig) -> Scene:
     if cfg.track in SHAPES:
         line = generate_track(cfg.track, cfg.track_seed, half_width=cfg.half_width_m,
                               clearance=2 * (cfg.half_width_m + cfg.wall_offset_m) + 0.6)
-        return build_generated(client, line, cfg.track, cfg.track_seed, wall_offset=cfg.wall_offset_m)
+        return build_generated(client, line, cfg.track, cfg.track_seed, wall_offset=cfg.wall_offset_m,
+                               floor_texture=cfg.ground == "pybullet")
     if os.path.isdir(cfg.track):
         return load_scene_folder(client, cfg.track)
     raise ValueError(f"track {cfg.track!r} is neither a generated shape ({', '.join(SHAPES)}) nor an existing "
