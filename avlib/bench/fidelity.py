@@ -5,7 +5,9 @@ its 3-D world is stored beside it. For sample frames we move the ego sideways (0
 (0 to 10 degrees) away from the recorded pose, synthesize the view from the recorded frame exactly as the
 environments do (FIXED_PLANE, observation ROI and full frame) and compare it with the true view rendered
 from the world at that pose. The drop in PSNR is the error model of data-driven simulation: parallax of
-everything off the ground plane, disoccluded (black) borders, and the recording's own compression.
+everything off the ground plane, disoccluded (black) borders, and the recording's own compression. A second
+ROI score after a small Gaussian blur separates those from the renderer's texture aliasing, which differs
+between any two viewpoints even where the synthesized geometry is exact.
 """
 
 from __future__ import annotations
@@ -16,7 +18,9 @@ from pathlib import Path
 
 from avlib import paths
 
-COLUMNS = ["sweep", "lateral_m", "yaw_deg", "psnr_roi_db", "psnr_full_db", "black_roi_pct", "frames"]
+COLUMNS = ["sweep", "lateral_m", "yaw_deg", "psnr_roi_db", "psnr_roi_lowpass_db", "psnr_full_db", "black_roi_pct", "frames"]
+LOWPASS_SIGMA_PX = 2.0
+"""Gaussian blur before ``psnr_roi_lowpass_db``: removes texture-sampling noise of the renderer, keeps geometry."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -44,6 +48,7 @@ def offsets(lateral_steps: int, yaw_steps: int) -> list[tuple[str, float, float]
 
 def measure(trace_dir: Path, n_frames: int, sweep: list[tuple[str, float, float]]) -> list[dict]:
     """Mean PSNR of synthesized against true views per offset, over ``n_frames`` sample frames."""
+    import cv2
     import numpy as np
 
     from avlib.envs.vista.dynamics import compose
@@ -57,6 +62,7 @@ def measure(trace_dir: Path, n_frames: int, sweep: list[tuple[str, float, float]
     camera = trace.camera.resized(*SIM_SIZE)
     model, identity = CameraModel(camera, trace.camera), CameraModel(camera)
     roi, full = cnn_region(camera), full_region(camera)
+    # Sample frames spread over the good frames, away from both ends.
     good = np.flatnonzero(trace.good_frames)
     picks = good[np.linspace(0, good.size - 1, n_frames + 2).round().astype(int)[1:-1]]
     rows = []
@@ -65,14 +71,16 @@ def measure(trace_dir: Path, n_frames: int, sweep: list[tuple[str, float, float]
         scores = []
         for i in picks.tolist():
             true = world.render_view(np.array(compose(tuple(world.human_poses[i]), *rel)), camera, size=SIM_SIZE)
-            synth_full = synthesize(model, np.asarray(frames[i]), rel, full)
             synth_roi = synthesize(model, np.asarray(frames[i]), rel, roi)
-            true_roi = synthesize(identity, true, (0.0, 0.0, 0.0), roi)
-            scores.append((psnr(synth_roi, true_roi), psnr(synth_full, true), float((synth_roi.max(2) == 0).mean())))
+            true_roi = synthesize(identity, true, (0.0, 0.0, 0.0), roi)  # the same window of the true frame
+            blur = [cv2.GaussianBlur(x, (0, 0), LOWPASS_SIGMA_PX) for x in (synth_roi, true_roi)]
+            full_score = psnr(synthesize(model, np.asarray(frames[i]), rel, full), true)
+            scores.append((psnr(synth_roi, true_roi), psnr(*blur), full_score, float((synth_roi.max(2) == 0).mean())))
         s = np.array(scores)
         rows.append({"sweep": name, "lateral_m": round(lateral, 3), "yaw_deg": round(yaw_deg, 2),
-                     "psnr_roi_db": round(float(s[:, 0].mean()), 2), "psnr_full_db": round(float(s[:, 1].mean()), 2),
-                     "black_roi_pct": round(100.0 * float(s[:, 2].mean()), 2), "frames": len(picks)})
+                     "psnr_roi_db": round(float(s[:, 0].mean()), 2), "psnr_roi_lowpass_db": round(float(s[:, 1].mean()), 2),
+                     "psnr_full_db": round(float(s[:, 2].mean()), 2), "black_roi_pct": round(100.0 * float(s[:, 3].mean()), 2),
+                     "frames": len(picks)})
     return rows
 
 
