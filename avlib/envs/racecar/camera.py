@@ -28,15 +28,13 @@ class PinholeCamera:
         fov_deg: vertical field of view (PyBullet's convention).
         near, far: clipping distances in metres.
         ground: ``"homography"`` (fast, see module doc) or ``"pybullet"``.
-        floor_gain: brightness applied to the warped ground, to match PyBullet's diffuse lighting of the floor.
     """
 
     def __init__(self, width: int, height: int, fov_deg: float, near: float = 0.01, far: float = 100.0,
-                 ground: Literal["homography", "pybullet"] = "homography", floor_gain: float = 1.0) -> None:
+                 ground: Literal["homography", "pybullet"] = "homography") -> None:
         self.width, self.height = int(width), int(height)
         self.fov_deg, self.near, self.far = float(fov_deg), float(near), float(far)
         self.ground = ground
-        self.floor_gain = float(floor_gain)
         self.focal_px = 0.5 * self.height / np.tan(np.radians(fov_deg) / 2)
         cols, rows = np.meshgrid(np.arange(self.width, dtype=np.float32), np.arange(self.height, dtype=np.float32))
         self._cols, self._rows = cols, rows
@@ -52,19 +50,17 @@ class PinholeCamera:
 
     def ground_image(self, tex: GroundTexture, eye: np.ndarray, forward: np.ndarray,
                      up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The floor (z = 0) as this camera sees it, uint8 (H, W, 3), and the (H, W) mask of sky pixels."""
+        """The floor (z = 0) as this camera sees it, uint8 (H, W, 4) with alpha 255, and the (H, W) sky mask."""
         import cv2
 
         rays = self._pixel_rays(forward, up)
         # Ray (col, row) meets z = 0 at eye - eye_z / d_z * d; in homogeneous form that is A @ d (see module doc).
         lift = np.array([[-eye[2], 0.0, eye[0]], [0.0, -eye[2], eye[1]], [0.0, 0.0, 1.0]])
         homography = tex.pixel_from_world() @ lift @ rays
-        border = tuple(int(c) for c in VERGE)
-        img = cv2.warpPerspective(tex.image, homography, (self.width, self.height),
+        border = (*(int(c) for c in VERGE), 255)
+        img = cv2.warpPerspective(tex.rgba, homography, (self.width, self.height),
                                   flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT,
                                   borderValue=border)
-        if self.floor_gain != 1.0:
-            img = cv2.convertScaleAbs(img, alpha=self.floor_gain)
         # Rays that do not point down never meet the floor (the homography maps them behind the camera).
         sky = rays[2, 0] * self._cols + rays[2, 1] * self._rows + rays[2, 2] > -1e-9
         return img, sky
@@ -88,7 +84,7 @@ class PinholeCamera:
         ground, sky = self.ground_image(tex, eye, forward, up)
         # Where PyBullet drew nothing its pixel is the clear colour, which is also the sky colour.
         keep = (np.asarray(depth).reshape(self.height, self.width) < 1.0) | sky
-        return np.where(keep[:, :, None], rgb, ground)
+        return np.where(keep[:, :, None], rgb, ground[:, :, :3])
 
 
 def look_basis(forward: np.ndarray, up: np.ndarray, pitch_down_deg: float) -> tuple[np.ndarray, np.ndarray]:

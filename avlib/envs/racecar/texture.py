@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -26,6 +27,11 @@ class GroundTexture:
     x0: float
     y0: float
     m_per_px: float
+
+    @cached_property
+    def rgba(self) -> np.ndarray:
+        """The image with an opaque alpha channel: OpenCV warps 4-channel images about twice as fast as 3-channel."""
+        return np.dstack([self.image, np.full(self.image.shape[:2], 255, np.uint8)])
 
     @property
     def width(self) -> float:
