@@ -185,3 +185,19 @@ def test_bad_input_errors(trace, tmp_path, monkeypatch):
     monkeypatch.setattr(paths, "TRACES", tmp_path / "none")
     with pytest.raises(NoTracesError, match="dvc repro trace_prep"):
         gym.make(VISTA_LANE)
+
+
+def test_default_traces_are_found_under_data_traces(trace, tmp_path, monkeypatch):
+    import shutil
+
+    from avlib import paths
+    from avlib.envs.vista.routes import find_traces
+
+    root = tmp_path / "traces"
+    shutil.copytree(trace, root / "road_a")
+    shutil.copytree(trace, root / "raw" / "real_b")
+    (root / "raw" / "notes").mkdir()
+    monkeypatch.setattr(paths, "TRACES", root)
+    assert [p.name for p in find_traces()] == ["real_b", "road_a"]
+    env = gym.make(VISTA_LANE)
+    assert [r.name for r in env.unwrapped.routes] == ["real_b", "road_a"]

@@ -111,8 +111,9 @@ class VistaLaneEnv(gym.Env):
             raise ValueError(f"traces {names}: no good segment has {ahead:.0f} m of road ahead of any frame; "
                              "record longer traces or lower obstacle_distance_m")
         self._models = [CameraModel(r.camera, r.source_camera) for r in self.routes]
-        camera = self.routes[0].camera
-        self._region: Region = cnn_region(camera) if obs == "cnn" else vit_region(camera)
+        # One window per trace (calibrations may differ); every window renders at the same observation shape.
+        self._regions = [cnn_region(r.camera) if obs == "cnn" else vit_region(r.camera) for r in self.routes]
+        self._region: Region = self._regions[0]
         k = self.car.max_curvature
         self.action_space = spaces.Box(-k, k, (1,), np.float32)
         self.observation_space = spaces.Box(0, 255, (*self._region.shape, 3), np.uint8)
@@ -127,7 +128,7 @@ class VistaLaneEnv(gym.Env):
         r, s, start = sample_start(self.routes, self._candidates, self.np_random)
         if options:
             r, s, start = self._pinned_start(options, r, s, start)
-        self._route_index, self._route, self._model = r, self.routes[r], self._models[r]
+        self._route_index, self._route, self._model, self._region = r, self.routes[r], self._models[r], self._regions[r]
         self._path: RecordedPath = self._route.paths[s]
         self._start = start
         self._ego = self._path.pose(start)
