@@ -78,7 +78,7 @@ class Atmosphere:
     """Per-camera precomputation (one ray per pixel) and the per-frame sky/haze/glare compositing."""
 
     def __init__(self, light: Lighting, K: np.ndarray, size: tuple[int, int], pitch: float, near: float,
-                 far: float) -> None:
+                 far: float, ground=None) -> None:
         h, w = size
         self.light, self.near, self.far = light, near, far
         u, v = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
@@ -88,32 +88,40 @@ class Atmosphere:
         rays = np.stack([fwd * c + up * s, left, up * c - fwd * s], -1)
         self.rays = (rays / np.linalg.norm(rays, axis=-1, keepdims=True)).astype(np.float32)
         self.sky_base = self._gradient(self.rays[..., 2]).astype(np.float32)
-        self._haze = np.array(light.haze_color, np.float32)
+        self._haze_img = np.ascontiguousarray(np.broadcast_to(np.array(light.haze_color, np.float32), (h, w, 3)))
         self._coarse_size = (max(w // 4, 1), max(h // 4, 1))
         self._coarse_rays = np.ascontiguousarray(self.rays[2::4, 2::4][: self._coarse_size[1], : self._coarse_size[0]])
         self._cos_disc = math.cos(math.radians(1.6))
+        self.ground = ground(self.rays) if ground is not None else None
+        """A :class:`avlib.envs.vista.ground.GroundPainter` built from these rays (``ground(rays)``), or None."""
 
     def _gradient(self, elevation_sin: np.ndarray) -> np.ndarray:
         t = np.clip(elevation_sin, 0.0, 1.0)[..., None] ** 0.45
         zen, hor = np.array(self.light.sky_zenith, np.float32), np.array(self.light.sky_horizon, np.float32)
         return hor + (zen - hor) * t
 
-    def composite(self, rgb: np.ndarray, depth: np.ndarray, sky_mask: np.ndarray, sun_cam: np.ndarray) -> np.ndarray:
+    def composite(self, rgb: np.ndarray, depth: np.ndarray, sky_mask: np.ndarray, sun_cam: np.ndarray,
+                  pose_xyh: np.ndarray | None = None) -> np.ndarray:
         """The final uint8 frame from the renderer's buffers.
 
         Args:
             rgb: (h, w, 3) rendered colours. depth: (h, w) OpenGL depth buffer. sky_mask: (h, w) bool, no geometry.
             sun_cam: unit vector to the sun in the level camera frame (x forward, y left, z up).
+            pose_xyh: camera pose, needed to paint the ground field (when this atmosphere has one).
         """
         import cv2
 
         light = self.light
-        # Distance haze (aerial perspective) from the linearized depth buffer.
-        dist = self.near * self.far / np.maximum(self.far - depth * (self.far - self.near), 1e-6)
-        keep = np.exp(-dist / light.haze_distance)[..., None]
-        img = rgb.astype(np.float32) * keep
-        img += self._haze * (1.0 - keep)
-        np.copyto(img, self.sky_base, where=sky_mask[..., None])
+        # Distance haze (aerial perspective) from the linearized depth buffer: keep = exp(-distance / haze_distance),
+        # distance = near * far / (far - depth * (far - near)). OpenCV's fused kernels run ~2.5x faster than numpy here.
+        den = depth * np.float32(-(self.far - self.near))
+        den += np.float32(self.far)
+        np.maximum(den, np.float32(1e-6), out=den)
+        keep = cv2.exp(cv2.divide(np.float32(-self.near * self.far / light.haze_distance), den))
+        img = cv2.blendLinear(rgb.astype(np.float32), self._haze_img, keep, 1.0 - keep)
+        if self.ground is not None and pose_xyh is not None:
+            sky_mask = self.ground.paint(img, sky_mask, pose_xyh)
+        cv2.copyTo(self.sky_base, sky_mask.view(np.uint8), img)
         sun = sun_cam.astype(np.float32)
         if sun[0] > -0.2 and (light.sun_disc > 0 or light.glare > 0):
             # The sun's light varies smoothly except at the disc: evaluate it on a 4x coarser grid, then upsample.
@@ -123,7 +131,7 @@ class Atmosphere:
             if light.sun_disc > 0:
                 self._draw_disc(img, sun, sky_mask)
         gain = light.exposure * light.contrast
-        offset = (1.0 - light.contrast) * light.exposure * float(img.mean())
+        offset = (1.0 - light.contrast) * light.exposure * float(np.mean(cv2.mean(img)[:3]))
         return cv2.convertScaleAbs(img, alpha=gain, beta=offset)
 
     def _draw_disc(self, img: np.ndarray, sun: np.ndarray, sky_mask: np.ndarray) -> None:

@@ -1,7 +1,8 @@
 """The 3-D road world as a PyBullet scene, rendered on the CPU with TinyRenderer.
 
-The scene is a handful of large meshes (a grass plane, the road strip, one mesh per roadside material),
-so TinyRenderer's cost is its pixel fill, not thousands of bodies. Textures are drawn with OpenCV from
+The scene is a handful of large meshes (the road strip with its verges, one mesh per roadside material),
+so TinyRenderer's cost is its pixel fill, not thousands of bodies; the open field around the road is
+painted afterwards (:mod:`avlib.envs.vista.ground`). Textures are drawn with OpenCV from
 fixed seeds, so a world description rebuilds the identical scene anywhere.
 """
 
@@ -18,6 +19,8 @@ from avlib.envs.vista.roads import LANE_WIDTH, VERGE_WIDTH, Centerline
 
 NEAR, FAR = 0.3, 1500.0
 """Clip planes in m (the nearest ground the camera sees is ~1.2 m ahead)."""
+GRASS_TILE_M = 6.0
+"""m per repeat of the field's grass texture."""
 ROAD_TEX_PERIOD = 18.0
 """m of road per repeat of the road texture (two 3 m dashes)."""
 
@@ -25,7 +28,7 @@ ROAD_TEX_PERIOD = 18.0
 def _noise(rng: np.random.Generator, shape: tuple[int, int], blur: float, amp: float) -> np.ndarray:
     """Periodic Gaussian-filtered noise (unit std times ``amp``): textures tile without seams."""
     white = rng.normal(0.0, 1.0, shape)
-    if blur > 0:
+    if blur > 1:
         fy, fx = np.fft.fftfreq(shape[0])[:, None], np.fft.rfftfreq(shape[1])[None, :]
         kernel = np.exp(-2.0 * (np.pi * blur) ** 2 * (fx**2 + fy**2))
         white = np.fft.irfft2(np.fft.rfft2(white) * kernel, s=shape)
@@ -135,8 +138,7 @@ class Scene:
         }
         for name, mesh in meshes.roadside(objects).items():
             self._add(mesh, self._texture(name, textures[name]))
-        lo, hi = line.points.min(0) - 400.0, line.points.max(0) + 400.0
-        self._add(meshes.ground(lo, hi, z=-0.03, tile=6.0), self._texture("grass", grass_texture()))
+        # The open field is not a mesh: avlib.envs.vista.ground paints it into the empty pixels below the horizon.
 
     def render(self, pose_xyh: np.ndarray, K: np.ndarray, size: tuple[int, int], height_m: float, pitch: float,
                light_dir: np.ndarray, light_color: tuple[float, float, float], ambient: float,

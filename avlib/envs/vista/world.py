@@ -125,7 +125,7 @@ class RoadWorld:
         yaw = float(pose_xyh[2])
         sx, sy, sz = self.sun
         sun_cam = np.array([math.cos(yaw) * sx + math.sin(yaw) * sy, -math.sin(yaw) * sx + math.cos(yaw) * sy, sz])
-        return atmosphere.composite(rgb, depth, sky, sun_cam)
+        return atmosphere.composite(rgb, depth, sky, sun_cam, np.asarray(pose_xyh, np.float64))
 
     def _get_scene(self):
         if self._scene is None:
@@ -135,12 +135,21 @@ class RoadWorld:
         return self._scene
 
     def _atmosphere(self, cam: CameraParams) -> lighting_mod.Atmosphere:
-        from avlib.envs.vista.scene import FAR, NEAR
+        from avlib.envs.vista.ground import GroundPainter
+        from avlib.envs.vista.scene import FAR, GRASS_TILE_M, NEAR, grass_texture
 
-        key = (cam.height, cam.width, *cam.K.reshape(-1).tolist(), cam.pitch)
+        key = (cam.height, cam.width, *cam.K.reshape(-1).tolist(), cam.pitch, cam.height_m)
         if key not in self._atmospheres:
-            self._atmospheres[key] = lighting_mod.Atmosphere(self.lighting, cam.K, (cam.height, cam.width), cam.pitch,
-                                                             NEAR, FAR)
+            light = self.lighting
+            # TinyRenderer's shading of a level surface under the sun: ambient + diffuse * max(0, n.l) * colour.
+            shade = light.ambient + light.diffuse * max(0.0, float(self.sun[2])) * np.asarray(light.light_color)
+
+            def ground(rays: np.ndarray) -> GroundPainter:
+                return GroundPainter(rays, cam.height_m, grass_texture(), GRASS_TILE_M, shade, light.haze_color,
+                                     light.haze_distance)
+
+            self._atmospheres[key] = lighting_mod.Atmosphere(light, cam.K, (cam.height, cam.width), cam.pitch,
+                                                             NEAR, FAR, ground=ground)
         return self._atmospheres[key]
 
     def close(self) -> None:
