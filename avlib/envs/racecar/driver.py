@@ -5,12 +5,14 @@ curvature ``k = 2 y / L^2`` (``y`` the point's lateral offset in the car frame, 
 ``atan(k x wheelbase)``. It uses the car's pose, not the camera: it is a reference driver for tests, demos and
 baselines, not a learned policy.
 
-Demo: ``python -m avlib.envs.racecar.driver --track austria --video lap.mp4``.
+Demo: ``python -m avlib.envs.racecar.driver --track austria --video lap.mp4``; without ``--video`` it also serves
+as a throughput check (steps/s of one lap and the physics/camera/reward split per step).
 """
 
 from __future__ import annotations
 
 import argparse
+import time
 from typing import Any
 
 import numpy as np
@@ -90,15 +92,25 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--speed", type=float, default=2.5, help="given speed, m/s")
     parser.add_argument("--invert", action="store_true", help="flip the steering (it should crash)")
     parser.add_argument("--video", default=None, help="write a chase-camera mp4 here")
+    parser.add_argument("--image-size", type=int, default=128, help="camera resolution (the observation)")
+    parser.add_argument("--ground", default="homography", choices=["homography", "pybullet"], help="floor drawing")
+    parser.add_argument("--max-steps", type=int, default=3000, help="episode time limit")
     args = parser.parse_args(argv)
-    env = RacecarLaneEnv(render_mode="rgb_array" if args.video else None, track=args.track,
-                         track_seed=args.track_seed, target_speed=args.speed, max_episode_steps=100_000)
+    env = RacecarLaneEnv(render_mode="rgb_array" if args.video else None, track=args.track, track_seed=args.track_seed,
+                         target_speed=args.speed, image_size=args.image_size, ground=args.ground,
+                         max_episode_steps=args.max_steps)
     frames: list | None = [] if args.video else None
+    env.reset(seed=0)  # the first reset loads the car; keep it out of the timing
+    start = time.perf_counter()
     infos, total = drive(env, PurePursuit(env, invert=args.invert), frames=frames)
+    wall = time.perf_counter() - start
     last = infos[-1]
     print(f"track {args.track} ({env.track.length:.1f} m): {len(infos)} steps ({len(infos) * 0.01:.1f} s), "
           f"terminal {last['terminal']}, completion {last['completion']:.3f}, return {total:.3f}, "
           f"max |lateral| {max(abs(i['lateral_m']) for i in infos):.2f} m")
+    split = ", ".join(f"{k} {v / len(infos) * 1e3:.3f}" for k, v in env.step_timings.items())
+    print(f"{args.image_size}x{args.image_size}, ground {args.ground}: {len(infos) / wall:.0f} steps/s including the "
+          f"driver{' and video frames' if frames else ''}; ms per step: {split}")
     if frames:
         _write_video(args.video, frames, fps=25)
         print(f"wrote {args.video}")

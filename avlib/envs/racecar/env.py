@@ -35,7 +35,10 @@ class RacecarLaneEnv(gymnasium.Env):
     ## Observation Space
     ``Box(0, 255, (image_size, image_size, 3), uint8)``: the RGB image of the camera on Racecar-Gym's camera link
     (lifted ``camera_lift_m``, tilted down ``camera_pitch_deg``, vertical fov ``camera_fov_deg``). The car itself is
-    invisible to its own camera. One physics step (0.01 s) and one rendered frame per env step.
+    invisible to its own camera. One physics step (0.01 s) and one rendered frame per env step. PyBullet's CPU
+    renderer draws everything standing on the floor; the flat floor itself is the ground texture warped by the
+    camera's exact floor homography (``ground="homography"``, 2-3x faster), or drawn by PyBullet
+    (``ground="pybullet"``); see :mod:`avlib.envs.racecar.camera`.
 
     ## Rewards
     With ``c = distance_reward`` (default: track length / ``max_episode_steps``, so a whole episode of driving
