@@ -10,7 +10,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     """Add ``check`` and ``synth`` to ``parser``."""
     sub = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     check = sub.add_parser("check", help="validate trace folders and print a summary; exit 2 naming a broken file")
-    check.add_argument("dirs", nargs="+", metavar="DIR", help="trace folder(s)")
+    check.add_argument("dirs", nargs="*", metavar="DIR",
+                       help="trace folder(s) (default: every trace under data/traces and data/traces/raw)")
     check.set_defaults(func=_check)
 
     synth = sub.add_parser("synth", help="record a drive through a 3-D road world into a VISTA-format trace")
@@ -33,9 +34,16 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def _check(args: argparse.Namespace) -> int:
+    from avlib import paths
     from avlib.envs.vista.trace import Trace
 
-    for folder in args.dirs:
+    dirs = args.dirs
+    if not dirs:
+        roots = [paths.TRACES, paths.RAW_TRACES]
+        dirs = [d for root in roots if root.is_dir() for d in sorted(root.iterdir()) if d.is_dir() and d != paths.RAW_TRACES]
+        if not dirs:
+            raise FileNotFoundError(f"no trace folders under {paths.TRACES}; record them with `dvc repro trace_prep`")
+    for folder in dirs:
         s = Trace.load(folder).summary()
         print(f"{s['path']}: ok — {s['frames']} frames at {s['size']}, {s['duration_s']:.2f} s, "
               f"{s['length_m']:.1f} m, {s['good_frames']} good frames in {s['segments']} segment(s)")

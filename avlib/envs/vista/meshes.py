@@ -55,14 +55,6 @@ class Mesh:
         self._count += len(verts)
 
 
-def ground(lo: np.ndarray, hi: np.ndarray, z: float, tile: float) -> Mesh:
-    """One large quad covering ``lo..hi`` (xy), texture repeating every ``tile`` m."""
-    m = Mesh()
-    c = np.array([[lo[0], lo[1], z], [hi[0], lo[1], z], [hi[0], hi[1], z], [lo[0], hi[1], z]])
-    m.add_quad(c, c[:, :2] / tile)
-    return m
-
-
 def road_strip(line: Centerline, half_width: float, period: float, step: float = 2.0) -> Mesh:
     """The road as a flat ribbon along ``line``: u across (0 = right edge), v = arc length / ``period``."""
     s = np.arange(0.0, line.length, step)
