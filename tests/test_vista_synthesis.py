@@ -151,3 +151,20 @@ def test_obstacle_recolouring_and_near_plane_clipping():
     img = np.full((400, 640, 3), 200, np.uint8)
     ObstacleCar((10.0, 0.0, 0.0), PAINTS[0]).draw(img, model, (0.0, 0.0, 0.0), full_region(CAM))
     assert img.min() > 0.5 * 200 * 0.35 - 2
+
+
+@pytest.mark.parametrize("rel", [(0.0, 0.0, math.radians(5)), (0.7, 0.0, math.radians(-3))])
+def test_sky_and_ground_meet_at_the_horizon(source, rel):
+    """The 144x144 window straddles the horizon: sky (rotation) and ground (plane) homographies both apply."""
+    import cv2
+
+    region = vit_region(CAM)
+    view = synthesize(CameraModel(CAM), source, rel, region)
+    truth = plane_view(CAM, compose((0.0, 0.0, 0.0), *rel), supersample=2)
+    ref = cv2.warpPerspective(truth, region.to_full, (144, 144), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+    split = int(np.ceil((CameraModel(CAM).horizon_row - region.y0 + 0.5) / region.scale - 0.5))
+    assert 10 < split < 134
+    seen = view.max(2) > 0  # disoccluded pixels stay black
+    assert seen[:split].mean() > 0.8 and seen[split:].mean() > 0.8
+    for rows, floor in ((slice(0, split - 2), 40.0), (slice(split + 2, 144), 35.0)):
+        assert psnr(view[rows][seen[rows]], ref[rows][seen[rows]]) > floor

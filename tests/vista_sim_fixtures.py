@@ -2,7 +2,8 @@
 
 A world that is exactly one plane is the case where FIXED_PLANE synthesis is exact, so these views are the
 oracle for the synthesis geometry tests. The road runs along +x with its centre on y = 0; lane lines (white,
-``LINE_WIDTH`` wide) at y = +-``LINE_Y``, textured asphalt between, grass beyond ``GRASS_Y``, sky above.
+``LINE_WIDTH`` wide) at y = +-``LINE_Y``, textured asphalt between, grass beyond ``GRASS_Y``, and a sky
+patterned by direction (at infinity, where the rotation-only homography is exact).
 """
 
 from __future__ import annotations
@@ -45,7 +46,11 @@ def plane_view(camera: CameraParams, pose: tuple[float, float, float], supersamp
     gx = pose[0] + t * (c * fwd - s * left)
     gy = pose[1] + t * (s * fwd + c * left)
     ground = _texture(gx, gy)
-    sky = np.stack([120 + 0 * v, 160 + 40 * (v / h), 230 + 0 * v], -1)
+    # The sky is infinitely far: its colour depends on the ray's direction only (azimuth, elevation).
+    azimuth = np.arctan2(s * fwd + c * left, c * fwd - s * left)
+    elevation = np.arctan2(up, np.hypot(fwd, left))
+    band = 25 * np.sin(40 * azimuth) * np.cos(8 * elevation)
+    sky = np.stack([120 + band, 170 - 60 * elevation + 0.5 * band, 230 - 0.5 * band], -1)
     img = np.where((up < -1e-6)[..., None], ground, sky)
     return np.clip(img.reshape(h, k, w, k, 3).mean((1, 3)), 0, 255).round().astype(np.uint8)
 
