@@ -103,6 +103,8 @@ def import_vista() -> ModuleType:
         logging.getLogger("Vista").addFilter(lambda record: record.levelno >= logging.ERROR)
         vista = importlib.import_module("vista")
         import pyrender  # noqa: F401  (fails here, not mid-episode, when EGL is missing)
+
+        _keep_egl_display()
     except VistaUnavailableError:
         raise
     except (ImportError, AttributeError) as exc:
@@ -174,3 +176,36 @@ def render_check() -> str:
         raise VistaUnavailableError(f"headless OpenGL (PYOPENGL_PLATFORM={os.environ.get('PYOPENGL_PLATFORM')}) "
                                     f"failed: {type(exc).__name__}: {exc}; {INSTALL_HINT}") from None
     return name
+
+
+
+def _keep_egl_display() -> None:
+    """Make pyrender's EGL teardown destroy only its own context, never the shared display.
+
+    pyrender's ``EGLPlatform.delete_context`` (run by ``OffscreenRenderer.delete`` and by the platform's
+    ``__del__``) calls ``eglTerminate`` on the display, which all renderers in a process share: closing or
+    garbage-collecting one env would break every other env's rendering. Mesa frees the display at exit.
+    """
+    if os.environ.get("PYOPENGL_PLATFORM") != "egl":
+        return
+    from pyrender.platforms import egl
+
+    if getattr(egl.EGLPlatform.delete_context, "_avlib_keep_display", False):
+        return
+
+    def delete_context(self) -> None:  # noqa: ANN001
+        from OpenGL.EGL import eglDestroyContext
+
+        if self._egl_display is not None and self._egl_context is not None:
+            eglDestroyContext(self._egl_display, self._egl_context)
+        self._egl_context = None
+        self._egl_display = None
+
+    delete_context._avlib_keep_display = True  # type: ignore[attr-defined]
+    egl.EGLPlatform.delete_context = delete_context
+
+
+def release_renderer(offscreen: object) -> None:
+    """Free a pyrender ``OffscreenRenderer`` (GL objects and context); safe with other renderers alive."""
+    if getattr(offscreen, "_platform", None) is not None:
+        offscreen.delete()

@@ -4,8 +4,8 @@ Layout: ``mesh_dir/<car>/<car>.obj`` (+ ``.mtl`` and part textures) and the body
 ``<car>{Black,Blue,Green,Red,White,Yellow,Grey}.png`` beside it. MeshLib loads each OBJ as a scene of one mesh
 per material, rescales the car to 2 m width, treats the sub-mesh with the most triangles as the body (so the
 body is subdivided to stay the largest) and swaps one of the paints in as the body texture, reversing the
-texture's channels (so every texture is written as 3-channel RGB). Car axes in the file: x across, y up,
-z along the car; MeshLib recentres and turns it.
+channels of every texture (so each is written as 3-channel RGB, and the non-body ones grey). Car axes in the
+file: x across, y up, z along the car; MeshLib recentres and turns it.
 """
 
 from __future__ import annotations
@@ -96,7 +96,9 @@ def car_scene(shape: CarShape, body_rgb: tuple[int, int, int] = PAINTS["Grey"]):
             wheels.append(wheel)
     scene = trimesh.Scene()
     scene.add_geometry(_textured(body, _solid(body_rgb, shade=0.35)), geom_name="body")
-    scene.add_geometry(_textured(glass, _solid((30, 38, 48))), geom_name="glass")
+    # Grey (R = G = B) glass and tyres: MeshLib reverses the channels of every non-body texture in place at
+    # each reset, so a tinted texture would alternate colours between episodes and break seeding.
+    scene.add_geometry(_textured(glass, _solid((36, 36, 36))), geom_name="glass")
     scene.add_geometry(_textured(trimesh.util.concatenate(wheels), _solid((18, 18, 18))), geom_name="wheels")
     return scene
 

@@ -151,10 +151,12 @@ def outcome(task: Any, curvature: float, config: VistaEnvConfig, car: CarGeometr
 
 def close_task(task: Any) -> None:
     """Close the ffmpeg pipes and the offscreen renderer VISTA opened."""
+    from avlib.envs.vista_real.compat import release_renderer
+
     for agent in task.world.agents:
         for sensor in agent.sensors:
             for stream in getattr(sensor, "streams", {}).values():
                 stream.close()
             synth = getattr(sensor, "view_synthesis", None)
             if synth is not None:
-                synth._renderer.delete()
+                release_renderer(synth._renderer)

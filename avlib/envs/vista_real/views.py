@@ -55,7 +55,9 @@ class VistaViews:
 
     def close(self) -> None:
         """Free the offscreen OpenGL context."""
-        self.synth._renderer.delete()
+        from avlib.envs.vista_real.compat import release_renderer
+
+        release_renderer(self.synth._renderer)
 
 
 def _euler_xyz(matrix_or_quat: np.ndarray) -> np.ndarray:
