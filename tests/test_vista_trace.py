@@ -197,3 +197,19 @@ def test_written_trace_parses_the_way_vista_reads_it(tiny_trace):  # noqa: F811
         rows = list(csv.DictReader(fh, fieldnames=["timestamp", "time_of_day", "weather", "road_type", "maneuver",
                                                    "direction", "tag"]))
     assert len(rows) == 30 and all(float(r["timestamp"]) > 0 and r["tag"] for r in rows)
+
+
+def test_cli_check_defaults_to_every_trace(tmp_path, monkeypatch, capsys, frame_cache_dir):  # noqa: F811
+    import avlib.cli
+    from avlib import paths
+
+    monkeypatch.setattr(avlib.cli, "COMMANDS", {"traces": avlib.cli.COMMANDS["traces"]})
+    root = tmp_path / "traces"
+    for name, value in (("TRACES", root), ("SYNTHETIC_TRACES", root / "synthetic"), ("RAW_TRACES", root / "raw")):
+        monkeypatch.setattr(paths, name, value)
+    assert main(["traces", "check"]) == 2 and "dvc repro trace_prep" in capsys.readouterr().err
+    write_tiny_trace(root / "synthetic" / "a")
+    write_tiny_trace(root / "raw" / "real", n=12)
+    assert main(["traces", "check"]) == 0
+    out = capsys.readouterr().out
+    assert "synthetic/a: ok" in out and "raw/real: ok — 12 frames" in out and out.count("ok") == 2

@@ -11,7 +11,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     check = sub.add_parser("check", help="validate trace folders and print a summary; exit 2 naming a broken file")
     check.add_argument("dirs", nargs="*", metavar="DIR",
-                       help="trace folder(s) (default: every trace under data/traces and data/traces/raw)")
+                       help="trace folder(s) (default: every trace under data/traces, its synthetic/ and raw/)")
     check.set_defaults(func=_check)
 
     synth = sub.add_parser("synth", help="record a drive through a 3-D road world into a VISTA-format trace")
@@ -39,8 +39,10 @@ def _check(args: argparse.Namespace) -> int:
 
     dirs = args.dirs
     if not dirs:
-        roots = [paths.TRACES, paths.RAW_TRACES]
-        dirs = [d for root in roots if root.is_dir() for d in sorted(root.iterdir()) if d.is_dir() and d != paths.RAW_TRACES]
+        synthetic = getattr(paths, "SYNTHETIC_TRACES", paths.TRACES / "synthetic")
+        containers = {synthetic, paths.RAW_TRACES}
+        dirs = [d for root in (paths.TRACES, synthetic, paths.RAW_TRACES) if root.is_dir()
+                for d in sorted(root.iterdir()) if d.is_dir() and d not in containers]
         if not dirs:
             raise FileNotFoundError(f"no trace folders under {paths.TRACES}; record them with `dvc repro trace_prep`")
     for folder in dirs:

@@ -103,8 +103,9 @@ def _render(world: RoadWorld, camera: CameraParams, name: str, progress: bool) -
         yield world.render_view(pose, camera)
 
 
-def prepare_traces(params, out_dir: str | Path, progress: bool = True, workers: int | None = None) -> list[Path]:
-    """The trace-prep stage: record every drive of ``params.traces`` and check the real traces in ``out_dir/raw``.
+def prepare_traces(params, out_dir: str | Path, progress: bool = True, workers: int | None = None,
+                   raw_dir: str | Path | None = None) -> list[Path]:
+    """The trace-prep stage: record every drive of ``params.traces`` and check the real traces in ``raw_dir``.
 
     A recording whose folder already holds a valid trace made with the same settings is kept (a killed
     stage resumes where it stopped). Recordings run in parallel processes, one per CPU core. Writes
@@ -115,6 +116,7 @@ def prepare_traces(params, out_dir: str | Path, progress: bool = True, workers: 
         out_dir: where the trace folders go (``data/traces``).
         progress: show progress bars.
         workers: processes to record with (default: one per core, at most one per recording).
+        raw_dir: folder of real traces to validate (default: ``out_dir/raw`` if it exists, else ``data/traces/raw``).
 
     Returns:
         The trace folders, recorded ones first, then valid real ones.
@@ -132,7 +134,11 @@ def prepare_traces(params, out_dir: str | Path, progress: bool = True, workers: 
         if not _up_to_date(folder, wanted):
             jobs.append(job)
     _run_jobs(jobs, progress, workers)
-    raw = out / "raw"
+    if raw_dir is None:
+        from avlib import paths
+
+        raw_dir = out / "raw" if (out / "raw").is_dir() else paths.RAW_TRACES
+    raw = Path(raw_dir)
     real = [Trace.load(d).path for d in sorted(raw.iterdir()) if d.is_dir()] if raw.is_dir() else []
     from avlib.envs.vista.contact import contact_sheet
 
