@@ -116,8 +116,11 @@ def test_time_limit_is_truncation(trace):
     _, info, term, trunc = _drive(make(VISTA_LANE, trace, max_episode_steps=5), 0.0)
     assert trunc and not term and info["terminal"] is None
     env = VistaLaneEnvDirect(trace, max_episode_steps=3)
-    _, info, term, trunc = _drive(env, 0.0)
-    assert trunc and not term
+    rewards, info, term, trunc = _drive(env, 0.0)
+    assert trunc and not term and len(rewards) == 3
+    # A limit set through make is the TimeLimit's alone: the config default (1000) must not cut it short.
+    long_env = make(VISTA_LANE, trace, max_episode_steps=2000)
+    assert long_env.unwrapped._time_limit is None and long_env.spec.max_episode_steps == 2000
 
 
 def VistaLaneEnvDirect(trace: Path, **kwargs) -> gym.Env:  # noqa: N802 - reads like the class it builds

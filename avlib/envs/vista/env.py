@@ -61,7 +61,8 @@ _DOC = """{title}
     the ego's area, VISTA's threshold), ``"out_of_lane"`` (``|lateral| > road_width / 2``), ``"max_rotation"``
     (steering-wheel angle ``degrees(arctan(2.78 * kappa)) * 14.7`` beyond ``max_rotation_deg``; 130 degrees is
     ``|kappa| > 0.0559`` 1/m) or ``"route_end"`` (the closest recorded frame is the segment's last), checked in
-    that order. ``truncated`` after ``max_episode_steps`` steps (1000 when registered).
+    that order. ``truncated`` after ``max_episode_steps`` steps (1000 as registered; ``gymnasium.make(...,
+    max_episode_steps=N)`` or the constructor argument changes it).
 
     ``info`` holds ``terminal`` (None or the cause), ``completion`` (0..1 of the route from the start frame to
     the segment's end), ``distance_m`` (progress along it), ``lateral_m``, ``longitudinal_m``, ``yaw_rad``
@@ -101,6 +102,9 @@ class VistaLaneEnv(gym.Env):
         if "id" in task:
             raise ParamsError("id: not an environment argument (it picks the environment in gymnasium.make)")
         self.config: VistaEnvConfig = from_data(VistaEnvConfig, task, type(self).__name__)
+        # gymnasium.make consumes max_episode_steps for its TimeLimit wrapper; the env applies it only when given
+        # directly, so a limit set through make is never cut short by the default here.
+        self._time_limit = self.config.max_episode_steps if "max_episode_steps" in task else None
         self.obs_kind, self.render_mode = obs, render_mode
         self.car = CarGeometry()
         self.routes: list[Route] = [load_route(p) for p in find_traces(trace_paths)]
@@ -179,7 +183,7 @@ class VistaLaneEnv(gym.Env):
         t2 = clock()
         terminal, reward = self._outcome(kappa)
         self.step_timings["reward"] += clock() - t2
-        truncated = terminal is None and self._steps >= self.config.max_episode_steps
+        truncated = terminal is None and self._time_limit is not None and self._steps >= self._time_limit
         return obs, reward, terminal is not None, truncated, self._info(terminal)
 
     def _curvature(self, action: np.ndarray) -> float:
