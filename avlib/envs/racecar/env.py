@@ -188,6 +188,8 @@ class RacecarLaneEnv(gymnasium.Env):
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
+        if self._laps is None:
+            raise RuntimeError("call reset() before render()")
         return self._world.chase_frame()
 
     def close(self) -> None:
