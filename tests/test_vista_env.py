@@ -204,3 +204,16 @@ def test_default_traces_are_found_under_data_traces(trace, tmp_path, monkeypatch
     assert [p.name for p in find_traces()] == ["real_b", "road_a"]
     env = gym.make(VISTA_LANE)
     assert [r.name for r in env.unwrapped.routes] == ["real_b", "road_a"]
+
+
+def test_starts_leave_room_for_the_obstacle(trace):
+    from avlib.envs.vista.routes import StartSampler, _frame_weights
+
+    env = make(VISTA_OBSTACLE, trace).unwrapped
+    rng = np.random.default_rng(0)
+    path = env.routes[0].paths[0]
+    starts = [env._starts.sample(rng)[2] for _ in range(300)]
+    assert all(path.arc[-1] - path.arc[s] >= 65.0 for s in starts) and len(set(starts)) > 20
+    assert not StartSampler(env.routes, 1e6)
+    w = _frame_weights(np.array([0.0] * 90 + [0.05] * 10))
+    assert w[-1] > 50 * w[0]  # VISTA's default mode favours the rare curvature

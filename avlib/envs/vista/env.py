@@ -18,7 +18,7 @@ from avlib.envs.vista.config import VistaEnvConfig
 from avlib.envs.vista.dynamics import CarGeometry, Localization, RecordedPath, arc_step, compose
 from avlib.envs.vista.obstacle import PAINTS, ObstacleCar
 from avlib.envs.vista.reward import EgoCollider, step_outcome
-from avlib.envs.vista.routes import Route, find_traces, load_route, sample_start, start_candidates
+from avlib.envs.vista.routes import Route, StartSampler, find_traces, load_route
 from avlib.envs.vista.synthesis import CameraModel, Region, cnn_region, full_region, synthesize, vit_region
 
 OBS_KINDS = ("cnn", "vit")
@@ -109,8 +109,8 @@ class VistaLaneEnv(gym.Env):
         self.car = CarGeometry()
         self.routes: list[Route] = [load_route(p) for p in find_traces(trace_paths)]
         ahead = self.config.obstacle_distance_m[1] + self.car.length if self.with_obstacle else 2.0 * self.car.length
-        self._candidates = start_candidates(self.routes, ahead)
-        if not self._candidates:
+        self._starts = StartSampler(self.routes, ahead)
+        if not self._starts:
             names = ", ".join(r.name for r in self.routes)
             raise ValueError(f"traces {names}: no good segment has {ahead:.0f} m of road ahead of any frame; "
                              "record longer traces or lower obstacle_distance_m")
@@ -129,7 +129,7 @@ class VistaLaneEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         """Start an episode; ``options`` may pin ``trace_index``, ``segment_index`` and ``start_index``."""
         super().reset(seed=seed)
-        r, s, start = sample_start(self.routes, self._candidates, self.np_random)
+        r, s, start = self._starts.sample(self.np_random)
         if options:
             r, s, start = self._pinned_start(options, r, s, start)
         self._route_index, self._route, self._model, self._region = r, self.routes[r], self._models[r], self._regions[r]

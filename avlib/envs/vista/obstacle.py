@@ -79,7 +79,8 @@ def car_parts(length: float = 5.0, width: float = 2.0, wheel_base: float = 2.78)
 @functools.lru_cache(maxsize=8)
 def _car_model(length: float, width: float, wheel_base: float) -> tuple:
     """All parts merged: vertices, faces, faces padded to one length (first vertex repeated, for vectorized
-    bounds), normals, fixed colours, which faces take the paint, and each face's part index."""
+    bounds), normals, fixed colours, which faces take the paint, each face's part index, a point on each
+    face and the wheel centres."""
     parts = car_parts(length, width, wheel_base)
     sizes = np.cumsum([0] + [len(p.vertices) for p in parts])
     faces = [f + base for p, base in zip(parts, sizes, strict=False) for f in p.faces]
@@ -88,8 +89,10 @@ def _car_model(length: float, width: float, wheel_base: float) -> tuple:
     fixed = np.array([np.zeros(3) if p.colour is None else p.colour for p in parts for _ in p.faces], np.float64)
     painted = np.array([p.colour is None for p in parts for _ in p.faces])
     group = np.array([g for g, p in enumerate(parts) for _ in p.faces])
-    return (np.concatenate([p.vertices for p in parts]), faces, padded, np.concatenate([p.normals for p in parts]),
-            fixed, painted, group)
+    vertices = np.concatenate([p.vertices for p in parts])
+    centres = vertices[padded].mean(1)  # a point on each face (padding keeps it a convex combination)
+    wheels = np.array([centres[group == g].mean(0) for g in range(4)])
+    return (vertices, faces, padded, np.concatenate([p.normals for p in parts]), fixed, painted, group, centres, wheels)
 
 
 def footprint(pose: tuple[float, float, float], length: float, width: float) -> np.ndarray:
@@ -117,13 +120,15 @@ class ObstacleCar:
         x, y, h = pose
         c, s = math.cos(h), math.sin(h)
         rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        verts, self.faces, self._padded, normals, fixed, painted, self._group = _car_model(length, width, wheel_base)
-        self.vertices = verts @ rot.T + (x, y, 0.0)
+        verts, self.faces, self._padded, normals, fixed, painted, self._group, centres, wheels = _car_model(
+            length, width, wheel_base)
+        offset = np.array([x, y, 0.0])
+        self.vertices = verts @ rot.T + offset
         self.normals = normals @ rot.T
-        self.centres = self.vertices[self._padded].mean(1)
+        self.centres = centres @ rot.T + offset
         self.colours = np.where(painted[:, None], np.asarray(paint, np.float64), fixed)
         self.shade = AMBIENT + DIFFUSE * np.clip(self.normals @ LIGHT, 0.0, None)
-        self._wheel_centres = np.array([self.centres[self._group == g].mean(0) for g in range(4)])
+        self._wheel_centres = wheels @ rot.T + offset
         self._homogeneous = np.concatenate([self.vertices, np.ones((len(self.vertices), 1))], 1)
         self._normal_dot_centre = np.einsum("ij,ij->i", self.normals, self.centres)
         self.footprint = footprint(pose, length, width)

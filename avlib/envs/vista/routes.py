@@ -2,9 +2,10 @@
 
 A route is one good segment of one trace, with the human car's path rebuilt from the trace's speed and
 curvature (the data-driven simulator knows nothing else). Starts are sampled as VISTA's ``World.reset``
-does: a trace with probability proportional to its frames, a segment proportional to its length, and a
-frame by VISTA's default mode (a 100-bin histogram of |curvature|, ``p ~ 1 / (density + 0.001)^2``, which
-favours rare, sharp curves), among the frames that leave enough road ahead.
+does: a trace with probability proportional to its frames, a segment proportional to its length (both
+counting the frames that can start an episode), and a frame by VISTA's default mode (a 100-bin histogram
+of |curvature|, ``p ~ 1 / (density + 0.001)^2``, which favours rare, sharp curves), among the frames that
+leave enough road ahead.
 """
 
 from __future__ import annotations
@@ -93,26 +94,39 @@ def _frame_weights(curvature: np.ndarray) -> np.ndarray:
     return w / w.sum()
 
 
-def start_candidates(routes: list[Route], ahead_m: float) -> list[tuple[int, int, np.ndarray]]:
-    """(route, segment, start indices) whose remaining path is at least ``ahead_m`` metres long."""
-    out = []
-    for r, route in enumerate(routes):
-        for s, path in enumerate(route.paths):
-            ok = np.flatnonzero(path.arc[-1] - path.arc[:-1] >= ahead_m)
-            if ok.size:
-                out.append((r, s, ok))
-    return out
+@dataclass
+class StartSampler:
+    """VISTA's reset draw over the frames that leave ``ahead_m`` metres of recorded road, precomputed.
+
+    Each level (trace, segment, frame) is drawn by inverting a cumulative weight table with one uniform
+    number, which is what ``rng.choice(p=...)`` does, without re-validating ``p`` at every reset.
+    """
+
+    routes: list[Route]
+    ahead_m: float
+
+    def __post_init__(self) -> None:
+        self.options: dict[int, list[tuple[int, np.ndarray, np.ndarray]]] = {}
+        for r, route in enumerate(self.routes):
+            for s, path in enumerate(route.paths):
+                ok = np.flatnonzero(path.arc[-1] - path.arc[:-1] >= self.ahead_m)
+                if ok.size:
+                    cdf = np.cumsum(_frame_weights(route.curvatures[s][ok]))
+                    self.options.setdefault(r, []).append((s, ok, cdf))
+        self._route_ids = sorted(self.options)
+        self._route_cdf = np.cumsum([sum(ok.size for _, ok, _ in self.options[r]) for r in self._route_ids])
+        self._segment_cdf = {r: np.cumsum([ok.size for _, ok, _ in opts]) for r, opts in self.options.items()}
+
+    def __bool__(self) -> bool:
+        return bool(self.options)
+
+    def sample(self, rng: np.random.Generator) -> tuple[int, int, int]:
+        """(route, segment, start index): trace by frames, segment by length, frame by VISTA's curvature mode."""
+        r = self._route_ids[_draw(self._route_cdf, rng)]
+        s, ok, cdf = self.options[r][_draw(self._segment_cdf[r], rng)]
+        return r, s, int(ok[_draw(cdf, rng)])
 
 
-def sample_start(routes: list[Route], candidates: list[tuple[int, int, np.ndarray]],
-                 rng: np.random.Generator) -> tuple[int, int, int]:
-    """Draw (route, segment, start index): trace by frames, segment by length, frame by VISTA's curvature mode."""
-    frames_per_route = np.zeros(len(routes))
-    for r, _, ok in candidates:
-        frames_per_route[r] += ok.size
-    r = int(rng.choice(len(routes), p=frames_per_route / frames_per_route.sum()))
-    mine = [(s, ok) for rr, s, ok in candidates if rr == r]
-    lengths = np.array([ok.size for _, ok in mine], dtype=np.float64)
-    s, ok = mine[int(rng.choice(len(mine), p=lengths / lengths.sum()))]
-    weights = _frame_weights(routes[r].curvatures[s][ok])
-    return r, s, int(ok[rng.choice(ok.size, p=weights)])
+def _draw(cdf: np.ndarray, rng: np.random.Generator) -> int:
+    """Index drawn with probability proportional to the increments of ``cdf``."""
+    return min(int(np.searchsorted(cdf, rng.random() * cdf[-1], side="right")), len(cdf) - 1)
