@@ -103,7 +103,12 @@ def test_roads_are_distinct_and_reverse_drives_the_other_way(tmp_path):
 
 
 def test_lighting_presets_differ_and_dusk_glare_has_the_sun_in_view(tmp_path):
-    assert {"dusk_glare", "noon", "overcast", "morning"} <= set(PRESETS)
+    import typing
+
+    from avlib.envs.vista.config import TraceRecording
+
+    allowed = typing.get_args(typing.get_type_hints(TraceRecording)["lighting"])
+    assert set(allowed) == set(PRESETS) and {"dusk_glare", "noon", "overcast", "morning"} <= set(PRESETS)
     cam = CameraParams.rig(200, 320)
     views = {}
     for name in ("dusk_glare", "noon", "overcast"):

@@ -18,12 +18,21 @@ def register(parser: argparse.ArgumentParser) -> None:
     synth.add_argument("out", metavar="OUT", help="trace folder to write (replaced if present)")
     synth.add_argument("--road", default="1", choices=["1", "2", "straight"], help="which road (default 1)")
     synth.add_argument("--reverse", action="store_true", help="drive the road in the opposite direction")
-    synth.add_argument("--lighting", default="noon", help="lighting preset: dusk_glare, noon, overcast, morning")
+    synth.add_argument("--lighting", default="noon", choices=_lightings(),
+                       help="lighting preset (dusk_glare: driving into a low sun, the paper's hard trace)")
     synth.add_argument("--seconds", type=float, default=60.0, help="length of the recording in s (default 60)")
     synth.add_argument("--size", type=_size, default=(400, 640), metavar="HxW", help="frame size (default 400x640)")
     synth.add_argument("--seed", type=int, default=0, help="seed of the human driver's noise (default 0)")
     synth.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
     synth.set_defaults(func=_synth)
+
+
+def _lightings() -> list[str]:
+    import typing
+
+    from avlib.envs.vista.config import TraceRecording
+
+    return list(typing.get_args(typing.get_type_hints(TraceRecording)["lighting"]))
 
 
 def _size(text: str) -> tuple[int, int]:

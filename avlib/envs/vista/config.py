@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from avlib.schema import bounded
+from avlib.schema import ParamsError, bounded
 
 
 @dataclass
@@ -32,8 +32,8 @@ class TraceRecording:
     road: int = bounded(1, 1, 2, doc="which of the two roads")
     reverse: bool = False
     """Drive the road in the opposite direction."""
-    lighting: str = "noon"
-    """Lighting preset (see ``avlib traces synth --help``)."""
+    lighting: Literal["dusk_glare", "noon", "overcast", "morning"] = "noon"
+    """Lighting preset (``avlib.envs.vista.lighting.PRESETS``); ``dusk_glare`` drives into a low sun."""
     seed: int = bounded(0, 0, 2**31 - 1, doc="seed of the human driver's noise")
 
 
@@ -51,3 +51,10 @@ class TracesConfig:
         TraceRecording("road2_reverse_morning", road=2, reverse=True, lighting="morning", seed=4),
     ])
     """The drives to record."""
+
+    def __post_init__(self) -> None:
+        names = [r.name for r in self.recordings]
+        if len(set(names)) != len(names):
+            raise ParamsError(f"recordings: names {names} must be unique (each is a folder under data/traces)")
+        if not self.recordings:
+            raise ParamsError("recordings: [] must list at least one drive")
