@@ -205,7 +205,23 @@ def test_same_actions_same_poses(road: Path) -> None:
     from avlib.bench.vista_compare import drive
 
     rows, summary = drive(road, seconds=1.5, seed=0)
-    assert summary["steps"] == 45
+    assert summary["steps"] == 45 and summary["end"] == "time"
     assert summary["max_position_error_m"] < 0.01 and summary["max_yaw_error_rad"] < 1e-3
     assert summary["same_frame_fraction"] > 0.95
     assert max(abs(r["vista_lateral_m"]) for r in rows) > 0.001  # the sequence did steer
+
+
+@needs_vista
+def test_curved_drive_differs_only_by_vistas_wheel_base(tmp_path: Path) -> None:
+    from avlib.bench.vista_compare import drive
+    from avlib.envs.vista_real.roadtrace import write_road_trace
+
+    curve = write_road_trace(tmp_path / "curve", seconds=6.0, size=(60, 96), speed=10.0, curvature=0.03)
+    _, shipped = drive(curve, seconds=4.0, seed=1)
+    _, fixed = drive(curve, seconds=4.0, seed=1, vista_wheel_base=2.78)
+    # VISTA integrates with 2.8 m but steers with 2.78 m: 0.7 % less turn, centimetres over a 4 s curve ...
+    assert shipped["max_position_error_m"] > 0.01
+    # ... which moves its recorded path the same way, so the lane offset (what the task uses) still agrees,
+    assert shipped["max_lateral_to_path_error_m"] < 0.01
+    # and with the car's wheel base everywhere the two simulators agree to well under a millimetre.
+    assert fixed["max_position_error_m"] < 1e-3 and fixed["max_yaw_error_rad"] < 1e-5

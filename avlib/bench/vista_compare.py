@@ -14,11 +14,13 @@ Needs the optional ``vista`` extra (``make vista``).
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import math
 import os
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -102,26 +104,50 @@ def fidelity_grid(trace_dir: str | Path, lateral: tuple[float, ...] = DEFAULT_LA
     return table, images
 
 
-def _actions(n: int, seed: int, dt: float) -> np.ndarray:
-    """A smooth seeded curvature sequence (1/m) that weaves within the lane and under the rotation limit."""
+def _actions(recorded: np.ndarray, seed: int, dt: float) -> np.ndarray:
+    """The recorded curvature (1/m) plus a smooth seeded weave, so the car leaves the recorded path but stays
+    in the lane and under the rotation limit; fixed in advance, so both simulators get the same sequence."""
     rng = np.random.default_rng(seed)
-    t = np.arange(n) * dt
+    t = np.arange(recorded.size) * dt
     period, phase = rng.uniform(3.0, 5.0), rng.uniform(0.0, 2.0 * np.pi)
-    return 0.004 * np.sin(2.0 * np.pi * t / period + phase) + rng.normal(0.0, 0.0005, n)
+    return recorded + 0.002 * np.sin(2.0 * np.pi * t / period + phase) + rng.normal(0.0, 0.0003, recorded.size)
 
 
-def drive(trace_dir: str | Path, seconds: float = 10.0, seed: int = 0) -> tuple[list[dict], dict]:
+@contextlib.contextmanager
+def _vista_wheel_base(value: float | None) -> Iterator[None]:
+    """Temporarily give VISTA's ``StateDynamics`` another default wheel base (None: leave VISTA as shipped).
+
+    VISTA's cars steer with ``tire angle = arctan(2.78 * kappa)`` but integrate the bicycle with the
+    ``StateDynamics`` default of 2.8 m (every ``copy()`` drops the car's value), so it turns 0.7 % less than
+    the curvature asked for. Setting the default to the car's 2.78 m isolates that from everything else.
+    """
+    if value is None:
+        yield
+        return
+    from vista.entities.agents.Dynamics import StateDynamics
+
+    saved = StateDynamics.__init__.__defaults__
+    StateDynamics.__init__.__defaults__ = (*saved[:-1], float(value))
+    try:
+        yield
+    finally:
+        StateDynamics.__init__.__defaults__ = saved
+
+
+def drive(trace_dir: str | Path, seconds: float = 10.0, seed: int = 0,
+          vista_wheel_base: float | None = None) -> tuple[list[dict], dict]:
     """The same curvature sequence in avlib's env and in VISTA's ``Car``, from the same recorded frame.
 
     Both poses are expressed in the frame of the start pose (lateral right, forward, yaw left); VISTA's car
     keeps its pose that way, avlib's is rebuilt from the public ``info`` (closest frame + relative state).
+    ``vista_wheel_base`` overrides VISTA's dynamics wheel base (see :func:`_vista_wheel_base`).
 
     Returns:
         (per-step rows, summary with the largest position and yaw differences).
     """
-    from avlib.envs.vista.dynamics import CarGeometry, compose, relative_state
+    from avlib.envs.vista.dynamics import CarGeometry
     from avlib.envs.vista.env import VistaLaneEnv
-    from avlib.envs.vista.routes import start_candidates
+    from avlib.envs.vista.routes import StartSampler
     from avlib.envs.vista_real.compat import import_vista
     from avlib.envs.vista_real.task import load_route_paths, vista_pointer
 
@@ -131,38 +157,49 @@ def drive(trace_dir: str | Path, seconds: float = 10.0, seed: int = 0) -> tuple[
     route = load_route_paths(trace_dir)
     n = int(round(seconds / car.dt))
     ahead = float(np.median(np.concatenate([p.speeds for p in route.paths]))) * seconds + 2.0 * car.length
-    cands = start_candidates([route], ahead) or start_candidates([route], 2.0 * car.length)
-    if not cands:
+    starts = StartSampler([route], ahead) or StartSampler([route], 2.0 * car.length)
+    if not starts:
         raise ValueError(f"{trace_dir}: no good segment is long enough for a {seconds:g} s drive")
-    _, seg, ok = cands[0]
+    seg, ok, _ = starts.options[0][0]  # the first frame with enough road ahead
     start, path = int(ok[0]), route.paths[seg]
     ours = VistaLaneEnv(trace_paths=[trace_dir])
     ours.reset(seed=seed, options={"trace_index": 0, "segment_index": seg, "start_index": start})
-    world = vista.World([str(trace_dir)], {"road_width": ours.config.road_width})
-    theirs = world.spawn_agent({"length": car.length, "width": car.width, "wheel_base": car.wheel_base,
-                                "steering_ratio": car.steering_ratio, "lookahead_road": False})
-    theirs.reset(0, *vista_pointer(world.traces[0], int(path.frames[start])))
-    start_pose, rows = path.pose(start), []
-    for i, kappa in enumerate(_actions(n, seed, car.dt)):
-        _, _, term, trunc, info = ours.step(np.array([kappa], np.float32))
-        theirs.step_dynamics(np.array([kappa, theirs.human_speed]), dt=car.dt)
-        idx = int(np.clip(np.searchsorted(path.frames, info["frame"]), 0, len(path) - 1))
-        a = relative_state(compose(path.pose(idx), info["lateral_m"], info["longitudinal_m"], info["yaw_rad"]), start_pose)
-        b = [float(v) for v in theirs.ego_dynamics.numpy()[:3]]
-        rows.append({"step": i + 1, "t_s": (i + 1) * car.dt, "curvature": float(kappa),
-                     "avlib_lateral_m": a[0], "avlib_forward_m": a[1], "avlib_yaw_rad": a[2],
-                     "vista_lateral_m": b[0], "vista_forward_m": b[1], "vista_yaw_rad": b[2],
-                     "position_error_m": math.hypot(a[0] - b[0], a[1] - b[1]), "yaw_error_rad": abs(a[2] - b[2]),
-                     "avlib_frame": int(info["frame"]), "vista_frame": int(theirs.frame_number)})
-        if term or trunc or theirs.done:
-            break
+    start_pose, rows, end = path.pose(start), [], "time"
+    recorded = path.curvatures[np.minimum(start + np.arange(n), len(path) - 1)]
+    with _vista_wheel_base(vista_wheel_base):  # around the car's creation too: it makes its dynamics objects
+        world = vista.World([str(trace_dir)], {"road_width": ours.config.road_width})
+        theirs = world.spawn_agent({"length": car.length, "width": car.width, "wheel_base": car.wheel_base,
+                                    "steering_ratio": car.steering_ratio, "lookahead_road": False})
+        theirs.reset(0, *vista_pointer(world.traces[0], int(path.frames[start])))
+        for i, kappa in enumerate(_actions(recorded, seed, car.dt)):
+            _, _, term, trunc, info = ours.step(np.array([kappa], np.float32))
+            theirs.step_dynamics(np.array([kappa, theirs.human_speed]), dt=car.dt)
+            rows.append(_drive_row(i, car.dt, kappa, path, start_pose, info, theirs))
+            if term or trunc or theirs.done:
+                end = info["terminal"] or ("vista_route_end" if theirs.done else "truncated")
+                break
     ours.close()
     err = np.array([r["position_error_m"] for r in rows])
-    summary = {"steps": len(rows), "seconds": len(rows) * car.dt, "start_frame": int(path.frames[start]),
-               "max_position_error_m": float(err.max()), "final_position_error_m": float(err[-1]),
-               "max_yaw_error_rad": float(max(r["yaw_error_rad"] for r in rows)),
-               "same_frame_fraction": float(np.mean([r["avlib_frame"] == r["vista_frame"] for r in rows]))}
-    return rows, summary
+    return rows, {"steps": len(rows), "seconds": len(rows) * car.dt, "start_frame": int(path.frames[start]), "end": end,
+                  "vista_wheel_base": vista_wheel_base or "as shipped (2.8 in StateDynamics)",
+                  "max_position_error_m": float(err.max()), "final_position_error_m": float(err[-1]),
+                  "max_yaw_error_rad": float(max(r["yaw_error_rad"] for r in rows)),
+                  "max_lateral_to_path_error_m": float(max(r["lateral_to_path_error_m"] for r in rows)),
+                  "same_frame_fraction": float(np.mean([r["avlib_frame"] == r["vista_frame"] for r in rows]))}
+
+
+def _drive_row(i: int, dt: float, kappa: float, path: Any, start_pose: tuple, info: dict, theirs: Any) -> dict:
+    from avlib.envs.vista.dynamics import compose, relative_state
+
+    idx = int(np.clip(np.searchsorted(path.frames, info["frame"]), 0, len(path) - 1))
+    a = relative_state(compose(path.pose(idx), info["lateral_m"], info["longitudinal_m"], info["yaw_rad"]), start_pose)
+    b = [float(v) for v in theirs.ego_dynamics.numpy()[:3]]
+    return {"step": i + 1, "t_s": (i + 1) * dt, "curvature": float(kappa),
+            "avlib_lateral_m": a[0], "avlib_forward_m": a[1], "avlib_yaw_rad": a[2],
+            "vista_lateral_m": b[0], "vista_forward_m": b[1], "vista_yaw_rad": b[2],
+            "position_error_m": math.hypot(a[0] - b[0], a[1] - b[1]), "yaw_error_rad": abs(a[2] - b[2]),
+            "lateral_to_path_error_m": abs(info["lateral_m"] - float(theirs.relative_state.x)),
+            "avlib_frame": int(info["frame"]), "vista_frame": int(theirs.frame_number)}
 
 
 def _csv_text(rows: list[dict]) -> str:
@@ -223,6 +260,7 @@ def compare(trace_dir: str | Path, out_dir: str | Path, lateral: tuple[float, ..
     out = Path(out_dir)
     table, images = fidelity_grid(trace_dir, lateral, yaw_deg, frame)
     series, drive_summary = drive(trace_dir, drive_seconds, seed)
+    _, drive_fixed = drive(trace_dir, drive_seconds, seed, vista_wheel_base=2.78)
     summary = {"trace": str(trace_dir), "frame": table[0]["frame"], "size": [400, 640], "offsets": len(table),
                "lateral_m": list(lateral), "yaw_deg": list(yaw_deg)}
     for key in ("psnr_avlib_vista", "ssim_avlib_vista", "psnr_vistamodel_vista", "ssim_vistamodel_vista",
@@ -230,6 +268,7 @@ def compare(trace_dir: str | Path, out_dir: str | Path, lateral: tuple[float, ..
         if _agg(table, key):
             summary[key] = _agg(table, key)
     summary["drive"] = drive_summary
+    summary["drive_vista_wheel_base_2.78"] = drive_fixed
     write_text(out / "vista_fidelity.csv", _csv_text(table))
     write_text(out / "vista_drive.csv", _csv_text(series))
     _figure(images, out / "vista_fidelity.png")

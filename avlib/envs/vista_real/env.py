@@ -22,7 +22,7 @@ from gymnasium import spaces
 from avlib.envs.vista.config import VistaEnvConfig
 from avlib.envs.vista.dynamics import CarGeometry
 from avlib.envs.vista.env import OBS_KINDS, TIMING_KEYS, VistaLaneObstacleEnv
-from avlib.envs.vista.routes import SIM_SIZE, find_traces, sample_start, start_candidates
+from avlib.envs.vista.routes import SIM_SIZE, StartSampler, find_traces
 from avlib.envs.vista.synthesis import Region, cnn_region, vit_region
 from avlib.envs.vista_real import task as vtask
 from avlib.envs.vista_real.compat import import_vista
@@ -53,13 +53,15 @@ class VistaRealLaneObstacleEnv(gym.Env):
         if "id" in task:
             raise ParamsError("id: not an environment argument (it picks the environment in gymnasium.make)")
         self.config: VistaEnvConfig = from_data(VistaEnvConfig, task, type(self).__name__)
+        # As avlib's env: an internal time limit only when given here (gymnasium.make wraps in TimeLimit itself).
+        self._time_limit = self.config.max_episode_steps if "max_episode_steps" in task else None
         self.obs_kind, self.render_mode, self.size = obs, render_mode, (int(size[0]), int(size[1]))
         self.car = CarGeometry()
         self.trace_paths = [Path(p) for p in find_traces(trace_paths)]
         self.routes = [vtask.load_route_paths(p) for p in self.trace_paths]
         ahead = self.config.obstacle_distance_m[1] + self.car.length
-        self._candidates = start_candidates(self.routes, ahead)
-        if not self._candidates:
+        self._starts = StartSampler(self.routes, ahead)
+        if not self._starts:
             names = ", ".join(r.name for r in self.routes)
             raise ValueError(f"traces {names}: no good segment has {ahead:.0f} m of road ahead of any frame; "
                              "record longer traces or lower obstacle_distance_m")
@@ -78,10 +80,9 @@ class VistaRealLaneObstacleEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         """Start an episode; ``options`` may pin ``trace_index``, ``segment_index`` and ``start_index`` (avlib's)."""
         super().reset(seed=seed)
-        r, s, start = sample_start(self.routes, self._candidates, self.np_random)
-        if options:
-            r, s = int(options.get("trace_index", r)), int(options.get("segment_index", s))
-            start = int(options.get("start_index", start))
+        r, s, start = self._starts.sample(self.np_random)
+        if options:  # same keys and checks as avlib's env
+            r, s, start = VistaLaneObstacleEnv._pinned_start(self, options, r, s, start)
         self._r, self._s, self._start = r, s, start
         self._path = self.routes[r].paths[s]
         vista_seed = int(self.np_random.integers(2**31 - 1))
@@ -112,7 +113,7 @@ class VistaRealLaneObstacleEnv(gym.Env):
         self.step_timings["dynamics"] += t1 - t0
         self.step_timings["synthesis"] += t2 - t1  # VISTA renders background and obstacle in one call
         self.step_timings["reward"] += t3 - t2
-        truncated = terminal is None and self._steps >= self.config.max_episode_steps
+        truncated = terminal is None and self._time_limit is not None and self._steps >= self._time_limit
         return obs, reward, terminal is not None, truncated, self._info(terminal)
 
     # -- views ---------------------------------------------------------------------------------------------
