@@ -219,7 +219,10 @@ def _time_sb3(spec, args: argparse.Namespace) -> tuple[int, float, int, tuple, s
     start = time.perf_counter()
     model.learn(total_timesteps=args.steps)
     seconds = time.perf_counter() - start
-    updates = int(model.logger.name_to_value.get("train/n_updates", 0)) or model._n_updates
+    # Optimizer steps, as avlib counts them: SB3's PPO counts epochs, each of ceil(batch / minibatch) steps.
+    updates = model._n_updates
+    if spec.algo == "ppo":
+        updates *= math.ceil(cfg.n_steps * n_envs / cfg.minibatch_size)
     env.close()
     return int(model.num_timesteps), seconds, updates, hwc.shape, str(model.device)
 
@@ -245,7 +248,7 @@ def _record(results: list[dict[str, Any]], out_dir: Path | None) -> None:
         writer.writeheader()
         writer.writerows(rows)
     lines = ["# Training throughput", "", "Written by `avlib bench train` (evaluation episodes excluded).", "",
-             "| env | obs | algo | model | impl | schedule | device | threads | steps | steps/s | updates | peak RSS MB |",
+             "| env | obs | algo | model | impl | schedule | device | threads | steps | steps/s | opt. steps | peak RSS MB |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['env']} | {r['obs']} | {r['algo']} | {r['model']} | {r['impl']} | {r.get('schedule', '')} | "

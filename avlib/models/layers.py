@@ -26,7 +26,9 @@ def to_nchw(obs: torch.Tensor) -> torch.Tensor:
     """
     if obs.ndim != 4:
         raise ObservationSizeError(f"expected a batch of HWC images (N, H, W, C), got a tensor of shape {tuple(obs.shape)}")
-    return obs.permute(0, 3, 1, 2).float().div_(255.0)
+    x = obs.permute(0, 3, 1, 2)
+    # In place only on the fresh float copy of uint8 input: a float input may share memory with the caller's array.
+    return x.float().div_(255.0) if x.dtype == torch.uint8 else x.div(255.0)
 
 
 def mlp(in_dim: int, hidden: int, out_dim: int, out_gain: float, act: type[nn.Module] = nn.ReLU) -> nn.Sequential:

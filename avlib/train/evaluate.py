@@ -18,7 +18,8 @@ def evaluate_episode(factory: Callable[[], Any], policy: torch.nn.Module, seed: 
     an evaluation seed, and driven by the Gaussian's mean (no exploration noise).
 
     Returns:
-        ``return``, ``steps``, ``completion`` (0..1 from ``info``, NaN when the env reports none) and
+        ``return``, ``steps``, ``completion`` (0..1 from ``info``, NaN when the env reports none),
+        ``distance_m`` (``info["distance_m"]`` likewise) and
         ``terminal`` (``info["terminal"]``, else ``time_limit`` for a truncation, else ``done``).
     """
     env = factory()
@@ -38,6 +39,6 @@ def evaluate_episode(factory: Callable[[], Any], policy: torch.nn.Module, seed: 
     finally:
         env.close()
     terminal = info.get("terminal") or ("time_limit" if truncated and not terminated else "done")
-    completion = info.get("completion")
+    completion, distance = info.get("completion"), info.get("distance_m")
     return {"return": total, "steps": steps, "completion": float("nan") if completion is None else float(completion),
-            "terminal": str(terminal)}
+            "distance_m": float("nan") if distance is None else float(distance), "terminal": str(terminal)}

@@ -138,7 +138,8 @@ class Trainer:
             "train_episodes": len(stats.returns), "eval_return": float(np.mean([e["return"] for e in evals])),
             "eval_steps": float(np.mean([e["steps"] for e in evals])) if len(evals) > 1 else evals[0]["steps"],
             "eval_completion": float(np.mean([e["completion"] for e in evals])),
-            "eval_terminal": "|".join(e["terminal"] for e in evals), "env_steps": self.env_steps,
+            "eval_terminal": "|".join(e["terminal"] for e in evals),
+            "eval_distance_m": float(np.mean([e["distance_m"] for e in evals])), "env_steps": self.env_steps,
             "updates": self.algo.updates, "train_s": stats.collect_s + stats.update_s, "eval_s": time.perf_counter() - t0}
         for key in DIAGNOSTICS:
             values = stats.diagnostics.get(key)
@@ -151,7 +152,10 @@ class Trainer:
         records.write_csv(self.csv_path, self.rows)
 
     def _write_meta(self, status: str, error: str | None = None) -> None:
-        meta = {"status": status, "episodes_done": self.episode, "spec": self.spec.to_data(),
+        spec = self.spec.to_data()
+        # The identifying keys at top level too, where the analysis reads them.
+        meta = {"status": status, "episodes_done": self.episode,
+                **{k: spec[k] for k in ("algo", "model", "seed", "env_id", "lr", "episodes")}, "spec": spec,
                 "device": str(self.device), "environment": records.environment_info(),
                 "timings": {"wall_s": self.elapsed, "env_steps": self.env_steps,
                             "env_steps_per_s": self.env_steps / self.elapsed if self.elapsed else None}}

@@ -14,8 +14,8 @@ from typing import Any
 from avlib import io as avio
 
 COLUMNS = ("episode", "train_return", "train_steps", "train_episodes", "eval_return", "eval_steps", "eval_completion",
-           "eval_terminal", "env_steps", "updates", "policy_loss", "value_loss", "entropy", "grad_norm", "approx_kl",
-           "clip_frac", "train_s", "eval_s", "wall_s")
+           "eval_terminal", "eval_distance_m", "env_steps", "updates", "policy_loss", "value_loss", "entropy", "grad_norm",
+           "approx_kl", "clip_frac", "train_s", "eval_s", "wall_s")
 """``episodes.csv`` columns, one row per protocol episode (1-based ``episode``)."""
 TIME_COLUMNS = ("train_s", "eval_s", "wall_s")
 """Wall-clock columns: the only ones that differ between two runs of the same seed."""
