@@ -24,7 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--image-size", type=int, default=None, help="camera size for the Racecar env")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="OpenCV/torch threads (default 1: one core)")
-    parser.add_argument("--out", type=Path, default=None, help="append the result as a JSON line to this file")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="append the result as a JSON line to this file (a folder gets env_speed.jsonl inside)")
 
 
 def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
@@ -100,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         from avlib.io import write_text
 
-        previous = args.out.read_text() if args.out.exists() else ""
-        write_text(args.out, previous + json.dumps(result) + "\n")
+        out = args.out / "env_speed.jsonl" if args.out.is_dir() or not args.out.suffix else args.out
+        previous = out.read_text() if out.exists() else ""
+        write_text(out, previous + json.dumps(result) + "\n")
     return 0
