@@ -164,3 +164,16 @@ def test_cli_synth(tmp_path, capsys, monkeypatch):
     with pytest.raises(SystemExit) as info:
         avlib.cli.main(["traces", "synth", str(out), "--size", "32by48"])
     assert info.value.code == 2 and "not a size HxW" in capsys.readouterr().err
+
+
+def test_centerline_project_at_and_offset():
+    line = road_centerline("straight", 100.0)
+    s, lat, heading = line.project(np.array([5.0, 1.0]))
+    assert (s, lat, heading) == pytest.approx((5.0, 1.0, 0.0))  # lateral positive = left of the direction
+    curvy = road_centerline("2", 600.0)
+    right = curvy.offset(-2.0)
+    xy, h = right.at(np.linspace(10, 590, 50))
+    s, lat, hd = curvy.project(xy)
+    assert np.allclose(lat, -2.0, atol=2e-3) and np.allclose(hd, h, atol=1e-2)
+    assert np.allclose(curvy.reversed().project(xy)[1], 2.0, atol=2e-3)
+    assert curvy.length == pytest.approx(600.0, abs=1.0)

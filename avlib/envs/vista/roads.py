@@ -52,7 +52,7 @@ class Centerline:
         """
         q = np.atleast_2d(np.asarray(xy, dtype=np.float64))
         best = np.full(len(q), np.inf)
-        out_s, out_lat, out_h = (np.zeros(len(q)) for _ in range(3))
+        out_s, out_lat = np.zeros(len(q)), np.zeros(len(q))
         # Chunked over segments so memory stays small for long lines and many query points.
         for lo in range(0, len(self._seg_len), 512):
             a, d, ln = self.points[:-1][lo:lo + 512], self._seg_dir[lo:lo + 512], self._seg_len[lo:lo + 512]
@@ -67,7 +67,7 @@ class Centerline:
             cross = d[k, 0] * rel[rows, k, 1] - d[k, 1] * rel[rows, k, 0]
             out_s = np.where(better, self.s[lo + k] + t[rows, k], out_s)
             out_lat = np.where(better, np.sign(cross) * np.sqrt(dist2[rows, k]), out_lat)
-            out_h = np.where(better, self.heading[lo + k], out_h)
+        out_h = np.interp(out_s, self.s, self.heading)  # as at(): smooth along the line, not per segment
         if np.ndim(xy) == 1:
             return out_s[0], out_lat[0], out_h[0]
         return out_s, out_lat, out_h
