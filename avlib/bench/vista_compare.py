@@ -89,7 +89,7 @@ def fidelity_grid(trace_dir: str | Path, lateral: tuple[float, ...] = DEFAULT_LA
                 ours = synthesize(model, native, rel, region)
                 theirs = vista.render(src, rel)[rows, cols]
                 modelled = vista_homography_view(cam, src, rel, rows, cols)
-                truth = truth_of(rel)[rows, cols] if truth_of else None
+                truth = truth_of(rel)[rows, cols].copy() if truth_of else None  # the renderer reuses its buffer
                 table.append({
                     "frame": frame, "lateral_m": lat, "yaw_deg": yd,
                     "psnr_avlib_vista": psnr(ours, theirs), "ssim_avlib_vista": ssim(ours, theirs),
