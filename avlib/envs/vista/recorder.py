@@ -31,6 +31,21 @@ VIEW_AHEAD_M = 250.0
 """m of road kept beyond the end of the drive, so the last frames still see road to the horizon haze."""
 
 
+_RECORDER_MODULES = ("camera", "driver", "ground", "lighting", "meshes", "recorder", "roads", "scene", "tracefiles",
+                     "world")
+
+
+def code_version() -> str:
+    """Digest of the recorder's source: a trace recorded by other code is not reused by :func:`prepare_traces`."""
+    import hashlib
+
+    here = Path(__file__).parent
+    digest = hashlib.sha1()
+    for name in _RECORDER_MODULES:
+        digest.update((here / f"{name}.py").read_bytes())
+    return digest.hexdigest()[:12]
+
+
 def _road_name(road: int | str) -> str:
     name = str(road)
     if name not in ROADS:
@@ -54,7 +69,7 @@ def build_world(road: int | str, reverse: bool, lighting: str, seconds: float, s
     # The low sun of a preset sits at its azimuth relative to the drive's mean heading (dusk_glare: dead ahead).
     mean_heading = math.atan2(np.sin(drive.poses[:, 2]).mean(), np.cos(drive.poses[:, 2]).mean())
     settings = {"road": road, "reverse": bool(reverse), "lighting": lighting, "seconds": float(seconds),
-                "seed": int(seed), "fps": float(fps)}
+                "seed": int(seed), "fps": float(fps), "code": code_version()}
     return RoadWorld(road, reverse, road_line.points, place_objects(road_line, road), light,
                      mean_heading + math.radians(light.sun_azimuth_rel), drive.poses, drive.times,
                      recording=settings), drive
@@ -130,7 +145,7 @@ def prepare_traces(params, out_dir: str | Path, progress: bool = True, workers: 
         folders.append(folder)
         job = (str(folder), str(rec.road), bool(rec.reverse), rec.lighting, seconds, size, int(rec.seed))
         wanted = {"road": job[1], "reverse": job[2], "lighting": job[3], "seconds": seconds, "seed": job[6],
-                  "fps": 30.0, "size": list(size)}
+                  "fps": 30.0, "code": code_version(), "size": list(size)}
         if not _up_to_date(folder, wanted):
             jobs.append(job)
     _run_jobs(jobs, progress, workers)
