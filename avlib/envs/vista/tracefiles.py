@@ -48,11 +48,11 @@ def read_table(path: Path, min_cols: int, header_line: bool = False) -> np.ndarr
         if len(fields) < min_cols:
             raise TraceError(f"{path} line {lineno}: {len(fields)} columns, need at least {min_cols}")
         try:
-            values = [float(f) for f in fields]
+            # Only the columns avlib (and VISTA) use must be numbers; real logs carry extra ones.
+            values = [float(f) for f in fields[:min_cols]]
         except ValueError:
             raise TraceError(f"{path} line {lineno}: {line.strip()!r} is not numeric "
                              "(VISTA reads it as a NaN row; a header line must start with '#')") from None
-        values = values[:min_cols]
         if not np.all(np.isfinite(values)):
             raise TraceError(f"{path} line {lineno}: NaN or infinite value in {line.strip()!r}")
         rows.append(values)
