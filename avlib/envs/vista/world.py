@@ -5,8 +5,9 @@ truth that the recorder drove through, kept so that the *true* view at any ego p
 compared with the synthesized one (``avlib bench fidelity``).
 
 Example:
-    >>> world = RoadWorld.load("data/traces/road1_dusk_glare")
-    >>> true_view = world.render_view(world.human_poses[100] + [0, 0, 0.05], trace.camera, size=(400, 640))
+    >>> trace = Trace.load("data/traces/synthetic/road1_dusk_glare")
+    >>> world = RoadWorld.load(trace.path)
+    >>> true_view = world.render_view(world.human_poses[100] + [0, 0, 0.05], trace.camera)  # 0.05 rad to the left
 """
 
 from __future__ import annotations
