@@ -117,3 +117,18 @@ def test_sdf_without_walls_model_names_the_file(scene, tmp_path):
     (folder / "broken.sdf").unlink()
     with pytest.raises(SceneFolderError, match=r"broken\.sdf: missing"):
         RacecarLaneEnv(track=str(folder))
+
+
+def test_scene_folder_with_finish_line_pixels_at_one(scene, tmp_path):
+    """Racecar-Gym's progress maps set the finish-line pixels to 1.0; the centre line must not fold back there."""
+    folder = _broken_copy(scene, tmp_path, "finish")
+    path = folder / "maps" / "maps.npz"
+    with np.load(path) as npz:
+        maps = {k: npz[k] for k in npz.files}
+    progress = maps["norm_distance_from_start"]
+    progress[(progress > 0) & (progress < 0.004)] = 1.0
+    np.savez(path, **maps)
+    env = RacecarLaneEnv(track=str(folder), image_size=16)
+    dist, _ = cKDTree(scene[1].xy).query(env.track.xy)
+    assert dist.max() < 0.1 and env.track.length == pytest.approx(scene[1].length, rel=0.01)
+    env.close()
