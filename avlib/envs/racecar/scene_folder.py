@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import xml.etree.ElementTree as ET
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -106,9 +107,9 @@ def read_maps(folder: Path) -> dict[str, np.ndarray]:
                 raise SceneFolderError(f"{path}: missing grid(s) {', '.join(missing)}; found {', '.join(found) or 'none'}; "
                                        f"expected {', '.join(MAP_KEYS)}")
             maps = {k: np.asarray(npz[k]) for k in MAP_KEYS}
-    except (OSError, ValueError) as exc:
-        if isinstance(exc, SceneFolderError):
-            raise
+    except SceneFolderError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise SceneFolderError(f"{path}: not a readable .npz archive ({exc})") from None
     shapes = {k: v.shape for k, v in maps.items()}
     if len(set(shapes.values())) != 1 or maps["drivable_area"].ndim != 2:
