@@ -2,7 +2,7 @@
 
 Why the ground is drawn separately: on a CPU, PyBullet's TinyRenderer spends most of a frame shading the textured
 floor (about 2 ms of 3 at 128x128). The floor is a plane, and a pinhole camera sees a plane through an exact
-homography, so :class:`PinholeCamera` warps the ground texture with OpenCV (bilinear, about 0.1 ms) and lets PyBullet
+homography, so :class:`PinholeCamera` warps the ground texture with OpenCV (bilinear, 0.1-0.2 ms) and lets PyBullet
 render everything standing on the floor (walls; the car for the chase view). PyBullet's pixels win wherever it drew
 something (depth < 1): nothing can stand below the floor, so that is an exact occlusion test.
 ``ground="pybullet"`` renders the textured floor in PyBullet instead (same geometry, nearest-texel look, slower).
