@@ -52,18 +52,38 @@ envs:
     max_episode_steps: 1000
   racecar:
     id: avlib/RacecarLane-v0
-    track: austria
+    track: austria                    # generated: austria, oval, hairpin, ring; or a Racecar-Gym scene folder
+    track_seed: 0
     image_size: 128
-    max_episode_steps: 2000
+    max_episode_steps: 3000           # a lap at 2.5 m/s takes up to ~2600 steps of 0.01 s
+    control: steer                    # the agent steers; speed is given (as in the VISTA task)
+    target_speed: 2.5
+    half_width_m: 1.0
+    wall_offset_m: 0.4
+    off_track_m: 0.2
+    distance_reward: null             # null: track length / max_episode_steps (the paper's 0.11376564 on its track)
+    lane_weight: 1.0
+    laps: 1
+    start: grid
+    stuck_s: 2.0
+    camera_fov_deg: 90.0
+    camera_pitch_deg: 10.0
+    camera_lift_m: 0.1
+    ground: homography
+    render_size: [240, 320]
 
 models:
+  init_sigma: 0.1                     # initial Gaussian sigma, in units of the action half-range
+  min_sigma: 0.001
   cnn:
     head_hidden: 100
+    gn_groups: 2
   vit:
     patch_size: 16
     embed_dim: 192
     depth: 6
     num_heads: 3
+    mlp_ratio: 4.0
     head_hidden: 2048                 # paper: actor and critic MLPs of hidden size 2048
   resnet50:
     head_hidden: 256
@@ -74,8 +94,10 @@ algos:
     normalize_returns: true
     ent_coef: 0.0
     max_grad_norm: 2.0
+    minibatch_size: 256
   a2c:
     num_envs: 3                       # paper: three parallel workers
+    vector: async                     # workers in subprocesses (sync: in-process)
     n_steps: 10
     gamma: 0.95
     gae_lambda: 1.0
@@ -87,6 +109,7 @@ algos:
     epochs: 10
     minibatch_size: 32
     clip: 0.2                         # paper eq. 2
+    normalize_advantage: true
     gamma: 0.95
     gae_lambda: 0.9
     vf_coef: 0.5

@@ -23,7 +23,7 @@ from scipy import stats
 
 from avlib import paths
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(3600)]
 
 BIN = Path(sys.executable).parent
 

@@ -14,7 +14,7 @@ RACECAR_LANE = "avlib/RacecarLane-v0"
 _ENTRY_POINTS = {
     VISTA_OBSTACLE: ("avlib.envs.vista.env:VistaLaneObstacleEnv", 1000),
     VISTA_LANE: ("avlib.envs.vista.env:VistaLaneEnv", 1000),
-    RACECAR_LANE: ("avlib.envs.racecar.env:RacecarLaneEnv", 2000),
+    RACECAR_LANE: ("avlib.envs.racecar.env:RacecarLaneEnv", 3000),
 }
 
 
