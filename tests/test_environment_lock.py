@@ -15,9 +15,12 @@ def _canonical(name: str) -> str:
     return re.sub(r"[-_.]+", "-", name).lower()
 
 
-def _pins(path) -> dict[str, str]:
+def _pins(path, comments: bool = False) -> dict[str, str]:
+    """``name -> version`` of a lock file; ``comments`` allows ``#`` and blank lines (the optional extras' lock)."""
     pins = {}
     for number, line in enumerate(path.read_text().splitlines(), 1):
+        if comments and (not line.strip() or line.lstrip().startswith("#")):
+            continue
         match = PIN.match(line.strip())
         assert match, f"{path.name}:{number}: {line!r} is not a 'name==version' pin"
         pins[_canonical(match[1])] = match[2]
@@ -36,7 +39,7 @@ def test_every_installed_distribution_is_pinned_at_its_version() -> None:
     pins: dict[str, str] = {}
     for lock in LOCKS:
         if lock.exists():
-            pins.update(_pins(lock))
+            pins.update(_pins(lock, comments=lock != LOCKS[0]))
     installed = {_canonical(d.metadata["Name"]): d.version for d in md.distributions()}
     installed.pop("avlib", None)
     missing = {n: v for n, v in installed.items() if n not in pins}
