@@ -35,7 +35,8 @@ def _params_file(tmp_path: Path) -> Path:
 def _command(out: Path, params: Path, resume: bool = False) -> list[str]:
     cmd = [sys.executable, "-c", ONLY_TRAIN, "train", "--env", "image_env:avlib-test/Image-v0", "--algo", "ppo",
            "--model", "cnn", "--seed", "3", "--episodes", str(EPISODES), "--out", str(out), "--params", str(params),
-           "--device", "cpu", "--threads", "1", "--no-progress", "--env-kwargs", '{"height": 64, "width": 64, "max_steps": 16}']
+           "--device", "cpu", "--threads", "1", "--no-progress",
+           "--env-kwargs", '{"height": 64, "width": 64, "max_steps": 16}']
     return cmd + (["--resume"] if resume else [])
 
 

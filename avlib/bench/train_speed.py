@@ -247,7 +247,9 @@ def _record(results: list[dict[str, Any]], out_dir: Path | None) -> None:
         writer = csv.DictWriter(fh, fieldnames=FIELDS, extrasaction="ignore", lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)
-    lines = ["# Training throughput", "", "Written by `avlib bench train` (evaluation episodes excluded).", "",
+    lines = ["# Training throughput", "", "Written by `avlib bench train` (evaluation episodes excluded). Rows of one "
+             "`--impl both` run were measured side by side (alternating subprocesses, median of `repeats`); other rows "
+             "are single runs, so on a shared machine compare them with care.", "",
              "| env | obs | algo | model | impl | schedule | device | threads | steps | steps/s | opt. steps | peak RSS MB |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
