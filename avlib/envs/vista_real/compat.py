@@ -118,8 +118,8 @@ def _cheap_logging() -> None:
     """Skip VISTA's log calls that its logger would drop anyway.
 
     Every ``vista.utils.logging.info/debug(...)`` call runs ``inspect.stack()`` twice before the level is
-    checked; with several calls per step that is a large share of VISTA's step time. Messages that the
-    logger does emit are unchanged.
+    checked: about 1 ms per call, 9 calls per step of the two-car task (some 2 % of a 400x640 step on a
+    2-core CPU). Messages that the logger does emit are unchanged.
     """
     vlog = importlib.import_module("vista.utils.logging")
     if getattr(vlog, "_avlib_cheap", False):
