@@ -38,7 +38,11 @@ class VistaRealLaneObstacleEnv(gym.Env):
     VISTA's second agent, placed by ``MultiAgentBase`` on its look-ahead road and drawn from a generated car
     mesh pack (``mesh_dir``, default ``data/cache/vista_carpack``, written on first use). ``size`` is VISTA's
     camera ``config['size']`` (default 400x640, the paper's). Every step runs VISTA's OpenGL view synthesis of
-    the full frame, so this env is some hundred times slower than avlib's; it exists to check avlib against.
+    the full frame, so this env is about 1000x slower than avlib's (2 vs 1,700 steps/s on a 2-core CPU); it exists
+    to check avlib against and to run the task on the simulator the paper names. Differences in bookkeeping:
+    ``step_timings["synthesis"]`` includes the obstacle (VISTA renders both in one pass; ``"obstacle"`` stays 0),
+    ``info["obstacle_distance_m"]`` is the straight-line centre distance, and ``info["start_relative"]`` is
+    VISTA's ego pose in the start pose's frame (lateral right, forward, yaw left).
     """
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
