@@ -195,7 +195,8 @@ def test_vista_conventions_explain_its_views(grid: list[dict]) -> None:
 
 @needs_vista
 @pytest.mark.xfail(strict=True, reason="avlib synthesizes with the calibrated pinhole geometry; VISTA 2.0.6 uses the "
-                   "image centre as principal point, depth/1.1, the rig quaternion as a roll and half-pixel offsets")
+                   "image centre as principal point, depth/1.1, the rig quaternion as a roll, half-pixel offsets "
+                   "and yaw about the pitched camera axis (see avlib.envs.vista_real.views)")
 def test_avlib_views_within_30db_of_vista(grid: list[dict]) -> None:
     assert min(r["psnr_avlib_vista"] for r in grid) >= 30.0
 

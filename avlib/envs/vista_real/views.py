@@ -12,6 +12,8 @@ pinhole geometry of the calibration (and of avlib's synthesis):
   pitch; the ego's translation is therefore rotated by that roll relative to the ground;
 - mesh vertices sit on integer pixel coordinates while OpenGL samples pixel centres, and the colours are
   mirrored by one column: the zero-offset view is the input shifted by half a pixel right and up.
+- the pitch lives only in the ground plane (the camera node is never pitched), so a yaw offset turns the
+  camera about its own, pitched, y axis rather than about the vertical.
 
 Agreement between this model and VISTA's rendering shows which of those conventions explain a difference.
 """
