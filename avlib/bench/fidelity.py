@@ -30,6 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", type=int, default=4, help="sample frames spread over the trace (default: 4)")
     parser.add_argument("--lateral-steps", type=int, default=6, help="lateral offsets from 0 to 1.5 m (default: 6 steps)")
     parser.add_argument("--yaw-steps", type=int, default=5, help="yaw offsets from 0 to 10 degrees (default: 5 steps)")
+    parser.add_argument("--against", choices=("truth", "vista"), default="truth",
+                        help="compare with the true rendered view (default) or with the real VISTA 2.0.6 (make vista)")
 
 
 def psnr(a, b) -> float:
@@ -90,6 +92,8 @@ def run(args: argparse.Namespace) -> int:
 
     from avlib.io import atomic_open
 
+    if args.against == "vista":
+        return _against_vista(args)
     if args.frames < 1 or args.lateral_steps < 1 or args.yaw_steps < 1:
         print("avlib bench fidelity: --frames, --lateral-steps and --yaw-steps must be >= 1")
         return 2
@@ -105,4 +109,21 @@ def run(args: argparse.Namespace) -> int:
     with atomic_open(out, "w") as fh:
         table.to_csv(fh, index=False)
     print(f"wrote {out}")
+    return 0
+
+
+def _against_vista(args: argparse.Namespace) -> int:
+    """avlib's synthesis and dynamics against the real VISTA on the same trace (tables and figure into --out)."""
+    import json
+
+    from avlib.bench.vista_compare import compare, speed
+
+    try:
+        summary = compare(args.trace, args.out)
+    except ImportError as exc:
+        print(f"avlib bench fidelity --against vista: the real VISTA is not installed ({exc}); run `make vista`")
+        return 2
+    summary["speed"] = speed(args.trace, steps=30)
+    print(json.dumps(summary, indent=2, default=str))
+    print(f"wrote vista_fidelity.csv, vista_drive.csv, vista_fidelity.png and vista_compare.json to {args.out}")
     return 0

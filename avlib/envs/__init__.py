@@ -10,11 +10,14 @@ import gymnasium
 VISTA_OBSTACLE = "avlib/VistaLaneObstacle-v0"
 VISTA_LANE = "avlib/VistaLane-v0"
 RACECAR_LANE = "avlib/RacecarLane-v0"
+VISTA_REAL_OBSTACLE = "avlib/VistaRealLaneObstacle-v0"
+"""The same task on the real VISTA 2.0.6 simulator (optional extra: ``make vista``)."""
 
 _ENTRY_POINTS = {
     VISTA_OBSTACLE: ("avlib.envs.vista.env:VistaLaneObstacleEnv", 1000),
     VISTA_LANE: ("avlib.envs.vista.env:VistaLaneEnv", 1000),
     RACECAR_LANE: ("avlib.envs.racecar.env:RacecarLaneEnv", 3000),
+    VISTA_REAL_OBSTACLE: ("avlib.envs.vista_real.env:VistaRealLaneObstacleEnv", 1000),
 }
 
 
