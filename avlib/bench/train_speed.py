@@ -18,8 +18,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-FIELDS = ("env", "obs", "algo", "model", "impl", "schedule", "steps", "seconds", "steps_per_s", "updates", "peak_rss_mb",
-          "threads", "device", "repeats")
+FIELDS = ("env", "obs", "algo", "model", "impl", "schedule", "steps", "seconds", "steps_per_s", "cpu_s", "steps_per_cpu_s",
+          "updates", "peak_rss_mb", "threads", "device", "repeats")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -53,10 +53,13 @@ def run(args: argparse.Namespace) -> int:
             Path(args.result_json).write_text(json.dumps(results[0]))
             return 0
     for r in results:
-        print(f"{r['impl']:>5} {r['algo']}-{r['model']} on {r['env']} ({r['obs']}): {r['steps_per_s']:.1f} steps/s, "
+        print(f"{r['impl']:>5} {r['algo']}-{r['model']} on {r['env']} ({r['obs']}): {r['steps_per_s']:.1f} steps/s "
+              f"({r['steps_per_cpu_s']:.1f} per CPU s), "
               f"{r['steps']} steps in {r['seconds']:.1f} s, {r['updates']} updates, peak RSS {r['peak_rss_mb']:.0f} MB")
     if len(results) == 2:
-        print(f"avlib / sb3 = {results[0]['steps_per_s'] / results[1]['steps_per_s']:.2f}x")
+        a, b = results
+        print(f"avlib / sb3 = {a['steps_per_s'] / b['steps_per_s']:.2f}x in steps per wall second, "
+              f"{a['steps_per_cpu_s'] / b['steps_per_cpu_s']:.2f}x in steps per CPU second")
     _record(results, Path(args.out) if args.out else None)
     return 0
 
@@ -80,6 +83,8 @@ def _side_by_side(args: argparse.Namespace) -> list[dict[str, Any]]:
         best = dict(rs[0])
         best["steps_per_s"] = statistics.median(r["steps_per_s"] for r in rs)
         best["seconds"] = statistics.median(r["seconds"] for r in rs)
+        best["steps_per_cpu_s"] = statistics.median(r["steps_per_cpu_s"] for r in rs)
+        best["cpu_s"] = statistics.median(r["cpu_s"] for r in rs)
         best["peak_rss_mb"] = max(r["peak_rss_mb"] for r in rs)
         best["repeats"] = len(rs)
         merged.append(best)
@@ -121,15 +126,18 @@ def _measure(args: argparse.Namespace, impl: str) -> dict[str, Any]:
     if args.threads is not None:
         torch.set_num_threads(args.threads)
     spec = _spec(args)
-    steps, seconds, updates, obs_shape, device = (_time_avlib if impl == "avlib" else _time_sb3)(spec, args)
+    t = (_time_avlib if impl == "avlib" else _time_sb3)(spec, args)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
-    return {"env": args.env, "obs": "x".join(map(str, obs_shape)), "algo": args.algo, "model": args.model, "impl": impl,
-            "schedule": args.schedule if impl == "avlib" else "steps",
-            "steps": steps, "seconds": seconds, "steps_per_s": steps / seconds, "updates": updates,
-            "peak_rss_mb": peak, "threads": torch.get_num_threads(), "device": device, "repeats": 1}
+    return {"env": args.env, "obs": "x".join(map(str, t["obs_shape"])), "algo": args.algo, "model": args.model,
+            "impl": impl, "schedule": args.schedule if impl == "avlib" else "steps", "steps": t["steps"],
+            "seconds": t["seconds"], "steps_per_s": t["steps"] / t["seconds"], "cpu_s": t["cpu_s"],
+            "steps_per_cpu_s": t["steps"] / t["cpu_s"], "updates": t["updates"], "peak_rss_mb": peak,
+            "threads": torch.get_num_threads(), "device": t["device"], "repeats": 1}
 
 
-def _time_avlib(spec, args: argparse.Namespace) -> tuple[int, float, int, tuple, str]:
+def _time_avlib(spec, args: argparse.Namespace) -> dict[str, Any]:
+    import time
+
     from avlib import seeding
     from avlib.algos import create_algorithm
     from avlib.models import create_policy
@@ -150,6 +158,7 @@ def _time_avlib(spec, args: argparse.Namespace) -> tuple[int, float, int, tuple,
     collector = Collector(envs, algo, spec.seed, device)
     steps, seconds, episode = 0, 0.0, 0
     continuous = args.schedule == "steps"
+    cpu0 = time.process_time()
     try:
         while steps < args.steps:
             stats = collector.run_episode(episode, max_steps=args.steps - steps, continuous=continuous)
@@ -157,13 +166,35 @@ def _time_avlib(spec, args: argparse.Namespace) -> tuple[int, float, int, tuple,
             seconds += stats.collect_s + stats.update_s
             episode += 1
     finally:
+        cpu_s = time.process_time() - cpu0
         envs.close()
-    return steps, seconds, algo.updates, obs_space.shape, str(device)
+    return {"steps": steps, "seconds": seconds, "cpu_s": cpu_s, "updates": algo.updates, "obs_shape": obs_space.shape,
+            "device": str(device)}
 
 
-def _time_sb3(spec, args: argparse.Namespace) -> tuple[int, float, int, tuple, str]:
+def _time_sb3(spec, args: argparse.Namespace) -> dict[str, Any]:
     import math
     import time
+
+    if spec.algo not in ("ppo", "a2c"):
+        raise ValueError(f"--impl sb3 supports ppo and a2c, not {spec.algo!r}")
+    model, hwc = _sb3_model(spec, args)
+    start, cpu0 = time.perf_counter(), time.process_time()
+    model.learn(total_timesteps=args.steps)
+    seconds, cpu_s = time.perf_counter() - start, time.process_time() - cpu0
+    model.get_env().close()
+    # Optimizer steps, as avlib counts them: SB3's PPO counts epochs, each of ceil(batch / minibatch) steps.
+    cfg = getattr(spec.algos, spec.algo)
+    updates = model._n_updates
+    if spec.algo == "ppo":
+        updates *= math.ceil(cfg.n_steps / cfg.minibatch_size)
+    return {"steps": int(model.num_timesteps), "seconds": seconds, "cpu_s": cpu_s, "updates": updates,
+            "obs_shape": hwc.shape, "device": str(model.device)}
+
+
+def _sb3_model(spec, args: argparse.Namespace) -> tuple[Any, Any]:
+    """SB3's PPO/A2C with avlib's encoder as features extractor and avlib's hyperparameters."""
+    import math
 
     import gymnasium
     import numpy as np
@@ -176,8 +207,6 @@ def _time_sb3(spec, args: argparse.Namespace) -> tuple[int, float, int, tuple, s
     from avlib.models import create_policy
     from avlib.train.envs import env_factory
 
-    if spec.algo not in ("ppo", "a2c"):
-        raise ValueError(f"--impl sb3 supports ppo and a2c, not {spec.algo!r}")
     factory = env_factory(spec.env_id, spec.env_kwargs, spec.max_episode_steps)
     probe = factory()
     hwc, act_space = probe.observation_space, probe.action_space
@@ -196,8 +225,7 @@ def _time_sb3(spec, args: argparse.Namespace) -> tuple[int, float, int, tuple, s
             return self.encoder(obs.permute(0, 2, 3, 1))
 
     def make_env() -> gymnasium.Env:
-        # The same [-1, 1] action scale as avlib's policy.
-        one = np.ones(act_space.shape, np.float32)
+        one = np.ones(act_space.shape, np.float32)  # the same [-1, 1] action scale as avlib's policy
         return gymnasium.wrappers.RescaleAction(factory(), -one, one)
 
     cfg = getattr(spec.algos, spec.algo)
@@ -210,21 +238,11 @@ def _time_sb3(spec, args: argparse.Namespace) -> tuple[int, float, int, tuple, s
                      "log_std_init": math.log(spec.models.init_sigma), "optimizer_class": torch.optim.Adam}
     common = {"learning_rate": spec.lr, "n_steps": cfg.n_steps, "gamma": cfg.gamma, "gae_lambda": cfg.gae_lambda,
               "ent_coef": cfg.ent_coef, "vf_coef": cfg.vf_coef, "max_grad_norm": cfg.max_grad_norm, "seed": spec.seed,
-              "device": args.device if args.device != "auto" else "auto", "policy_kwargs": policy_kwargs, "verbose": 0}
+              "device": args.device, "policy_kwargs": policy_kwargs, "verbose": 0}
     if spec.algo == "ppo":
-        model = PPO("MlpPolicy", env, batch_size=cfg.minibatch_size, n_epochs=cfg.epochs, clip_range=cfg.clip,
-                    normalize_advantage=cfg.normalize_advantage, **common)
-    else:
-        model = A2C("MlpPolicy", env, use_rms_prop=False, normalize_advantage=False, **common)
-    start = time.perf_counter()
-    model.learn(total_timesteps=args.steps)
-    seconds = time.perf_counter() - start
-    # Optimizer steps, as avlib counts them: SB3's PPO counts epochs, each of ceil(batch / minibatch) steps.
-    updates = model._n_updates
-    if spec.algo == "ppo":
-        updates *= math.ceil(cfg.n_steps * n_envs / cfg.minibatch_size)
-    env.close()
-    return int(model.num_timesteps), seconds, updates, hwc.shape, str(model.device)
+        return PPO("MlpPolicy", env, batch_size=cfg.minibatch_size, n_epochs=cfg.epochs, clip_range=cfg.clip,
+                   normalize_advantage=cfg.normalize_advantage, **common), hwc
+    return A2C("MlpPolicy", env, use_rms_prop=False, normalize_advantage=False, **common), hwc
 
 
 def _record(results: list[dict[str, Any]], out_dir: Path | None) -> None:
@@ -250,11 +268,19 @@ def _record(results: list[dict[str, Any]], out_dir: Path | None) -> None:
     lines = ["# Training throughput", "", "Written by `avlib bench train` (evaluation episodes excluded). Rows of one "
              "`--impl both` run were measured side by side (alternating subprocesses, median of `repeats`); other rows "
              "are single runs, so on a shared machine compare them with care.", "",
-             "| env | obs | algo | model | impl | schedule | device | threads | steps | steps/s | opt. steps | peak RSS MB |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| env | obs | algo | model | impl | schedule | device | threads | steps | steps/s | steps/CPU s | "
+             "opt. steps | peak RSS MB | repeats |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['env']} | {r['obs']} | {r['algo']} | {r['model']} | {r['impl']} | {r.get('schedule', '')} | "
-                     f"{r['device']} | "
-                     f"{r['threads']} | {r['steps']} | {float(r['steps_per_s']):.1f} | {r['updates']} | "
-                     f"{float(r['peak_rss_mb']):.0f} |")
+                     f"{r['device']} | {r['threads']} | {r['steps']} | {float(r['steps_per_s']):.1f} | "
+                     f"{_num(r.get('steps_per_cpu_s'))} | {r['updates']} | "
+                     f"{float(r['peak_rss_mb']):.0f} | {r.get('repeats', 1)} |")
     avio.write_text(out / "train_speed.md", "\n".join(lines) + "\n")
+
+
+def _num(value: Any) -> str:
+    try:
+        return f"{float(value):.1f}"
+    except (TypeError, ValueError):
+        return ""
