@@ -299,7 +299,7 @@ def test_settings_from_params_and_flags() -> None:
     from avlib import config
 
     params = config.Params()
-    params.protocol.rolling_window = 7
+    params.analysis.rolling_window = 7
     cfg, lrs = from_params(params, last_k=5, convergence_bar=None)
     assert (cfg.rolling_window, cfg.last_k, cfg.convergence_bar) == (7, 5, 100.0)
     assert lrs[("vista", "ppo-vit")] == 5e-6 and lrs[("racecar", "a2c-resnet50")] == 5e-5
