@@ -50,6 +50,7 @@ class ModelsConfig:
     cnn: CNNConfig = field(default_factory=CNNConfig)
     vit: ViTConfig = field(default_factory=ViTConfig)
     resnet50: ResNetConfig = field(default_factory=ResNetConfig)
-    init_sigma: float = bounded(0.1, 1e-3, 10.0, doc="initial standard deviation of the action Gaussian, in units of "
-                                "the action range's half-width (VISTA: 0.1 -> 0.034 1/m of curvature)")
+    init_sigma: float = bounded(0.03, 1e-3, 10.0, doc="initial standard deviation of the action Gaussian, in units of "
+                                "the action range's half-width (VISTA: 0.03 -> 0.01 1/m of curvature, well inside "
+                                "the ~0.047 1/m where the 130-degree steering limit ends an episode)")
     min_sigma: float = bounded(1e-3, 1e-6, 1.0, doc="lower bound on the Gaussian's standard deviation")
