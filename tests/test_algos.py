@@ -95,3 +95,13 @@ def test_registry() -> None:
     assert set(ALGORITHMS) == {"reinforce", "a2c", "ppo"}
     with pytest.raises(ValueError, match="unknown algorithm"):
         create_algorithm("dqn", None, AlgosConfig(), 1e-4)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("n", "size", "lengths"), [(128, 32, [32] * 4), (33, 32, [33]), (34, 32, [32, 2]), (1, 32, [1]),
+                                                    (65, 32, [32, 33])])
+def test_ppo_minibatches_cover_everything_without_singletons(n: int, size: int, lengths: list[int]) -> None:
+    from avlib.algos.ppo import minibatches
+
+    slices = minibatches(n, size)
+    assert [s.stop - s.start for s in slices] == lengths
+    assert slices[0].start == 0 and slices[-1].stop == n

@@ -83,3 +83,15 @@ def test_initial_sigma_follows_config() -> None:
     policy = create_policy("cnn", _obs(64, 64), ACT, cfg)
     _, sigma, _ = policy(torch.zeros(1, 64, 64, 3, dtype=torch.uint8))
     assert sigma.item() == pytest.approx(0.3, abs=0.02)
+
+
+def test_resnet_norm_choice() -> None:
+    group = create_policy("resnet50", _obs(32, 32), ACT)
+    assert any(isinstance(m, torch.nn.GroupNorm) for m in group.encoder.modules())
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in group.encoder.modules())
+    cfg = ModelsConfig()
+    cfg.resnet50.norm = "batch"
+    batch = create_policy("resnet50", _obs(32, 32), ACT, cfg).eval()
+    assert any(isinstance(m, torch.nn.BatchNorm2d) for m in batch.encoder.modules())
+    mu, _, _ = batch(torch.zeros(1, 32, 32, 3, dtype=torch.uint8))  # acting at batch size 1 works in eval mode
+    assert torch.isfinite(mu).all()

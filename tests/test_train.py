@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 from pathlib import Path
 
@@ -11,13 +12,16 @@ import torch
 from image_env import ENV_ID
 
 from avlib import config
+from avlib.algos import ALGORITHMS
 from avlib.algos.base import TrainingDiverged
+from avlib.models import POLICIES
 from avlib.train import Trainer, run_spec, train
 from avlib.train import checkpoint as ckpt
 from avlib.train.records import COLUMNS, TIME_COLUMNS
 
 SIZES = {"cnn": 64, "vit": 32, "resnet50": 32}
-PAIRS = [("reinforce", "cnn"), ("a2c", "cnn"), ("ppo", "cnn"), ("a2c", "vit"), ("ppo", "vit"), ("a2c", "resnet50")]
+PAIRS = list(itertools.product(ALGORITHMS, POLICIES))
+"""Every registered pair, the protocol's six and the other three."""
 
 
 @pytest.fixture(autouse=True, scope="module")

@@ -26,8 +26,8 @@ class PPO(Algorithm):
                                                          "clip_frac")}
         for _ in range(self.cfg.epochs):
             order = torch.randperm(n)
-            for start in range(0, n, mb):
-                idx = order[start:start + mb].to(batch.obs.device)
+            for sl in minibatches(n, mb):
+                idx = order[sl].to(batch.obs.device)
                 adv = batch.advantages[idx]
                 if self.cfg.normalize_advantage and len(idx) > 1:
                     adv = (adv - adv.mean()) / (adv.std(correction=0) + 1e-8)
@@ -46,3 +46,14 @@ class PPO(Algorithm):
                 stats["value_loss"].append(vf.item())
                 stats["entropy"].append(ent.item())
         return {k: float(np.mean(v)) for k, v in stats.items()}
+
+
+def minibatches(n: int, size: int) -> list[slice]:
+    """Consecutive slices of ``size`` covering ``n`` items; a trailing single item joins the previous slice.
+
+    A minibatch of one has no spread to normalize advantages by, and BatchNorm cannot train on it.
+    """
+    slices = [slice(start, min(start + size, n)) for start in range(0, n, size)]
+    if len(slices) > 1 and slices[-1].stop - slices[-1].start == 1:
+        slices[-2:] = [slice(slices[-2].start, n)]
+    return slices

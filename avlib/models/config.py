@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 from avlib.schema import ParamsError, bounded
 
@@ -41,6 +42,9 @@ class ResNetConfig:
     """torchvision's ResNet50, randomly initialised, with the same heads."""
 
     head_hidden: int = bounded(256, 1, 65536, doc="hidden width of the actor and critic heads")
+    norm: Literal["group", "batch"] = "group"
+    """``group``: torchvision's ResNet50 built with GroupNorm(32) (batch-size independent: RL acts at batch 1 and
+    learns on small minibatches); ``batch``: its stock BatchNorm (running statistics while acting)."""
 
 
 @dataclass

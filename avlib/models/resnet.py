@@ -1,4 +1,8 @@
-"""torchvision's ResNet50, randomly initialised (no weights can be downloaded), as an encoder."""
+"""torchvision's ResNet50, randomly initialised (no weights can be downloaded), as an encoder.
+
+By default built with GroupNorm instead of BatchNorm (``models.resnet50.norm``): acting runs at batch size 1 and
+PPO/A2C minibatches are small and highly correlated, where batch statistics are noisy or degenerate.
+"""
 
 from __future__ import annotations
 
@@ -22,7 +26,10 @@ class ResNet50Encoder(nn.Module):
         if min(height, width) < MIN_SIZE:
             raise ObservationSizeError(f"resnet50: observation {height}x{width} is too small; needs at least "
                                        f"{MIN_SIZE}x{MIN_SIZE} pixels (paper: 128x128)")
-        net = resnet50(weights=None)
+        # GroupNorm(32) divides every ResNet50 width (64 ... 2048); zero-init residual branches start each block
+        # as the identity, which keeps a randomly initialised 50-layer stack tame without batch statistics.
+        norm = {"norm_layer": lambda c: nn.GroupNorm(32, c), "zero_init_residual": True} if cfg.norm == "group" else {}
+        net = resnet50(weights=None, **norm)
         if channels != 3:
             net.conv1 = nn.Conv2d(channels, 64, kernel_size=7, stride=2, padding=3, bias=False)
         self.features_dim = net.fc.in_features
