@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -43,8 +44,9 @@ def measure(env_id: str, steps: int, warmup: int = 50, seed: int = 0, **env_kwar
     """Step ``env_id`` ``steps`` times with small seeded random actions; reset whenever an episode ends.
 
     Returns:
-        A dict with ``steps_per_s``, ``ms_per_step``, ``resets`` and ``split_ms`` (mean milliseconds per step of
-        each phase the environment reports in ``step_timings``).
+        A dict with ``steps_per_s`` (wall clock), ``steps_per_cpu_s`` (process CPU time, which other load on the
+        machine barely moves), ``ms_per_step``, ``resets``, the 1-minute load average and ``split_ms`` (mean
+        milliseconds per step of each phase the environment reports in ``step_timings``).
     """
     import gymnasium
     import numpy as np
@@ -56,22 +58,22 @@ def measure(env_id: str, steps: int, warmup: int = 50, seed: int = 0, **env_kwar
     low, high = env.action_space.low, env.action_space.high
     scale = 0.1 * (high - low) / 2  # gentle actions keep the car on the road, so resets stay rare
 
-    def run(n: int) -> tuple[float, int]:
+    def run(n: int) -> tuple[float, float, int]:
         resets = 0
         env.reset(seed=seed)
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         for _ in range(n):
             action = np.clip(rng.normal(0.0, 1.0, env.action_space.shape) * scale, low, high).astype(env.action_space.dtype)
             _, _, terminated, truncated, _ = env.step(action)
             if terminated or truncated:
                 env.reset()
                 resets += 1
-        return time.perf_counter() - start, resets
+        return time.perf_counter() - start, time.process_time() - cpu_start, resets
 
     run(warmup)
     timings = env.unwrapped.step_timings
     before = dict(timings)
-    elapsed, resets = run(steps)
+    elapsed, cpu, resets = run(steps)
     split = {k: 1e3 * (timings[k] - before.get(k, 0.0)) / steps for k in timings}
     env.close()
     return {
@@ -79,7 +81,9 @@ def measure(env_id: str, steps: int, warmup: int = 50, seed: int = 0, **env_kwar
         "env_kwargs": {k: v for k, v in env_kwargs.items() if k != "trace_paths"},
         "steps": steps,
         "steps_per_s": steps / elapsed,
+        "steps_per_cpu_s": steps / cpu,  # robust to other load on a shared machine (one thread)
         "ms_per_step": 1e3 * elapsed / steps,
+        "load_avg_1min": os.getloadavg()[0],
         "resets": resets,
         "split_ms": split,
         "other_ms": 1e3 * elapsed / steps - sum(split.values()),
@@ -94,8 +98,9 @@ def run(args: argparse.Namespace) -> int:
     cv2.setNumThreads(args.threads)
     torch.set_num_threads(args.threads)
     result = measure(args.env_id, args.steps, args.warmup, args.seed, **_env_kwargs(args))
-    print(f"{result['env_id']}: {result['steps_per_s']:.0f} steps/s ({result['ms_per_step']:.3f} ms/step, "
-          f"{result['resets']} resets, {args.threads} thread(s))")
+    print(f"{result['env_id']}: {result['steps_per_s']:.0f} steps/s wall, {result['steps_per_cpu_s']:.0f} per CPU second "
+          f"({result['ms_per_step']:.3f} ms/step, {result['resets']} resets, {args.threads} thread(s), "
+          f"load average {result['load_avg_1min']:.1f})")
     for phase, ms in {**result["split_ms"], "other": result["other_ms"]}.items():
         print(f"  {phase:<10} {ms:8.3f} ms/step  {100 * ms / result['ms_per_step']:5.1f} %")
     if args.out:

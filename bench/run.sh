@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Rerun the benchmarks whose results live in this folder. Usage: bash bench/run.sh [TRACE]
+# TRACE: a 400x640 trace recorded by avlib (default: the pipeline's hard trace). One thread each, so the
+# numbers are per core; each result records the machine's load average and steps per CPU second, which
+# other load on a shared machine barely moves.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export PATH="$PWD/.venv/bin:$PATH"
+TRACE="${1:-data/traces/synthetic/road1_dusk_glare}"
+[ -d "$TRACE" ] || avlib traces synth "$TRACE" --road 1 --lighting dusk_glare --seconds 60 --size 400x640 --seed 1
+
+# Environment steps/s and the per-step time split (bench/env_speed.jsonl).
+for obs in cnn vit; do
+  avlib bench env avlib/VistaLaneObstacle-v0 --trace "$TRACE" --obs "$obs" --steps 3000 --out bench/env_speed.jsonl
+done
+avlib bench env avlib/VistaLane-v0 --trace "$TRACE" --steps 3000 --out bench/env_speed.jsonl
+avlib bench env avlib/RacecarLane-v0 --steps 3000 --out bench/env_speed.jsonl
+
+# View-synthesis error against the true rendered view (bench/fidelity_<trace>.csv).
+avlib bench fidelity "$TRACE" --frames 6 --out bench
+
+# Training throughput of the protocol's six pairs, and PPO-CNN / A2C-CNN side by side with Stable-Baselines3
+# (bench/train_speed.csv, bench/train_speed.md).
+avlib bench train --env avlib/VistaLaneObstacle-v0 --trace "$TRACE" --algo ppo --model cnn --steps 256 --impl both --repeat 3 --threads 1 --out bench
+for pair in reinforce:cnn a2c:cnn ppo:cnn a2c:vit ppo:vit; do
+  avlib bench train --env avlib/VistaLaneObstacle-v0 --trace "$TRACE" --algo "${pair%:*}" --model "${pair#*:}" --steps 384 --schedule protocol --threads 1 --out bench
+done
+avlib bench train --env avlib/RacecarLane-v0 --algo a2c --model resnet50 --steps 192 --schedule protocol --threads 1 --out bench
+
+# The real VISTA comparison needs the optional extra (make vista).
+if python -c "import sys; from avlib.envs.vista_real.compat import available; sys.exit(0 if available()[0] else 1)"; then
+  avlib bench fidelity "$TRACE" --against vista --out bench
+fi
