@@ -10,12 +10,12 @@ profiles:
     seeds: [0, 1, 2, 3]
     trace_seconds: 60.0
     max_episode_steps: null           # the environments' own time limits (envs.*.max_episode_steps)
-  quick:
-    vista_episodes: 30
-    racecar_episodes: 30
+  quick:                              # every table and figure in well under an hour on a 2-core CPU
+    vista_episodes: 6
+    racecar_episodes: 3
     seeds: [0, 1]
-    trace_seconds: 30.0
-    max_episode_steps: null
+    trace_seconds: 20.0
+    max_episode_steps: 100
   smoke:
     vista_episodes: 2
     racecar_episodes: 2
@@ -87,6 +87,7 @@ models:
     head_hidden: 2048                 # paper: actor and critic MLPs of hidden size 2048
   resnet50:
     head_hidden: 256
+    norm: group                       # GroupNorm (batch: torchvision's BatchNorm)
 
 algos:
   reinforce:

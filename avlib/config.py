@@ -55,7 +55,7 @@ class Profile:
 def _default_profiles() -> dict[str, Profile]:
     return {
         "paper": Profile(),
-        "quick": Profile(vista_episodes=30, racecar_episodes=30, seeds=[0, 1], trace_seconds=30.0),
+        "quick": Profile(vista_episodes=6, racecar_episodes=3, seeds=[0, 1], trace_seconds=20.0, max_episode_steps=100),
         "smoke": Profile(vista_episodes=2, racecar_episodes=2, seeds=[0, 1], trace_seconds=10.0, max_episode_steps=60),
     }
 
