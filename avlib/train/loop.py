@@ -115,6 +115,7 @@ class Trainer:
                 bar.set_postfix(eval_return=f"{row['eval_return']:.1f}", steps=self.env_steps)
                 if self.episode % self.spec.protocol.checkpoint_every == 0 or self.episode == self.spec.episodes:
                     self._save()
+                    self._write_meta("running")  # progress and timings of what the checkpoint holds
         except TrainingDiverged as exc:
             self._write_meta("diverged", error=str(exc))
             raise
