@@ -22,6 +22,24 @@ from avlib.envs.vista.routes import Route, StartSampler, find_traces, load_route
 from avlib.envs.vista.synthesis import CameraModel, Region, cnn_region, full_region, synthesize, vit_region
 
 OBS_KINDS = ("cnn", "vit")
+
+
+def task_config(env: gym.Env, obs: str, render_mode: str | None, task: dict[str, Any]) -> tuple[VistaEnvConfig, int | None]:
+    """Validate an environment's constructor arguments: the task settings and the env's own time limit.
+
+    ``gymnasium.make`` consumes ``max_episode_steps`` for its TimeLimit wrapper; the env applies it itself only
+    when given directly, so a limit set through ``make`` is never cut short by the default here.
+    """
+    from avlib.schema import ParamsError, from_data
+
+    if obs not in OBS_KINDS:
+        raise ValueError(f"obs={obs!r} is not supported; choose one of {', '.join(OBS_KINDS)}")
+    if render_mode not in (None, *env.metadata["render_modes"]):
+        raise ValueError(f"render_mode={render_mode!r} is not supported; use None or 'rgb_array'")
+    if "id" in task:
+        raise ParamsError("id: not an environment argument (it picks the environment in gymnasium.make)")
+    config: VistaEnvConfig = from_data(VistaEnvConfig, task, type(env).__name__)
+    return config, config.max_episode_steps if "max_episode_steps" in task else None
 TIMING_KEYS = ("dynamics", "synthesis", "obstacle", "reward")
 
 
@@ -93,18 +111,7 @@ class VistaLaneEnv(gym.Env):
 
     def __init__(self, trace_paths: list[str | Path] | None = None, obs: str = "cnn", render_mode: str | None = None,
                  **task: Any) -> None:
-        from avlib.schema import ParamsError, from_data
-
-        if obs not in OBS_KINDS:
-            raise ValueError(f"obs={obs!r} is not supported; choose one of {', '.join(OBS_KINDS)}")
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode={render_mode!r} is not supported; use None or 'rgb_array'")
-        if "id" in task:
-            raise ParamsError("id: not an environment argument (it picks the environment in gymnasium.make)")
-        self.config: VistaEnvConfig = from_data(VistaEnvConfig, task, type(self).__name__)
-        # gymnasium.make consumes max_episode_steps for its TimeLimit wrapper; the env applies it only when given
-        # directly, so a limit set through make is never cut short by the default here.
-        self._time_limit = self.config.max_episode_steps if "max_episode_steps" in task else None
+        self.config, self._time_limit = task_config(self, obs, render_mode, task)
         self.obs_kind, self.render_mode = obs, render_mode
         self.car = CarGeometry()
         self.routes: list[Route] = [load_route(p) for p in find_traces(trace_paths)]

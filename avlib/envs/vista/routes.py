@@ -69,8 +69,12 @@ class Route:
     curvatures: list[np.ndarray]
 
 
-def load_route(path: Path) -> Route:
-    """Load a trace folder (``TraceError`` names the broken file) and rebuild its segment paths."""
+def load_route(path: Path, decode_frames: bool = True) -> Route:
+    """Load a trace folder (``TraceError`` names the broken file) and rebuild its segment paths.
+
+    With ``decode_frames=False`` the route carries no frames and keeps the camera as recorded (for a simulator
+    that reads the video itself, such as the real VISTA).
+    """
     from avlib.envs.vista.trace import Trace, TraceError
 
     trace = Trace.load(path)
@@ -82,6 +86,9 @@ def load_route(path: Path) -> Route:
         k = np.asarray(trace.f_curvature(t), dtype=np.float64)
         paths.append(RecordedPath(t, np.asarray(trace.f_speed(t), dtype=np.float64), k, seg))
         curvatures.append(k)
+    if not decode_frames:
+        empty = np.zeros((0, trace.camera.height, trace.camera.width, 3), np.uint8)
+        return Route(Path(path).name, empty, trace.camera, trace.camera, paths, curvatures)
     return Route(Path(path).name, trace.frames(), trace.camera.resized(*SIM_SIZE), trace.camera, paths, curvatures)
 
 

@@ -19,9 +19,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from avlib.envs.vista.config import VistaEnvConfig
 from avlib.envs.vista.dynamics import CarGeometry
-from avlib.envs.vista.env import OBS_KINDS, TIMING_KEYS, VistaLaneObstacleEnv
+from avlib.envs.vista.env import TIMING_KEYS, VistaLaneObstacleEnv, task_config
 from avlib.envs.vista.routes import SIM_SIZE, StartSampler, find_traces
 from avlib.envs.vista.synthesis import Region, cnn_region, vit_region
 from avlib.envs.vista_real import task as vtask
@@ -48,17 +47,7 @@ class VistaRealLaneObstacleEnv(gym.Env):
 
     def __init__(self, trace_paths: list[str | Path] | None = None, obs: str = "cnn", render_mode: str | None = None,
                  size: tuple[int, int] = SIM_SIZE, mesh_dir: str | Path | None = None, **task: Any) -> None:
-        from avlib.schema import ParamsError, from_data
-
-        if obs not in OBS_KINDS:
-            raise ValueError(f"obs={obs!r} is not supported; choose one of {', '.join(OBS_KINDS)}")
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode={render_mode!r} is not supported; use None or 'rgb_array'")
-        if "id" in task:
-            raise ParamsError("id: not an environment argument (it picks the environment in gymnasium.make)")
-        self.config: VistaEnvConfig = from_data(VistaEnvConfig, task, type(self).__name__)
-        # As avlib's env: an internal time limit only when given here (gymnasium.make wraps in TimeLimit itself).
-        self._time_limit = self.config.max_episode_steps if "max_episode_steps" in task else None
+        self.config, self._time_limit = task_config(self, obs, render_mode, task)
         self.obs_kind, self.render_mode, self.size = obs, render_mode, (int(size[0]), int(size[1]))
         self.car = CarGeometry()
         self.trace_paths = [Path(p) for p in find_traces(trace_paths)]

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from avlib.envs.vista.config import VistaEnvConfig
-from avlib.envs.vista.dynamics import CarGeometry, RecordedPath
+from avlib.envs.vista.dynamics import CarGeometry
 from avlib.envs.vista.routes import Route
 
 CRASH_OVERLAP = 0.05
@@ -24,19 +24,9 @@ CRASH_OVERLAP = 0.05
 
 def load_route_paths(path: Path) -> Route:
     """A :class:`Route` with the recorded paths and curvatures but no decoded frames (VISTA reads the video)."""
-    from avlib.envs.vista.trace import Trace, TraceError
+    from avlib.envs.vista.routes import load_route
 
-    trace = Trace.load(path)
-    if not trace.segments:
-        raise TraceError(f"{path}: no good frames (speed > 2.5 m/s, labels); the trace cannot be driven")
-    paths, curvatures = [], []
-    for seg in trace.segments:
-        t = trace.frame_times[seg]
-        k = np.asarray(trace.f_curvature(t), dtype=np.float64)
-        paths.append(RecordedPath(t, np.asarray(trace.f_speed(t), dtype=np.float64), k, seg))
-        curvatures.append(k)
-    empty = np.zeros((0, trace.camera.height, trace.camera.width, 3), np.uint8)
-    return Route(Path(path).name, empty, trace.camera, trace.camera, paths, curvatures)
+    return load_route(path, decode_frames=False)
 
 
 def _road_buffer(routes: list[Route], ahead_m: float) -> int:
