@@ -63,9 +63,10 @@ def _trial_mean(root: Path, suite: str, config: str) -> pd.Series:
 def test_table1_matches_the_run_csvs(repo: tuple[Path, dict[str, str]]) -> None:
     root, _ = repo
     table = pd.read_csv(root / "data/analysis/tables/table1.csv")
-    assert set(table["config"]) == {"reinforce-cnn", "a2c-cnn", "ppo-cnn", "a2c-vit", "ppo-vit"}
+    configs = {suite: set(rows["config"]) for suite, rows in table.groupby("suite")}
+    assert configs == {"vista": {"reinforce-cnn", "a2c-cnn", "ppo-cnn", "a2c-vit", "ppo-vit"}, "racecar": {"a2c-resnet50"}}
     for row in table.itertuples():
-        curve = _trial_mean(root, "vista", row.config)
+        curve = _trial_mean(root, row.suite, row.config)
         if np.ptp(curve.to_numpy()) == 0:
             assert np.isnan(row.pearson_r)
             continue
