@@ -27,6 +27,15 @@ class Interval:
     high: float
 
 
+def _trend(test, y: np.ndarray, x: np.ndarray | None, min_points: int) -> tuple[float, float]:
+    y = np.asarray(y, float)
+    x = np.arange(len(y), dtype=float) if x is None else np.asarray(x, float)
+    if len(y) < min_points or np.ptp(y) == 0 or np.ptp(x) == 0:
+        return math.nan, math.nan
+    res = test(x, y)
+    return float(res.statistic), float(res.pvalue)
+
+
 def pearson_trend(y: np.ndarray, x: np.ndarray | None = None) -> tuple[float, float]:
     """Pearson r between ``x`` (default: 0..n-1, the episode number) and ``y``, with its two-sided p-value.
 
@@ -34,22 +43,12 @@ def pearson_trend(y: np.ndarray, x: np.ndarray | None = None) -> tuple[float, fl
     instead of its warning, so a flat curve of a run that never learned still yields a table row. Two
     points give scipy's answer, r = +-1 with p = 1.
     """
-    y = np.asarray(y, float)
-    x = np.arange(len(y), dtype=float) if x is None else np.asarray(x, float)
-    if len(y) < 2 or np.ptp(y) == 0 or np.ptp(x) == 0:
-        return math.nan, math.nan
-    res = sps.pearsonr(x, y)
-    return float(res.statistic), float(res.pvalue)
+    return _trend(sps.pearsonr, y, x, 2)
 
 
 def spearman_trend(y: np.ndarray, x: np.ndarray | None = None) -> tuple[float, float]:
     """Spearman rho between ``x`` (default: episode number) and ``y`` and its p-value; nan when undefined."""
-    y = np.asarray(y, float)
-    x = np.arange(len(y), dtype=float) if x is None else np.asarray(x, float)
-    if len(y) < 3 or np.ptp(y) == 0 or np.ptp(x) == 0:
-        return math.nan, math.nan
-    res = sps.spearmanr(x, y)
-    return float(res.statistic), float(res.pvalue)
+    return _trend(sps.spearmanr, y, x, 3)
 
 
 def iqm(scores: np.ndarray, axis: int | None = None) -> np.ndarray | float:
