@@ -11,7 +11,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from avlib import paths
 from avlib.io import write_json
 
 if TYPE_CHECKING:
@@ -39,11 +38,6 @@ def trace_table(traces: list[Path]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def hard_trace(params: Params) -> Path:
-    """The trace every VISTA experiment trains on (the paper's 5:46 PM trace, low sun in the frame)."""
-    return paths.SYNTHETIC_TRACES / params.traces.hard_trace
-
-
 # --- train_vista / train_racecar --------------------------------------------------------------------------------
 
 def train_trial(params: Params, suite: str, algo: str, model: str, lr: float, trial: int, out_dir: str | Path,
@@ -66,8 +60,8 @@ def train_trial(params: Params, suite: str, algo: str, model: str, lr: float, tr
                                           "reason": f"profile {params.profile!r} runs {len(params.budget.seeds)} trials"})
         return None
     experiment = Experiment(algo, model, float(lr))  # type: ignore[arg-type]
-    traces = [hard_trace(params)] if suite == "vista" else None
-    run_experiment(params, suite, experiment, seed, out, device=device, traces=traces)
+    # VISTA runs train on params.traces.hard_trace of the recorded traces (run_experiment's default).
+    run_experiment(params, suite, experiment, seed, out, device=device)
     return out
 
 
