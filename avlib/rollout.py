@@ -69,25 +69,21 @@ def rollout(run_dir: str | Path, seed: int, max_frames: int = 600, frame_every: 
     """
     import torch
 
-    from avlib.train.envs import ActionScaler
+    from avlib.train.evaluate import drive_episode
 
     env, policy, _ = load_policy(run_dir, render_mode="rgb_array")
-    scaler = ActionScaler(env.action_space)
     frames: list[np.ndarray] = []
+    kept = [-1]  # the step of the last kept frame
+
+    def keep(env: Any, step: int) -> None:
+        if step % frame_every == 0 and len(frames) < max_frames:
+            frames.append(np.asarray(env.render()))
+            kept[0] = step
+
     try:
-        obs, info = env.reset(seed=seed)
-        total, steps, done = 0.0, 0, False
-        while not done:
-            if steps % frame_every == 0 and len(frames) < max_frames:
-                frames.append(np.asarray(env.render()))
-            with torch.no_grad():
-                mu = policy(torch.from_numpy(np.ascontiguousarray(obs)[None]))[0][0]
-            obs, reward, terminated, truncated, info = env.step(scaler(mu.numpy()))
-            total += float(reward)
-            steps += 1
-            done = terminated or truncated
-        frames.append(np.asarray(env.render()))
+        episode = drive_episode(env, policy, seed, torch.device("cpu"), observe=keep)
+        if kept[0] != episode["steps"]:  # the video always ends on the final state
+            frames.append(np.asarray(env.render()))
     finally:
         env.close()
-    terminal = info.get("terminal") or ("time_limit" if truncated else "done")
-    return Rollout(frames, total, steps, str(terminal), float(info.get("completion", float("nan"))))
+    return Rollout(frames, episode["return"], episode["steps"], episode["terminal"], episode["completion"])

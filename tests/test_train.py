@@ -132,3 +132,22 @@ def test_bad_inputs_get_clear_errors() -> None:
         Trainer(spec_for("ppo", "cnn", height=32, width=32), "/nonexistent-never-written", device="cpu")
     with pytest.raises(ValueError, match="--episodes is required"):
         run_spec(tiny_params(), ENV_ID, "ppo", "cnn", 0)
+
+
+def test_rollout_from_a_run_folder_replays_the_final_evaluation(tmp_path: Path) -> None:
+    from avlib import seeding
+    from avlib.rollout import rollout
+
+    spec = spec_for("ppo", "cnn", seed=3)
+    out = tmp_path / "run"
+    last = read_rows(train(spec, out, device="cpu", progress=False))[-1]
+    protocol = spec.protocol
+    seed = seeding.eval_seed(3, spec.episodes - 1, protocol.eval_seed_offset, 0, protocol.eval_episodes)
+    episode = rollout(out, seed=seed, frame_every=3)
+    # The rebuilt policy and env drive exactly the last evaluation episode the trainer recorded.
+    assert episode.steps == int(float(last["eval_steps"]))
+    assert episode.total_reward == pytest.approx(float(last["eval_return"]), rel=1e-6)
+    assert episode.terminal == last["eval_terminal"]
+    # Every third state from the reset on, and the final state always.
+    assert len(episode.frames) == -(-episode.steps // 3) + 1
+    assert all(f.ndim == 3 and f.shape == episode.frames[0].shape for f in episode.frames)

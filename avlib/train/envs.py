@@ -82,6 +82,15 @@ class _Factory:
             raise ValueError(f"cannot make environment {self.env_id!r} with {self.kwargs}: {exc}") from None
 
 
+def probe_spaces(factory: Callable[[], gymnasium.Env]) -> tuple[gymnasium.Space, gymnasium.Space]:
+    """``(observation_space, action_space)`` of the env ``factory`` builds, from one instance closed right after."""
+    env = factory()
+    try:
+        return env.observation_space, env.action_space
+    finally:
+        env.close()
+
+
 def make_vector_env(factory: Callable[[], gymnasium.Env], num_envs: int, mode: str = "sync") -> gymnasium.vector.VectorEnv:
     """``num_envs`` workers with same-step autoreset (the final observation arrives in ``info``).
 

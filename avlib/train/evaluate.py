@@ -18,26 +18,44 @@ def evaluate_episode(factory: Callable[[], Any], policy: torch.nn.Module, seed: 
     an evaluation seed, and driven by the Gaussian's mean (no exploration noise).
 
     Returns:
+        See :func:`drive_episode`.
+    """
+    env = factory()
+    try:
+        return drive_episode(env, policy, seed, device)
+    finally:
+        env.close()
+
+
+def drive_episode(env: Any, policy: torch.nn.Module, seed: int, device: torch.device,
+                  observe: Callable[[Any, int], None] | None = None) -> dict[str, Any]:
+    """Drive ``env`` (reset with ``seed``) by the policy's mean action until termination or the time limit.
+
+    Args:
+        observe: called as ``observe(env, step)`` before every step and once after the last one (``step`` then
+            equals the episode length) — the hook evaluation videos record frames through.
+
+    Returns:
         ``return``, ``steps``, ``completion`` (0..1 from ``info``, NaN when the env reports none),
         ``distance_m`` (``info["distance_m"]`` likewise) and
         ``terminal`` (``info["terminal"]``, else ``time_limit`` for a truncation, else ``done``).
     """
-    env = factory()
     policy.eval()
-    try:
-        scaler = ActionScaler(env.action_space)
-        obs, info = env.reset(seed=seed)
-        total, steps = 0.0, 0
-        while True:
-            with torch.no_grad():
-                mu = policy(torch.from_numpy(np.ascontiguousarray(obs)[None]).to(device))[0][0]
-            obs, reward, terminated, truncated, info = env.step(scaler(mu.cpu().numpy()))
-            total += float(reward)
-            steps += 1
-            if terminated or truncated:
-                break
-    finally:
-        env.close()
+    scaler = ActionScaler(env.action_space)
+    obs, info = env.reset(seed=seed)
+    total, steps = 0.0, 0
+    while True:
+        if observe is not None:
+            observe(env, steps)
+        with torch.no_grad():
+            mu = policy(torch.from_numpy(np.ascontiguousarray(obs)[None]).to(device))[0][0]
+        obs, reward, terminated, truncated, info = env.step(scaler(mu.cpu().numpy()))
+        total += float(reward)
+        steps += 1
+        if terminated or truncated:
+            break
+    if observe is not None:
+        observe(env, steps)
     terminal = info.get("terminal") or ("time_limit" if truncated and not terminated else "done")
     completion, distance = info.get("completion"), info.get("distance_m")
     return {"return": total, "steps": steps, "completion": float("nan") if completion is None else float(completion),

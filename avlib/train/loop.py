@@ -16,7 +16,7 @@ from avlib.algos.base import TrainingDiverged
 from avlib.models import create_policy
 from avlib.train import checkpoint, records
 from avlib.train.collect import Collector, EpisodeStats
-from avlib.train.envs import env_factory, make_vector_env
+from avlib.train.envs import env_factory, make_vector_env, probe_spaces
 from avlib.train.evaluate import evaluate_episode
 from avlib.train.spec import RunSpec
 
@@ -52,11 +52,7 @@ class Trainer:
             raise ValueError(f"{self.out} already holds a run; pass --resume to continue it or choose another --out")
         seeding.seed_everything(spec.seed, spec.deterministic)
         self.factory = env_factory(spec.env_id, spec.env_kwargs, spec.max_episode_steps)
-        probe = self.factory()
-        try:
-            obs_space, act_space = probe.observation_space, probe.action_space
-        finally:
-            probe.close()
+        obs_space, act_space = probe_spaces(self.factory)
         policy = create_policy(spec.model, obs_space, act_space, spec.models).to(self.device)
         self.algo = create_algorithm(spec.algo, policy, spec.algos, spec.lr)
         self.rows: list[dict[str, Any]] = []
