@@ -75,6 +75,7 @@ envs:
 models:
   init_sigma: 0.1                     # initial Gaussian sigma, in units of the action half-range
   min_sigma: 0.001
+  precision: fp32                     # bf16: the encoder under bfloat16 autocast (~1.6x faster on AMX CPUs and GPUs)
   cnn:
     head_hidden: 100
     gn_groups: 2

@@ -10,6 +10,7 @@ import torch
 from avlib.models import POLICIES, create_policy
 from avlib.models.config import ModelsConfig
 from avlib.models.layers import ObservationSizeError
+from avlib.schema import from_data
 
 ACT = gymnasium.spaces.Box(-1.0, 1.0, (1,), np.float32)
 
@@ -95,3 +96,31 @@ def test_resnet_norm_choice() -> None:
     assert any(isinstance(m, torch.nn.BatchNorm2d) for m in batch.encoder.modules())
     mu, _, _ = batch(torch.zeros(1, 32, 32, 3, dtype=torch.uint8))  # acting at batch size 1 works in eval mode
     assert torch.isfinite(mu).all()
+
+
+@pytest.mark.parametrize("name", list(POLICIES))
+def test_bf16_precision_runs_the_encoder_in_bfloat16_and_keeps_the_heads_in_float32(name: str) -> None:
+    size = {"cnn": 64, "vit": 32, "resnet50": 32}[name]
+    full, half = ModelsConfig(), ModelsConfig(precision="bf16")
+    for cfg in (full, half):
+        cfg.vit.depth, cfg.vit.embed_dim, cfg.vit.num_heads, cfg.vit.head_hidden, cfg.vit.patch_size = 1, 32, 2, 64, 8
+    torch.manual_seed(0)
+    reference = create_policy(name, _obs(size, size), ACT, full)
+    policy = create_policy(name, _obs(size, size), ACT, half)
+    policy.load_state_dict(reference.state_dict())
+    seen: list[torch.dtype] = []
+    first_conv = next(m for m in policy.encoder.modules() if isinstance(m, torch.nn.Conv2d))
+    first_conv.register_forward_hook(lambda _m, _i, out: seen.append(out.dtype))
+    x = torch.randint(0, 256, (4, size, size, 3), dtype=torch.uint8)
+    mu, sigma, value = policy(x)
+    assert seen == [torch.bfloat16]
+    assert mu.dtype == sigma.dtype == value.dtype == torch.float32
+    for ours, exact in zip((mu, sigma, value), reference(x), strict=True):
+        assert not torch.equal(ours, exact)  # really computed at lower precision ...
+        torch.testing.assert_close(ours, exact, rtol=0.05, atol=0.02)  # ... and close to the float32 result
+    (mu.sum() + value.sum()).backward()
+    assert all(p.grad is None or p.grad.dtype == torch.float32 for p in policy.parameters())
+    with pytest.raises(ValueError, match=r"models\.precision: 'fp16'.*bf16"):
+        from_data(ModelsConfig, {"precision": "fp16"}, "models")
+    with pytest.raises(ValueError, match="precision 'fp16'"):
+        create_policy(name, _obs(size, size), ACT, ModelsConfig(precision="fp16"))  # type: ignore[arg-type]

@@ -34,7 +34,8 @@ class Algorithm:
     def __init__(self, policy: ActorCritic, cfg: Any, lr: float) -> None:
         self.policy = policy
         self.cfg = cfg
-        self.optimizer = torch.optim.Adam(policy.parameters(), lr=lr)
+        # Fused: one kernel for all parameters instead of a Python loop of small ops (same Adam, same state).
+        self.optimizer = torch.optim.Adam(policy.parameters(), lr=lr, fused=True)
         self.n_steps: int | None = getattr(cfg, "n_steps", None)
         self.num_envs: int = getattr(cfg, "num_envs", 1)
         self.updates = 0

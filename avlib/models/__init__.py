@@ -76,4 +76,4 @@ def create_policy(name: str, obs_space: object, action_space: object, cfg: Model
         raise ValueError(f"{name}: needs a 1-D Box action space, got {action_space}")
     cfg = cfg or ModelsConfig()
     encoder, hidden, act = POLICIES[name](*image_shape(obs_space, name), cfg)
-    return ActorCritic(encoder, int(shape[0]), hidden, cfg.init_sigma, cfg.min_sigma, act=act)
+    return ActorCritic(encoder, int(shape[0]), hidden, cfg.init_sigma, cfg.min_sigma, act=act, precision=cfg.precision)

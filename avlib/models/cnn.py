@@ -33,7 +33,8 @@ class CNNEncoder(nn.Module):
         layers: list[nn.Module] = []
         in_ch = channels
         for out_ch, k, s in LAYERS:
-            layers += [nn.Conv2d(in_ch, out_ch, k, stride=s), nn.GroupNorm(cfg.gn_groups, out_ch), nn.ReLU()]
+            # In place: GroupNorm's backward needs its input, not its output, so ReLU may overwrite the latter.
+            layers += [nn.Conv2d(in_ch, out_ch, k, stride=s), nn.GroupNorm(cfg.gn_groups, out_ch), nn.ReLU(inplace=True)]
             in_ch = out_ch
         self.net = nn.Sequential(*layers, nn.Flatten())
         with torch.no_grad():

@@ -19,9 +19,12 @@ class ActorCritic(nn.Module):
     """
 
     def __init__(self, encoder: nn.Module, action_dim: int, head_hidden: int, init_sigma: float, min_sigma: float,
-                 act: type[nn.Module] = nn.ReLU) -> None:
+                 act: type[nn.Module] = nn.ReLU, precision: str = "fp32") -> None:
         super().__init__()
+        if precision not in ("fp32", "bf16"):
+            raise ValueError(f"precision {precision!r} is not allowed; choose fp32 or bf16")
         self.encoder = encoder
+        self.precision = precision
         self.features_dim = int(encoder.features_dim)
         self.action_dim = action_dim
         self.min_sigma = min_sigma
@@ -37,8 +40,16 @@ class ActorCritic(nn.Module):
         return mu, F.softplus(raw_sigma) + self.min_sigma, self.critic(features).squeeze(-1)
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """``(mu, sigma, value)`` for a batch of HWC images."""
-        return self.forward_head(self.encoder(obs))
+        """``(mu, sigma, value)`` for a batch of HWC images.
+
+        With ``precision="bf16"`` only the encoder runs under bfloat16 autocast; its features return to float32
+        before the heads, so the Gaussian, its log-probabilities and the value keep full precision.
+        """
+        if self.precision == "fp32":
+            return self.forward_head(self.encoder(obs))
+        with torch.autocast(device_type=obs.device.type, dtype=torch.bfloat16):
+            features = self.encoder(obs)
+        return self.forward_head(features.float())
 
 
 def _softplus_inverse(y: float) -> float:

@@ -54,7 +54,8 @@ class RunSpec:
                 "episodes": self.episodes, "lr": self.lr, "env_kwargs": to_data(self.env_kwargs),
                 "max_episode_steps": self.max_episode_steps, "algo_config": to_data(getattr(self.algos, self.algo)),
                 "model_config": to_data(getattr(self.models, self.model)),
-                "policy_head": {"init_sigma": self.models.init_sigma, "min_sigma": self.models.min_sigma},
+                "policy_head": {"init_sigma": self.models.init_sigma, "min_sigma": self.models.min_sigma,
+                                "precision": self.models.precision},
                 "protocol": to_data(self.protocol), "deterministic": self.deterministic}
 
 
