@@ -25,7 +25,8 @@ def test_help_lists_every_subcommand() -> None:
         assert name in result.stdout
 
 
-@pytest.mark.parametrize("command", [*cli.COMMANDS, "bench env", "bench train", "bench fidelity", "params check"])
+@pytest.mark.parametrize("command", [*cli.COMMANDS, "bench env", "bench train", "bench learning", "bench fidelity",
+                                     "params check"])
 def test_each_subcommand_has_help(command: str) -> None:
     with pytest.raises(SystemExit) as done:
         cli.main([*command.split(), "--help"])

@@ -18,8 +18,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-FIELDS = ("env", "obs", "algo", "model", "impl", "schedule", "steps", "seconds", "steps_per_s", "cpu_s", "steps_per_cpu_s",
-          "updates", "peak_rss_mb", "threads", "device", "repeats")
+FIELDS = ("env", "obs", "algo", "model", "impl", "precision", "schedule", "steps", "seconds", "steps_per_s", "cpu_s",
+          "steps_per_cpu_s", "updates", "peak_rss_mb", "threads", "device", "repeats")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,6 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--schedule", default="steps", choices=("steps", "protocol"),
                         help="avlib's update schedule: every n_steps through episode ends (steps, as SB3's learn) or "
                              "also at every episode end (protocol, Algorithm 1)")
+    parser.add_argument("--precision", default=None, choices=("fp32", "bf16"),
+                        help="avlib's models.precision (default: the params file's); SB3 always runs float32, as it has "
+                             "no mixed-precision option")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--params", default=None, metavar="FILE", help="params file (default: params.yaml)")
     parser.add_argument("--trace", action="append", default=None, metavar="DIR", help="VISTA trace folder (repeatable)")
@@ -94,7 +97,8 @@ def _side_by_side(args: argparse.Namespace) -> list[dict[str, Any]]:
 def _forward(args: argparse.Namespace) -> list[str]:
     out = ["--env", args.env, "--algo", args.algo, "--model", args.model, "--steps", str(args.steps), "--seed",
            str(args.seed), "--device", args.device, "--schedule", args.schedule]
-    for flag, value in (("--params", args.params), ("--env-kwargs", args.env_kwargs), ("--threads", args.threads)):
+    for flag, value in (("--params", args.params), ("--env-kwargs", args.env_kwargs), ("--threads", args.threads),
+                        ("--precision", args.precision)):
         if value is not None:
             out += [flag, str(value)]
     for trace in args.trace or []:
@@ -108,6 +112,8 @@ def _spec(args: argparse.Namespace):
     from avlib.train import run_spec
 
     params = config.load(args.params) if args.params or _has_params() else config.Params()
+    if getattr(args, "precision", None):
+        params.models.precision = args.precision
     return run_spec(params, args.env, args.algo, args.model, args.seed, episodes=1, traces=args.trace,
                     env_kwargs=parse_env_kwargs(args.env_kwargs))
 
@@ -129,7 +135,8 @@ def _measure(args: argparse.Namespace, impl: str) -> dict[str, Any]:
     t = (_time_avlib if impl == "avlib" else _time_sb3)(spec, args)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
     return {"env": args.env, "obs": "x".join(map(str, t["obs_shape"])), "algo": args.algo, "model": args.model,
-            "impl": impl, "schedule": args.schedule if impl == "avlib" else "steps", "steps": t["steps"],
+            "impl": impl, "precision": spec.models.precision if impl == "avlib" else "fp32",
+            "schedule": args.schedule if impl == "avlib" else "steps", "steps": t["steps"],
             "seconds": t["seconds"], "steps_per_s": t["steps"] / t["seconds"], "cpu_s": t["cpu_s"],
             "steps_per_cpu_s": t["steps"] / t["cpu_s"], "updates": t["updates"], "peak_rss_mb": peak,
             "threads": torch.get_num_threads(), "device": t["device"], "repeats": 1}
@@ -142,16 +149,14 @@ def _time_avlib(spec, args: argparse.Namespace) -> dict[str, Any]:
     from avlib.algos import create_algorithm
     from avlib.models import create_policy
     from avlib.train.collect import Collector
-    from avlib.train.envs import env_factory, make_vector_env
+    from avlib.train.envs import env_factory, make_vector_env, probe_spaces
     from avlib.train.loop import resolve_device
 
     device = resolve_device(args.device)
     seeding.seed_everything(spec.seed, spec.deterministic)
     factory = env_factory(spec.env_id, spec.env_kwargs, spec.max_episode_steps)
     mode = spec.algos.a2c.vector if spec.algo == "a2c" else "sync"
-    probe = factory()
-    obs_space, act_space = probe.observation_space, probe.action_space
-    probe.close()
+    obs_space, act_space = probe_spaces(factory)
     algo = create_algorithm(spec.algo, create_policy(spec.model, obs_space, act_space, spec.models).to(device),
                             spec.algos, spec.lr)
     envs = make_vector_env(factory, algo.num_envs, mode)
@@ -205,12 +210,10 @@ def _sb3_model(spec, args: argparse.Namespace) -> tuple[Any, Any]:
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     from avlib.models import create_policy
-    from avlib.train.envs import env_factory
+    from avlib.train.envs import env_factory, probe_spaces
 
     factory = env_factory(spec.env_id, spec.env_kwargs, spec.max_episode_steps)
-    probe = factory()
-    hwc, act_space = probe.observation_space, probe.action_space
-    probe.close()
+    hwc, act_space = probe_spaces(factory)
     reference = create_policy(spec.model, hwc, act_space, spec.models)
 
     class AvlibEncoder(BaseFeaturesExtractor):
@@ -257,7 +260,9 @@ def _record(results: list[dict[str, Any]], out_dir: Path | None) -> None:
     if path.exists():
         with open(path, newline="") as fh:
             rows = list(csv.DictReader(fh))
-    key = ("env", "obs", "algo", "model", "impl", "schedule", "device")
+    key = ("env", "obs", "algo", "model", "impl", "precision", "schedule", "device")
+    for r in rows:
+        r["precision"] = r.get("precision") or "fp32"  # rows recorded before the column existed ran float32
     fresh = {tuple(str(r[k]) for k in key): r for r in results}
     rows = [r for r in rows if tuple(str(r[k]) for k in key) not in fresh] + results
     rows.sort(key=lambda r: tuple(str(r[k]) for k in key))
@@ -268,11 +273,12 @@ def _record(results: list[dict[str, Any]], out_dir: Path | None) -> None:
     lines = ["# Training throughput", "", "Written by `avlib bench train` (evaluation episodes excluded). Rows of one "
              "`--impl both` run were measured side by side (alternating subprocesses, median of `repeats`); other rows "
              "are single runs, so on a shared machine compare them with care.", "",
-             "| env | obs | algo | model | impl | schedule | device | threads | steps | steps/s | steps/CPU s | "
+             "| env | obs | algo | model | impl | precision | schedule | device | threads | steps | steps/s | steps/CPU s | "
              "opt. steps | peak RSS MB | repeats |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['env']} | {r['obs']} | {r['algo']} | {r['model']} | {r['impl']} | {r.get('schedule', '')} | "
+        lines.append(f"| {r['env']} | {r['obs']} | {r['algo']} | {r['model']} | {r['impl']} | {r['precision']} | "
+                     f"{r.get('schedule', '')} | "
                      f"{r['device']} | {r['threads']} | {r['steps']} | {float(r['steps_per_s']):.1f} | "
                      f"{_num(r.get('steps_per_cpu_s'))} | {r['updates']} | "
                      f"{float(r['peak_rss_mb']):.0f} | {r.get('repeats', 1)} |")

@@ -12,6 +12,7 @@ import importlib
 BENCHMARKS = {
     "env": ("avlib.bench.env_speed", "environment steps/s and the per-step time split"),
     "train": ("avlib.bench.train_speed", "training steps/s and peak memory (optionally against Stable-Baselines3)"),
+    "learning": ("avlib.bench.learning", "learning curves of avlib and Stable-Baselines3 side by side, per seed"),
     "fidelity": ("avlib.bench.fidelity", "PSNR of synthesized views against the true view as the offset grows"),
 }
 

@@ -23,6 +23,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lr", type=float, default=None, help="learning rate (default: params.yaml experiments)")
     parser.add_argument("--env-kwargs", default=None, metavar="JSON",
                         help="extra gymnasium.make arguments as a JSON object, e.g. '{\"height\": 64}'")
+    parser.add_argument("--precision", default=None, choices=("fp32", "bf16"),
+                        help="override params.yaml models.precision (bf16: the encoder under bfloat16 autocast)")
     parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=_run)
@@ -45,6 +47,8 @@ def _run(args: argparse.Namespace) -> int:
     from avlib import config
 
     params = config.load(args.params, profile=args.profile)
+    if args.precision:
+        params.models.precision = args.precision
     if args.threads is not None:
         import torch
 

@@ -1,0 +1,220 @@
+"""``avlib bench learning``: does a faster implementation learn as well? avlib's protocol next to Stable-Baselines3.
+
+Each (implementation, seed) run trains ``--episodes`` episodes and evaluates the mean action for one episode on a
+fresh environment after each, with the protocol's evaluation seeds:
+
+- ``avlib``: ``avlib train`` itself (Algorithm 1), at the chosen ``--precision``;
+- ``sb3``: Stable-Baselines3's PPO/A2C with avlib's encoder as its features extractor and the same
+  hyperparameters (see :mod:`avlib.bench.train_speed`), float32, its own update schedule (every ``n_steps``),
+  and a callback that runs the evaluation episode whenever the training environment finishes one.
+
+Runs go to subprocesses, ``--jobs`` at a time, one torch thread each. The summary compares the mean evaluation
+return of the last ``--last`` episodes per seed: an implementation "learns no worse" when its seed mean lies
+within the other's seed spread (min..max) or above it. Results: ``<out>/learning_<algo>-<model>.csv`` (every
+episode of every run) and ``.md`` (the summary).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+COLUMNS = ("impl", "precision", "seed", "episode", "train_return", "train_steps", "eval_return", "eval_steps", "env_steps",
+           "wall_s")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``avlib bench learning``."""
+    parser.add_argument("--env", required=True, help="Gymnasium id, e.g. avlib/VistaLane-v0")
+    parser.add_argument("--algo", required=True, choices=("ppo", "a2c"))
+    parser.add_argument("--model", required=True, help="cnn, vit or resnet50")
+    parser.add_argument("--episodes", type=int, default=60, help="training episodes per run")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--impl", nargs="+", default=["avlib", "sb3"], choices=("avlib", "sb3"))
+    parser.add_argument("--precision", default=None, choices=("fp32", "bf16"), help="avlib's models.precision")
+    parser.add_argument("--last", type=int, default=20, help="episodes at the end whose evaluation returns are compared")
+    parser.add_argument("--jobs", type=int, default=2, help="runs at a time (one torch thread each)")
+    parser.add_argument("--trace", action="append", default=None, metavar="DIR", help="VISTA trace folder (repeatable)")
+    parser.add_argument("--env-kwargs", default=None, metavar="JSON", help="extra gymnasium.make arguments (JSON)")
+    parser.add_argument("--params", default=None, metavar="FILE", help="params file (default: params.yaml)")
+    parser.add_argument("--out", default=None, metavar="DIR", help="results folder (default: bench/learning/)")
+    parser.add_argument("--one", default=None, help=argparse.SUPPRESS)  # "impl:seed:file", a child run
+
+
+def run(args: argparse.Namespace) -> int:
+    """Train every (impl, seed) run, then write and print the comparison."""
+    if args.one:
+        impl, seed, path = args.one.split(":", 2)
+        rows = (_run_avlib if impl == "avlib" else _run_sb3)(args, int(seed))
+        Path(path).write_text(json.dumps(rows))
+        return 0
+    from avlib import paths
+
+    out = Path(args.out) if args.out else paths.BENCH / "learning"
+    jobs = [(impl, seed) for seed in args.seeds for impl in args.impl]
+    with tempfile.TemporaryDirectory() as tmp, ThreadPoolExecutor(max(1, args.jobs)) as pool:
+        results = list(pool.map(lambda job: _child(args, *job, Path(tmp)), jobs))
+    rows = [row for rs in results for row in rs]
+    summary = summarize(rows, args.last)
+    _write(out, f"{args.algo}-{args.model}", rows, summary, args)
+    for line in _summary_lines(summary, args):
+        print(line)
+    return 0
+
+
+def _child(args: argparse.Namespace, impl: str, seed: int, tmp: Path) -> list[dict[str, Any]]:
+    path = tmp / f"{impl}-{seed}.json"
+    child = ("import argparse, sys; from avlib.bench import learning as m; p = argparse.ArgumentParser(); "
+             "m.add_arguments(p); raise SystemExit(m.run(p.parse_args(sys.argv[1:])))")
+    cmd = [sys.executable, "-c", child, "--env", args.env, "--algo", args.algo, "--model", args.model, "--episodes",
+           str(args.episodes), "--one", f"{impl}:{seed}:{path}"]
+    for flag, value in (("--precision", args.precision), ("--params", args.params), ("--env-kwargs", args.env_kwargs)):
+        if value is not None:
+            cmd += [flag, value]
+    for trace in args.trace or []:
+        cmd += ["--trace", trace]
+    subprocess.run(cmd, check=True)
+    return json.loads(path.read_text())
+
+
+def _spec(args: argparse.Namespace, seed: int):
+    import torch
+
+    from avlib import config, paths
+    from avlib.commands.train import parse_env_kwargs
+    from avlib.train import run_spec
+
+    torch.set_num_threads(1)
+    params = config.load(args.params) if args.params or paths.PARAMS.exists() else config.Params()
+    if args.precision:
+        params.models.precision = args.precision
+    return run_spec(params, args.env, args.algo, args.model, seed, episodes=args.episodes, traces=args.trace,
+                    env_kwargs=parse_env_kwargs(args.env_kwargs))
+
+
+def _run_avlib(args: argparse.Namespace, seed: int) -> list[dict[str, Any]]:
+    from avlib.train import train
+
+    spec = _spec(args, seed)
+    with tempfile.TemporaryDirectory() as tmp:
+        with open(train(spec, Path(tmp) / "run", device="cpu", progress=False), newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    return [{"impl": "avlib", "precision": spec.models.precision, "seed": seed, "episode": int(r["episode"]),
+             "train_return": float(r["train_return"]), "train_steps": int(r["train_steps"]),
+             "eval_return": float(r["eval_return"]), "eval_steps": int(float(r["eval_steps"])),
+             "env_steps": int(r["env_steps"]), "wall_s": float(r["wall_s"])} for r in rows]
+
+
+def _run_sb3(args: argparse.Namespace, seed: int) -> list[dict[str, Any]]:
+    import gymnasium
+    import numpy as np
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from avlib import seeding
+    from avlib.bench.train_speed import _sb3_model
+    from avlib.train.envs import env_factory
+
+    spec = _spec(args, seed)
+    model, _ = _sb3_model(spec, argparse.Namespace(device="cpu"))
+    factory = env_factory(spec.env_id, spec.env_kwargs, spec.max_episode_steps)
+    protocol = spec.protocol
+    rows: list[dict[str, Any]] = []
+    start = time.perf_counter()
+
+    def evaluate(episode: int) -> tuple[float, int]:
+        env = factory()
+        one = np.ones(env.action_space.shape, np.float32)
+        env = gymnasium.wrappers.RescaleAction(env, -one, one)  # the scale SB3's policy acts in
+        try:
+            obs, _ = env.reset(seed=seeding.eval_seed(seed, episode, protocol.eval_seed_offset))
+            total, steps, done = 0.0, 0, False
+            while not done:
+                action, _ = model.predict(obs, deterministic=True)
+                obs, reward, terminated, truncated, _ = env.step(action)
+                total, steps, done = total + float(reward), steps + 1, terminated or truncated
+            return total, steps
+        finally:
+            env.close()
+
+    class EvaluateEachEpisode(BaseCallback):
+        """After each finished training episode: one mean-action evaluation episode; stop after the budget."""
+
+        def _on_step(self) -> bool:
+            if not self.locals["dones"][0]:
+                return True
+            info = self.locals["infos"][0]["episode"]  # from SB3's Monitor wrapper
+            eval_return, eval_steps = evaluate(len(rows))
+            rows.append({"impl": "sb3", "precision": "fp32", "seed": seed, "episode": len(rows) + 1,
+                         "train_return": float(info["r"]), "train_steps": int(info["l"]), "eval_return": eval_return,
+                         "eval_steps": eval_steps, "env_steps": int(self.num_timesteps),
+                         "wall_s": time.perf_counter() - start})
+            return len(rows) < spec.episodes
+
+    model.learn(total_timesteps=10**9, callback=EvaluateEachEpisode())
+    model.get_env().close()
+    return rows
+
+
+def summarize(rows: list[dict[str, Any]], last: int) -> dict[str, dict[str, Any]]:
+    """Per implementation: each seed's mean evaluation return over its last ``last`` episodes, their mean and spread.
+
+    ``no_worse`` says whether this implementation's seed mean is at least the lowest seed mean of every other
+    implementation (within their spread or above it).
+    """
+    import numpy as np
+
+    by_impl: dict[str, dict[int, list[dict[str, Any]]]] = {}
+    for r in rows:
+        by_impl.setdefault(r["impl"], {}).setdefault(int(r["seed"]), []).append(r)
+    out: dict[str, dict[str, Any]] = {}
+    for impl, seeds in by_impl.items():
+        finals = {s: float(np.mean([r["eval_return"] for r in sorted(rs, key=lambda r: r["episode"])[-last:]]))
+                  for s, rs in sorted(seeds.items())}
+        values = list(finals.values())
+        out[impl] = {"precision": next(iter(seeds.values()))[0]["precision"], "seeds": finals,
+                     "mean": float(np.mean(values)), "min": min(values), "max": max(values),
+                     "wall_s": {s: float(rs[-1]["wall_s"]) for s, rs in sorted(seeds.items())},
+                     "env_steps": {s: int(rs[-1]["env_steps"]) for s, rs in sorted(seeds.items())}}
+    for impl, s in out.items():
+        s["no_worse"] = all(s["mean"] >= o["min"] for other, o in out.items() if other != impl)
+    return out
+
+
+def _summary_lines(summary: dict[str, dict[str, Any]], args: argparse.Namespace) -> list[str]:
+    lines = [f"| impl | precision | mean eval return, last {args.last} episodes, per seed | seed mean | spread | "
+             "no worse than the other | training wall s per run | env steps per run |", "|---|---|---|---|---|---|---|---|"]
+    for impl, s in summary.items():
+        per_seed = ", ".join(f"{seed}: {v:.1f}" for seed, v in s["seeds"].items())
+        walls = ", ".join(f"{v:.0f}" for v in s["wall_s"].values())
+        steps = ", ".join(str(v) for v in s["env_steps"].values())
+        lines.append(f"| {impl} | {s['precision']} | {per_seed} | {s['mean']:.1f} | {s['min']:.1f}..{s['max']:.1f} | "
+                     f"{'yes' if s['no_worse'] else 'no'} | {walls} | {steps} |")
+    return lines
+
+
+def _write(out: Path, name: str, rows: list[dict[str, Any]], summary: dict[str, dict[str, Any]],
+           args: argparse.Namespace) -> None:
+    from avlib import io as avio
+
+    out.mkdir(parents=True, exist_ok=True)
+    with avio.atomic_open(out / f"learning_{name}.csv", "w") as fh:
+        writer = csv.DictWriter(fh, fieldnames=COLUMNS, lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+    traces = " ".join(f"--trace {t}" for t in args.trace or [])
+    command = (f"avlib bench learning --env {args.env} --algo {args.algo} --model {args.model} --episodes {args.episodes} "
+               f"--seeds {' '.join(map(str, args.seeds))} --impl {' '.join(args.impl)}"
+               f"{' --precision ' + args.precision if args.precision else ''} {traces}").strip()
+    text = [f"# Learning check: {args.algo}-{args.model} on {args.env}", "", f"`{command}`", "",
+            "Each run evaluates the mean action for one episode on a fresh environment after every training episode; "
+            f"the table compares the mean evaluation return of the last {args.last} episodes.", "",
+            *_summary_lines(summary, args)]
+    avio.write_text(out / f"learning_{name}.md", "\n".join(text) + "\n")

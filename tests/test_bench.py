@@ -1,0 +1,81 @@
+"""The training benchmarks at tiny scale: avlib and Stable-Baselines3 really train the same network side by side."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import pytest
+import torch
+from image_env import ENV_ID
+
+from avlib.bench import learning, train_speed
+
+TINY = '{"height": 64, "width": 64, "max_steps": 12}'
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    old = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(old)
+
+
+def _args(module, **overrides) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    module.add_arguments(parser)
+    args = parser.parse_args(["--env", ENV_ID, "--algo", "ppo", "--model", "cnn", "--env-kwargs", TINY])
+    for key, value in overrides.items():
+        setattr(args, key, value)
+    return args
+
+
+@pytest.mark.parametrize("impl", ["avlib", "sb3"])
+def test_bench_train_measures_both_implementations(impl: str) -> None:
+    args = _args(train_speed, steps=40, precision="bf16")
+    result = train_speed._measure(args, impl)
+    assert result["steps"] >= 40 and result["steps_per_s"] > 0 and result["updates"] > 0
+    assert result["obs"] == "64x64x3"
+    assert result["precision"] == ("bf16" if impl == "avlib" else "fp32")  # SB3 has no mixed precision
+
+
+def test_bench_train_records_precision_rows_side_by_side(tmp_path: Path) -> None:
+    base = {"env": ENV_ID, "obs": "64x64x3", "algo": "ppo", "model": "cnn", "impl": "avlib", "schedule": "steps",
+            "steps": 40, "seconds": 2.0, "steps_per_s": 20.0, "cpu_s": 2.0, "steps_per_cpu_s": 20.0, "updates": 5,
+            "peak_rss_mb": 500.0, "threads": 1, "device": "cpu", "repeats": 1}
+    train_speed._record([{**base, "precision": "fp32"}], tmp_path)
+    train_speed._record([{**base, "precision": "bf16", "steps_per_s": 30.0}], tmp_path)
+    table = (tmp_path / "train_speed.md").read_text()
+    assert "| avlib | fp32 |" in table and "| avlib | bf16 |" in table and "| 30.0 |" in table
+
+
+@pytest.mark.parametrize("impl", ["avlib", "sb3"])
+def test_bench_learning_evaluates_after_every_training_episode(impl: str) -> None:
+    args = _args(learning, episodes=3)
+    train = learning._run_avlib if impl == "avlib" else learning._run_sb3
+    rows = train(args, 5)
+    assert [r["episode"] for r in rows] == [1, 2, 3]
+    assert all(r["impl"] == impl and r["seed"] == 5 and 1 <= r["eval_steps"] <= 12 for r in rows)
+    steps = [r["env_steps"] for r in rows]
+    assert steps == sorted(steps) and steps[0] >= rows[0]["train_steps"]
+    def untimed(rs: list[dict]) -> list[dict]:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in rs]
+
+    assert untimed(train(args, 5)) == untimed(rows)  # one seed fixes the run, for both
+
+
+def test_learning_summary_compares_seed_means_with_the_other_spread() -> None:
+    def run(impl: str, seed: int, returns: list[float]) -> list[dict]:
+        return [{"impl": impl, "precision": "fp32", "seed": seed, "episode": k + 1, "eval_return": r, "wall_s": 1.0 + k,
+                 "env_steps": 10 * (k + 1)} for k, r in enumerate(returns)]
+
+    rows = (run("avlib", 0, [0, 0, 100, 120]) + run("avlib", 1, [0, 0, 80, 60])
+            + run("sb3", 0, [0, 0, 90, 110]) + run("sb3", 1, [0, 0, 200, 220]))
+    summary = learning.summarize(rows, last=2)
+    assert summary["avlib"]["seeds"] == {0: 110.0, 1: 70.0}
+    assert summary["avlib"]["mean"] == 90.0 and (summary["avlib"]["min"], summary["avlib"]["max"]) == (70.0, 110.0)
+    assert summary["sb3"]["mean"] == 155.0
+    assert summary["avlib"]["no_worse"] is False  # 90 is below sb3's lowest seed (100)
+    assert summary["sb3"]["no_worse"] is True
+    assert summary["avlib"]["env_steps"] == {0: 40, 1: 40}
