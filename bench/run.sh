@@ -21,11 +21,21 @@ avlib bench fidelity "$TRACE" --frames 6 --out bench
 
 # Training throughput of the protocol's six pairs, and PPO-CNN / A2C-CNN side by side with Stable-Baselines3
 # (bench/train_speed.csv, bench/train_speed.md).
-avlib bench train --env avlib/VistaLaneObstacle-v0 --trace "$TRACE" --algo ppo --model cnn --steps 256 --impl both --repeat 3 --threads 1 --out bench
-for pair in reinforce:cnn a2c:cnn ppo:cnn a2c:vit ppo:vit; do
-  avlib bench train --env avlib/VistaLaneObstacle-v0 --trace "$TRACE" --algo "${pair%:*}" --model "${pair#*:}" --steps 384 --schedule protocol --threads 1 --out bench
+# Each at both precisions (bf16 helps only on CPUs with bfloat16 units, e.g. AMX).
+for precision in fp32 bf16; do
+  avlib bench train --env avlib/VistaLaneObstacle-v0 --trace "$TRACE" --algo ppo --model cnn --steps 256 --impl both --repeat 3 --threads 1 --precision "$precision" --out bench
+  for pair in reinforce:cnn a2c:cnn ppo:cnn a2c:vit ppo:vit; do
+    avlib bench train --env avlib/VistaLaneObstacle-v0 --trace "$TRACE" --algo "${pair%:*}" --model "${pair#*:}" --steps 256 --schedule protocol --threads 1 --precision "$precision" --out bench
+  done
+  avlib bench train --env avlib/RacecarLane-v0 --algo a2c --model resnet50 --steps 192 --schedule protocol --threads 1 --precision "$precision" --out bench
 done
-avlib bench train --env avlib/RacecarLane-v0 --algo a2c --model resnet50 --steps 192 --schedule protocol --threads 1 --out bench
+
+# Does the faster setting learn as well? PPO-CNN on VistaLane-v0, 3 seeds: avlib (bf16) and SB3 with 60 training
+# episodes each (bench/learning/learning_ppo-cnn.*, ~20 min on 2 cores), then avlib (fp32) with 60 episodes next
+# to SB3 with 5000 environment steps, about what avlib's 60 episodes take (learning_ppo-cnn_fp32_sb3-5000-steps.*,
+# ~35 min).
+avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo ppo --model cnn --episodes 60 --seeds 0 1 2 --precision bf16 --jobs 2 --out bench/learning
+avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo ppo --model cnn --episodes 60 --seeds 0 1 2 --precision fp32 --sb3-steps 5000 --name ppo-cnn_fp32_sb3-5000-steps --jobs 2 --out bench/learning
 
 # The real VISTA comparison needs the optional extra (make vista).
 if python -c "import sys; from avlib.envs.vista_real.compat import available; sys.exit(0 if available()[0] else 1)"; then

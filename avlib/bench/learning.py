@@ -40,6 +40,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--impl", nargs="+", default=["avlib", "sb3"], choices=("avlib", "sb3"))
     parser.add_argument("--precision", default=None, choices=("fp32", "bf16"), help="avlib's models.precision")
+    parser.add_argument("--sb3-steps", type=int, default=None, metavar="N",
+                        help="train SB3 for N environment steps instead of --episodes episodes: SB3 updates only every "
+                             "n_steps, so in the same number of short early episodes it sees far fewer steps than "
+                             "avlib's protocol, which also updates at every episode end")
+    parser.add_argument("--name", default=None, help="results file stem (default: <algo>-<model>)")
     parser.add_argument("--last", type=int, default=20, help="episodes at the end whose evaluation returns are compared")
     parser.add_argument("--jobs", type=int, default=2, help="runs at a time (one torch thread each)")
     parser.add_argument("--trace", action="append", default=None, metavar="DIR", help="VISTA trace folder (repeatable)")
@@ -64,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
         results = list(pool.map(lambda job: _child(args, *job, Path(tmp)), jobs))
     rows = [row for rs in results for row in rs]
     summary = summarize(rows, args.last)
-    _write(out, f"{args.algo}-{args.model}", rows, summary, args)
+    _write(out, args.name or f"{args.algo}-{args.model}", rows, summary, args)
     for line in _summary_lines(summary, args):
         print(line)
     return 0
@@ -76,9 +81,10 @@ def _child(args: argparse.Namespace, impl: str, seed: int, tmp: Path) -> list[di
              "m.add_arguments(p); raise SystemExit(m.run(p.parse_args(sys.argv[1:])))")
     cmd = [sys.executable, "-c", child, "--env", args.env, "--algo", args.algo, "--model", args.model, "--episodes",
            str(args.episodes), "--one", f"{impl}:{seed}:{path}"]
-    for flag, value in (("--precision", args.precision), ("--params", args.params), ("--env-kwargs", args.env_kwargs)):
+    for flag, value in (("--precision", args.precision), ("--params", args.params), ("--env-kwargs", args.env_kwargs),
+                        ("--sb3-steps", args.sb3_steps)):
         if value is not None:
-            cmd += [flag, value]
+            cmd += [flag, str(value)]
     for trace in args.trace or []:
         cmd += ["--trace", trace]
     subprocess.run(cmd, check=True)
@@ -156,9 +162,9 @@ def _run_sb3(args: argparse.Namespace, seed: int) -> list[dict[str, Any]]:
                          "train_return": float(info["r"]), "train_steps": int(info["l"]), "eval_return": eval_return,
                          "eval_steps": eval_steps, "env_steps": int(self.num_timesteps),
                          "wall_s": time.perf_counter() - start})
-            return len(rows) < spec.episodes
+            return args.sb3_steps is not None or len(rows) < spec.episodes
 
-    model.learn(total_timesteps=10**9, callback=EvaluateEachEpisode())
+    model.learn(total_timesteps=args.sb3_steps or 10**9, callback=EvaluateEachEpisode())
     model.get_env().close()
     return rows
 
@@ -190,7 +196,8 @@ def summarize(rows: list[dict[str, Any]], last: int) -> dict[str, dict[str, Any]
 
 def _summary_lines(summary: dict[str, dict[str, Any]], args: argparse.Namespace) -> list[str]:
     lines = [f"| impl | precision | mean eval return, last {args.last} episodes, per seed | seed mean | spread | "
-             "no worse than the other | training wall s per run | env steps per run |", "|---|---|---|---|---|---|---|---|"]
+             "no worse than the other | wall s per run, evaluation included | env steps per run |",
+             "|---|---|---|---|---|---|---|---|"]
     for impl, s in summary.items():
         per_seed = ", ".join(f"{seed}: {v:.1f}" for seed, v in s["seeds"].items())
         walls = ", ".join(f"{v:.0f}" for v in s["wall_s"].values())
@@ -212,9 +219,12 @@ def _write(out: Path, name: str, rows: list[dict[str, Any]], summary: dict[str, 
     traces = " ".join(f"--trace {t}" for t in args.trace or [])
     command = (f"avlib bench learning --env {args.env} --algo {args.algo} --model {args.model} --episodes {args.episodes} "
                f"--seeds {' '.join(map(str, args.seeds))} --impl {' '.join(args.impl)}"
-               f"{' --precision ' + args.precision if args.precision else ''} {traces}").strip()
+               f"{' --precision ' + args.precision if args.precision else ''}"
+               f"{' --sb3-steps ' + str(args.sb3_steps) if args.sb3_steps else ''} {traces}").strip()
     text = [f"# Learning check: {args.algo}-{args.model} on {args.env}", "", f"`{command}`", "",
             "Each run evaluates the mean action for one episode on a fresh environment after every training episode; "
-            f"the table compares the mean evaluation return of the last {args.last} episodes.", "",
+            f"the table compares the mean evaluation return of the last {args.last} episodes. Budget: "
+            + (f"{args.episodes} training episodes for avlib, {args.sb3_steps} environment steps for SB3."
+               if args.sb3_steps else f"{args.episodes} training episodes each."), "",
             *_summary_lines(summary, args)]
     avio.write_text(out / f"learning_{name}.md", "\n".join(text) + "\n")
