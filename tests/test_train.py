@@ -94,6 +94,16 @@ def test_same_seed_gives_identical_csv(tmp_path: Path, algo: str, model: str) ->
     assert runs[0] != runs[2]
 
 
+def test_bf16_precision_is_fixed_by_the_seed_too_and_differs_from_fp32(tmp_path: Path) -> None:
+    params = tiny_params()
+    params.models.precision = "bf16"
+    runs = [read_rows(train(spec_for("ppo", "cnn", seed=7, episodes=3, params=params), tmp_path / f"{i}", device="cpu",
+                            progress=False)) for i in range(2)]
+    assert runs[0] == runs[1]
+    fp32 = read_rows(train(spec_for("ppo", "cnn", seed=7, episodes=3), tmp_path / "fp32", device="cpu", progress=False))
+    assert fp32 != runs[0]
+
+
 def test_nan_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path: Path) -> None:
     out = tmp_path / "nan"
     # max_steps 12 with can_fail off: episode 1 is clean, NaN rewards start at the 15th training step.
