@@ -42,6 +42,9 @@ stages:
       - traces.hard_trace
       - algos.${item.exp.algo}
       - models.${item.exp.model}
+      - models.init_sigma
+      - models.min_sigma
+      - models.precision
     outs:
       - data/runs/vista/${item.exp.algo}-${item.exp.model}/trial${item.trial}
 
@@ -68,6 +71,9 @@ stages:
       - envs.racecar
       - algos.${item.exp.algo}
       - models.${item.exp.model}
+      - models.init_sigma
+      - models.min_sigma
+      - models.precision
     outs:
       - data/runs/racecar/${item.exp.algo}-${item.exp.model}/trial${item.trial}
 

@@ -103,3 +103,12 @@ def test_second_repro_does_nothing_and_a_parameter_reruns_only_its_readers(repo:
         params.write_text(original)
     changed = set(re.findall(r"^(\S+):\s*$", status, flags=re.M))
     assert changed == {f"train_vista@exp0-{k}" for k in range(4)}, status
+    # A setting every network reads (the compute precision) invalidates every training stage, and nothing upstream.
+    params.write_text(original.replace("  precision: fp32", "  precision: bf16"))
+    try:
+        status = _sh([str(BIN / "dvc"), "status"], root, env)
+    finally:
+        params.write_text(original)
+    changed = set(re.findall(r"^(\S+):\s*$", status, flags=re.M))
+    training = {f"train_vista@exp{i}-{k}" for i in range(5) for k in range(4)} | {f"train_racecar@exp0-{k}" for k in range(4)}
+    assert changed == training, status
