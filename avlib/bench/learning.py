@@ -20,12 +20,13 @@ import argparse
 import csv
 import json
 import subprocess
-import sys
 import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
+
+from avlib.bench.common import bench_spec, child_command, optional_flags
 
 COLUMNS = ("impl", "precision", "seed", "episode", "train_return", "train_steps", "eval_return", "eval_steps", "env_steps",
            "wall_s")
@@ -77,16 +78,10 @@ def run(args: argparse.Namespace) -> int:
 
 def _child(args: argparse.Namespace, impl: str, seed: int, tmp: Path) -> list[dict[str, Any]]:
     path = tmp / f"{impl}-{seed}.json"
-    child = ("import argparse, sys; from avlib.bench import learning as m; p = argparse.ArgumentParser(); "
-             "m.add_arguments(p); raise SystemExit(m.run(p.parse_args(sys.argv[1:])))")
-    cmd = [sys.executable, "-c", child, "--env", args.env, "--algo", args.algo, "--model", args.model, "--episodes",
-           str(args.episodes), "--one", f"{impl}:{seed}:{path}"]
-    for flag, value in (("--precision", args.precision), ("--params", args.params), ("--env-kwargs", args.env_kwargs),
-                        ("--sb3-steps", args.sb3_steps)):
-        if value is not None:
-            cmd += [flag, str(value)]
-    for trace in args.trace or []:
-        cmd += ["--trace", trace]
+    cmd = [*child_command("avlib.bench.learning"), "--env", args.env, "--algo", args.algo, "--model", args.model,
+           "--episodes", str(args.episodes), "--one", f"{impl}:{seed}:{path}",
+           *optional_flags((("--precision", args.precision), ("--params", args.params),
+                            ("--env-kwargs", args.env_kwargs), ("--sb3-steps", args.sb3_steps)), args.trace)]
     subprocess.run(cmd, check=True)
     return json.loads(path.read_text())
 
@@ -94,16 +89,8 @@ def _child(args: argparse.Namespace, impl: str, seed: int, tmp: Path) -> list[di
 def _spec(args: argparse.Namespace, seed: int):
     import torch
 
-    from avlib import config, paths
-    from avlib.commands.train import parse_env_kwargs
-    from avlib.train import run_spec
-
     torch.set_num_threads(1)
-    params = config.load(args.params) if args.params or paths.PARAMS.exists() else config.Params()
-    if args.precision:
-        params.models.precision = args.precision
-    return run_spec(params, args.env, args.algo, args.model, seed, episodes=args.episodes, traces=args.trace,
-                    env_kwargs=parse_env_kwargs(args.env_kwargs))
+    return bench_spec(args, seed, args.episodes)
 
 
 def _run_avlib(args: argparse.Namespace, seed: int) -> list[dict[str, Any]]:
@@ -125,11 +112,11 @@ def _run_sb3(args: argparse.Namespace, seed: int) -> list[dict[str, Any]]:
     from stable_baselines3.common.callbacks import BaseCallback
 
     from avlib import seeding
-    from avlib.bench.train_speed import _sb3_model
+    from avlib.bench.train_speed import sb3_model
     from avlib.train.envs import env_factory
 
     spec = _spec(args, seed)
-    model, _ = _sb3_model(spec, argparse.Namespace(device="cpu"))
+    model, _ = sb3_model(spec, argparse.Namespace(device="cpu"))
     factory = env_factory(spec.env_id, spec.env_kwargs, spec.max_episode_steps)
     protocol = spec.protocol
     rows: list[dict[str, Any]] = []

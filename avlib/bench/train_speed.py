@@ -13,10 +13,11 @@ import argparse
 import json
 import statistics
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 from typing import Any
+
+from avlib.bench.common import bench_spec, child_command, optional_flags
 
 FIELDS = ("env", "obs", "algo", "model", "impl", "precision", "schedule", "steps", "seconds", "steps_per_s", "cpu_s",
           "steps_per_cpu_s", "updates", "peak_rss_mb", "threads", "device", "repeats")
@@ -67,18 +68,14 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-# A child measurement runs this module directly (not through the full CLI), in a fresh interpreter.
-_CHILD = ("import argparse, sys; from avlib.bench import train_speed as m; p = argparse.ArgumentParser(); "
-          "m.add_arguments(p); raise SystemExit(m.run(p.parse_args(sys.argv[1:])))")
-
-
 def _side_by_side(args: argparse.Namespace) -> list[dict[str, Any]]:
     runs: dict[str, list[dict[str, Any]]] = {"avlib": [], "sb3": []}
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(max(1, args.repeat)):
             for impl in ("avlib", "sb3") if k % 2 == 0 else ("sb3", "avlib"):
                 out = Path(tmp) / f"{impl}{k}.json"
-                cmd = [sys.executable, "-c", _CHILD, *_forward(args), "--impl", impl, "--result-json", str(out)]
+                cmd = [*child_command("avlib.bench.train_speed"), *_forward(args), "--impl", impl, "--result-json",
+                       str(out)]
                 subprocess.run(cmd, check=True)
                 runs[impl].append(json.loads(out.read_text()))
     merged = []
@@ -97,31 +94,8 @@ def _side_by_side(args: argparse.Namespace) -> list[dict[str, Any]]:
 def _forward(args: argparse.Namespace) -> list[str]:
     out = ["--env", args.env, "--algo", args.algo, "--model", args.model, "--steps", str(args.steps), "--seed",
            str(args.seed), "--device", args.device, "--schedule", args.schedule]
-    for flag, value in (("--params", args.params), ("--env-kwargs", args.env_kwargs), ("--threads", args.threads),
-                        ("--precision", args.precision)):
-        if value is not None:
-            out += [flag, str(value)]
-    for trace in args.trace or []:
-        out += ["--trace", trace]
-    return out
-
-
-def _spec(args: argparse.Namespace):
-    from avlib import config
-    from avlib.commands.train import parse_env_kwargs
-    from avlib.train import run_spec
-
-    params = config.load(args.params) if args.params or _has_params() else config.Params()
-    if getattr(args, "precision", None):
-        params.models.precision = args.precision
-    return run_spec(params, args.env, args.algo, args.model, args.seed, episodes=1, traces=args.trace,
-                    env_kwargs=parse_env_kwargs(args.env_kwargs))
-
-
-def _has_params() -> bool:
-    from avlib import paths
-
-    return paths.PARAMS.exists()
+    return out + optional_flags((("--params", args.params), ("--env-kwargs", args.env_kwargs),
+                                 ("--threads", args.threads), ("--precision", args.precision)), args.trace)
 
 
 def _measure(args: argparse.Namespace, impl: str) -> dict[str, Any]:
@@ -131,7 +105,7 @@ def _measure(args: argparse.Namespace, impl: str) -> dict[str, Any]:
 
     if args.threads is not None:
         torch.set_num_threads(args.threads)
-    spec = _spec(args)
+    spec = bench_spec(args, args.seed, episodes=1)
     t = (_time_avlib if impl == "avlib" else _time_sb3)(spec, args)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
     return {"env": args.env, "obs": "x".join(map(str, t["obs_shape"])), "algo": args.algo, "model": args.model,
@@ -183,7 +157,7 @@ def _time_sb3(spec, args: argparse.Namespace) -> dict[str, Any]:
 
     if spec.algo not in ("ppo", "a2c"):
         raise ValueError(f"--impl sb3 supports ppo and a2c, not {spec.algo!r}")
-    model, hwc = _sb3_model(spec, args)
+    model, hwc = sb3_model(spec, args)
     start, cpu0 = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=args.steps)
     seconds, cpu_s = time.perf_counter() - start, time.process_time() - cpu0
@@ -197,7 +171,7 @@ def _time_sb3(spec, args: argparse.Namespace) -> dict[str, Any]:
             "obs_shape": hwc.shape, "device": str(model.device)}
 
 
-def _sb3_model(spec, args: argparse.Namespace) -> tuple[Any, Any]:
+def sb3_model(spec, args: argparse.Namespace) -> tuple[Any, Any]:
     """SB3's PPO/A2C with avlib's encoder as features extractor and avlib's hyperparameters."""
     import math
 
