@@ -90,25 +90,26 @@ def test_figures_videos_and_readme_exist(repo: tuple[Path, dict[str, str]]) -> N
     assert metrics
 
 
+def _stages_changed_by(root: Path, env: dict[str, str], old: str, new: str) -> set[str]:
+    """The stages ``dvc status`` reports after replacing ``old`` by ``new`` in params.yaml (restored afterwards)."""
+    params = root / "params.yaml"
+    original = params.read_text()
+    assert old in original
+    params.write_text(original.replace(old, new))
+    try:
+        status = _sh([str(BIN / "dvc"), "status"], root, env)
+    finally:
+        params.write_text(original)
+    return set(re.findall(r"^(\S+):\s*$", status, flags=re.M))
+
+
 def test_second_repro_does_nothing_and_a_parameter_reruns_only_its_readers(repo: tuple[Path, dict[str, str]]) -> None:
     root, env = repo
     status = _sh([str(BIN / "dvc"), "status"], root, env)
     assert "up to date" in status, status
-    params = root / "params.yaml"
-    original = params.read_text()
-    params.write_text(original.replace("  reinforce:\n    gamma: 0.95", "  reinforce:\n    gamma: 0.9"))
-    try:
-        status = _sh([str(BIN / "dvc"), "status"], root, env)
-    finally:
-        params.write_text(original)
-    changed = set(re.findall(r"^(\S+):\s*$", status, flags=re.M))
-    assert changed == {f"train_vista@exp0-{k}" for k in range(4)}, status
+    changed = _stages_changed_by(root, env, "  reinforce:\n    gamma: 0.95", "  reinforce:\n    gamma: 0.9")
+    assert changed == {f"train_vista@exp0-{k}" for k in range(4)}
     # A setting every network reads (the compute precision) invalidates every training stage, and nothing upstream.
-    params.write_text(original.replace("  precision: fp32", "  precision: bf16"))
-    try:
-        status = _sh([str(BIN / "dvc"), "status"], root, env)
-    finally:
-        params.write_text(original)
-    changed = set(re.findall(r"^(\S+):\s*$", status, flags=re.M))
+    changed = _stages_changed_by(root, env, "  precision: fp32", "  precision: bf16")
     training = {f"train_vista@exp{i}-{k}" for i in range(5) for k in range(4)} | {f"train_racecar@exp0-{k}" for k in range(4)}
-    assert changed == training, status
+    assert changed == training
