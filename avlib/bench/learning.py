@@ -34,13 +34,15 @@ COLUMNS = ("impl", "precision", "seed", "episode", "train_return", "train_steps"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``avlib bench learning``."""
+    from avlib.models.config import PRECISIONS
+
     parser.add_argument("--env", required=True, help="Gymnasium id, e.g. avlib/VistaLane-v0")
     parser.add_argument("--algo", required=True, choices=("ppo", "a2c"))
     parser.add_argument("--model", required=True, help="cnn, vit or resnet50")
     parser.add_argument("--episodes", type=int, default=60, help="training episodes per run")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--impl", nargs="+", default=["avlib", "sb3"], choices=("avlib", "sb3"))
-    parser.add_argument("--precision", default=None, choices=("fp32", "bf16"), help="avlib's models.precision")
+    parser.add_argument("--precision", default=None, choices=PRECISIONS, help="avlib's models.precision")
     parser.add_argument("--sb3-steps", type=int, default=None, metavar="N",
                         help="train SB3 for N environment steps instead of --episodes episodes: SB3 updates only every "
                              "n_steps, so in the same number of short early episodes it sees far fewer steps than "

@@ -25,6 +25,8 @@ FIELDS = ("env", "obs", "algo", "model", "impl", "precision", "schedule", "steps
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``avlib bench train``."""
+    from avlib.models.config import PRECISIONS
+
     parser.add_argument("--env", required=True, help="Gymnasium id")
     parser.add_argument("--algo", required=True, help="reinforce, a2c or ppo")
     parser.add_argument("--model", required=True, help="cnn, vit or resnet50")
@@ -34,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--schedule", default="steps", choices=("steps", "protocol"),
                         help="avlib's update schedule: every n_steps through episode ends (steps, as SB3's learn) or "
                              "also at every episode end (protocol, Algorithm 1)")
-    parser.add_argument("--precision", default=None, choices=("fp32", "bf16"),
+    parser.add_argument("--precision", default=None, choices=PRECISIONS,
                         help="avlib's models.precision (default: the params file's); SB3 always runs float32, as it has "
                              "no mixed-precision option")
     parser.add_argument("--seed", type=int, default=0)
@@ -235,8 +237,6 @@ def _record(results: list[dict[str, Any]], out_dir: Path | None) -> None:
         with open(path, newline="") as fh:
             rows = list(csv.DictReader(fh))
     key = ("env", "obs", "algo", "model", "impl", "precision", "schedule", "device")
-    for r in rows:
-        r["precision"] = r.get("precision") or "fp32"  # rows recorded before the column existed ran float32
     fresh = {tuple(str(r[k]) for k in key): r for r in results}
     rows = [r for r in rows if tuple(str(r[k]) for k in key) not in fresh] + results
     rows.sort(key=lambda r: tuple(str(r[k]) for k in key))

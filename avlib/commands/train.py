@@ -8,6 +8,8 @@ import json
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``avlib train`` to ``parser``."""
+    from avlib.models.config import PRECISIONS
+
     parser.add_argument("--env", required=True, help="Gymnasium id, e.g. avlib/VistaLaneObstacle-v0")
     parser.add_argument("--algo", required=True, help="reinforce, a2c or ppo")
     parser.add_argument("--model", required=True, help="cnn, vit or resnet50")
@@ -23,7 +25,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lr", type=float, default=None, help="learning rate (default: params.yaml experiments)")
     parser.add_argument("--env-kwargs", default=None, metavar="JSON",
                         help="extra gymnasium.make arguments as a JSON object, e.g. '{\"height\": 64}'")
-    parser.add_argument("--precision", default=None, choices=("fp32", "bf16"),
+    parser.add_argument("--precision", default=None, choices=PRECISIONS,
                         help="override params.yaml models.precision (bf16: the encoder under bfloat16 autocast)")
     parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")

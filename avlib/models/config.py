@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, get_args
 
 from avlib.schema import ParamsError, bounded
 
@@ -47,6 +47,11 @@ class ResNetConfig:
     learns on small minibatches); ``batch``: its stock BatchNorm (running statistics while acting)."""
 
 
+Precision = Literal["fp32", "bf16"]
+PRECISIONS: tuple[str, ...] = get_args(Precision)
+"""The compute precisions a policy can run at (see :attr:`ModelsConfig.precision`)."""
+
+
 @dataclass
 class ModelsConfig:
     """One entry per registered network, plus the Gaussian head shared by all."""
@@ -58,7 +63,7 @@ class ModelsConfig:
                                 "the action range's half-width (VISTA: 0.03 -> 0.01 1/m of curvature, well inside "
                                 "the ~0.047 1/m where the 130-degree steering limit ends an episode)")
     min_sigma: float = bounded(1e-3, 1e-6, 1.0, doc="lower bound on the Gaussian's standard deviation")
-    precision: Literal["fp32", "bf16"] = "fp32"
+    precision: Precision = "fp32"
     """``fp32``: everything in float32 (the paper's setting, and bit-for-bit reproducible on one machine);
     ``bf16``: the image encoder runs under bfloat16 autocast (weights, optimizer, heads, log-probabilities and
     losses stay float32) — about 1.6x faster PPO-CNN updates on CPUs with AMX/AVX-512-BF16 and on recent GPUs,

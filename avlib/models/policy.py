@@ -8,6 +8,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from avlib.models.config import PRECISIONS
 from avlib.models.layers import mlp
 
 
@@ -21,8 +22,8 @@ class ActorCritic(nn.Module):
     def __init__(self, encoder: nn.Module, action_dim: int, head_hidden: int, init_sigma: float, min_sigma: float,
                  act: type[nn.Module] = nn.ReLU, precision: str = "fp32") -> None:
         super().__init__()
-        if precision not in ("fp32", "bf16"):
-            raise ValueError(f"precision {precision!r} is not allowed; choose fp32 or bf16")
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision {precision!r} is not allowed; choose {' or '.join(PRECISIONS)}")
         self.encoder = encoder
         self.precision = precision
         self.features_dim = int(encoder.features_dim)

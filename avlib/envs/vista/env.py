@@ -40,6 +40,8 @@ def task_config(env: gym.Env, obs: str, render_mode: str | None, task: dict[str,
         raise ParamsError("id: not an environment argument (it picks the environment in gymnasium.make)")
     config: VistaEnvConfig = from_data(VistaEnvConfig, task, type(env).__name__)
     return config, config.max_episode_steps if "max_episode_steps" in task else None
+
+
 TIMING_KEYS = ("dynamics", "synthesis", "obstacle", "reward")
 
 
