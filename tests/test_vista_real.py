@@ -60,7 +60,8 @@ def test_clear_error_without_vista(tmp_path: Path) -> None:
 # -- with VISTA -----------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def road(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A 4.5 s, 200x320 drive down a straight textured road at 20 m/s; caches redirected to a temp folder."""
+    """An 8 s, 200x320 drive down a straight textured road at 20 m/s (starts need 65 m and 5 s of road ahead);
+    caches redirected to a temp folder."""
     if not VISTA_OK:
         pytest.skip(f"real VISTA not usable here: {WHY_NOT}")
     from avlib import paths
@@ -69,7 +70,7 @@ def road(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("vista_real")
     saved, paths.DATA = paths.DATA, root / "data"
     try:
-        yield write_road_trace(root / "road", seconds=4.5, size=(200, 320), speed=20.0)
+        yield write_road_trace(root / "road", seconds=8.0, size=(200, 320), speed=20.0)
     finally:
         paths.DATA = saved
 
@@ -187,18 +188,39 @@ def grid(road: Path) -> list[dict]:
 
 @needs_vista
 def test_vista_conventions_explain_its_views(grid: list[dict]) -> None:
-    # The closed-form model of VISTA's FIXED_PLANE conventions reproduces VISTA's own renderer.
-    assert min(r["psnr_vistamodel_vista"] for r in grid) >= 30.0
-    assert min(r["ssim_vistamodel_vista"] for r in grid) >= 0.9
-    assert all(r["black_vista"] < 0.2 for r in grid)
+    # The per-pixel model of VISTA's FIXED_PLANE conventions, and avlib's `vista` convention, reproduce VISTA.
+    for name in ("model", "vista"):
+        assert min(r[f"psnr_{name}_real"] for r in grid) >= 30.0
+        assert min(r[f"ssim_{name}_real"] for r in grid) >= 0.9
+    assert all(r["black_real"] < 0.2 for r in grid)
 
 
 @needs_vista
-@pytest.mark.xfail(strict=True, reason="avlib synthesizes with the calibrated pinhole geometry; VISTA 2.0.6 uses the "
-                   "image centre as principal point, depth/1.1, the rig quaternion as a roll, half-pixel offsets "
-                   "and yaw about the pitched camera axis (see avlib.envs.vista_real.views)")
-def test_avlib_views_within_30db_of_vista(grid: list[dict]) -> None:
-    assert min(r["psnr_avlib_vista"] for r in grid) >= 30.0
+@pytest.mark.xfail(strict=True, reason="the exact convention synthesizes with the calibrated pinhole geometry; VISTA "
+                   "2.0.6 uses the image centre as principal point, depth/1.1, the rig quaternion as a roll, half-pixel "
+                   "offsets and yaw about the pitched camera axis (the `vista` convention)")
+def test_exact_views_within_30db_of_vista(grid: list[dict]) -> None:
+    assert min(r["psnr_exact_real"] for r in grid) >= 30.0
+
+
+@needs_vista
+def test_vista_convention_matches_vista_on_a_foreign_trace(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """A 600x960 trace written from VISTA's format (not by avlib), principal point off-centre: over the whole
+    25-offset grid avlib's `vista` convention stays within 30 dB of VISTA's own renderer."""
+    from vista_fixtures import write_foreign_trace
+
+    from avlib import paths
+    from avlib.bench.vista_compare import fidelity_grid
+
+    root = tmp_path_factory.mktemp("foreign")
+    saved, paths.DATA = paths.DATA, root / "data"
+    try:
+        table, _ = fidelity_grid(write_foreign_trace(root / "foreign", seconds=1.0))
+    finally:
+        paths.DATA = saved
+    assert len(table) == 25
+    assert min(r["psnr_vista_real"] for r in table) >= 30.0
+    assert min(r["psnr_vista_real"] for r in table) > max(r["psnr_exact_real"] for r in table)
 
 
 @needs_vista

@@ -168,3 +168,87 @@ def test_sky_and_ground_meet_at_the_horizon(source, rel):
     assert seen[:split].mean() > 0.8 and seen[split:].mean() > 0.8
     for rows, floor in ((slice(0, split - 2), 40.0), (slice(split + 2, 144), 35.0)):
         assert psnr(view[rows][seen[rows]], ref[rows][seen[rows]]) > floor
+
+
+# -- the ``vista`` convention: VISTA 2.0.6's renderer as homographies ---------------------------------------------
+VISTA_OFFSETS = [(0.0, 0.0, 0.0), (1.5, 0.0, math.radians(10)), (-1.5, 0.4, math.radians(-10)),
+                 (0.75, 0.0, math.radians(-5)), (-0.75, 0.0, math.radians(5))]
+
+
+def _road(camera: CameraParams) -> np.ndarray:
+    from avlib.envs.vista_real.roadtrace import render_frame
+
+    return render_frame(camera, (0.0, 0.0, 0.0), 0.0, np.random.default_rng(0).random((256, 256)))
+
+
+@pytest.mark.parametrize("size", [(400, 640), (600, 960)])
+def test_vista_convention_matches_the_per_pixel_model(size):
+    """Homographies + the sloping ground line give VISTA's per-pixel ray cast, on the ROI and across the horizon,
+    for the 400x640 rig and the 600x960 one (principal point off-centre by 18 px and 14 px)."""
+    from avlib.envs.vista_real.views import vista_homography_view
+
+    cam = CameraParams.rig(*size)
+    source = _road(cam)
+    model = CameraModel(cam, convention="vista")
+    i1, j1, i2, j2 = cam.roi
+    horizon = int(cam.cy - cam.fy * math.tan(cam.pitch))
+    windows = [Region(j1, i1, j2 - j1, i2 - i1), Region(0, horizon - 40, cam.width, 80)]
+    band_seen = False
+    for region in windows:
+        y, x = int(region.y0), int(region.x0)
+        rows, cols = slice(y, y + region.height), slice(x, x + region.width)
+        for rel in VISTA_OFFSETS:
+            ours = synthesize(model, source, rel, region)
+            ref = vista_homography_view(cam, source, rel, rows, cols)
+            assert np.abs(ours.astype(int) - ref).mean() <= 1.0, (region, rel)
+            assert psnr(ours, ref) >= 40.0, (region, rel)
+            line = model.ground_line(rel)
+            ends = [line @ (0.0, r, 1.0) for r in (rows.start, rows.stop)] + [line @ (cols.stop, rows.start, 1.0)]
+            band_seen |= min(ends) < 0.0 < max(ends)
+    assert band_seen  # some window straddles the ground/far boundary
+    # The zero-offset view is not the recorded frame: half a pixel shifted, mirrored by one column.
+    assert not np.array_equal(synthesize(model, source, (0.0, 0.0, 0.0), full_region(cam)), source)
+
+
+def test_conventions_default_and_bad_value(source):
+    exact = synthesize(CameraModel(CAM), source, (0.6, 0.0, 0.05), cnn_region(CAM))
+    assert np.array_equal(exact, synthesize(CameraModel(CAM, convention="exact"), source, (0.6, 0.0, 0.05), cnn_region(CAM)))
+    assert CameraModel(CAM).convention == "exact" and CameraModel(CAM).rig is None
+    with pytest.raises(ValueError, match="'pinhole'"):
+        CameraModel(CAM, convention="pinhole")
+
+
+def test_vista_convention_draws_objects_with_vistas_camera():
+    """World points land where VISTA's object camera (node at position + [lat, 0, -long], Euler angles of the
+    quaternion plus [0, yaw, 0], principal point at the image centre) projects them."""
+    from scipy.spatial.transform import Rotation
+
+    model = CameraModel(CAM, convention="vista")
+    lat, lon, yaw = 0.8, 0.3, math.radians(7)
+    ego = compose((0.0, 0.0, 0.0), lat, lon, yaw)  # the recorded pose at the origin, heading +x
+    points = np.array([[12.0, 1.5, 0.0], [30.0, -3.0, 1.2], [8.0, 0.0, 0.4]])  # x forward, y left, z up
+    # VISTA's scene axes: x right, y up, z back; its camera node pose (camera to scene).
+    scene = np.stack([-points[:, 1], points[:, 2], -points[:, 0]], 1)
+    rot = Rotation.from_euler("xyz", Rotation.from_quat(CAM.quaternion).as_euler("xyz") + [0.0, yaw, 0.0]).as_matrix()
+    cam = (scene - np.array([lat, CAM.height_m, -lon])) @ rot  # rows: R^T (X - t)
+    expected = np.stack([CAM.width / 2 - 0.5 + CAM.fx * cam[:, 0] / -cam[:, 2],
+                         CAM.height / 2 - 0.5 - CAM.fy * cam[:, 1] / -cam[:, 2]], 1)
+    uvw = np.concatenate([points, np.ones((3, 1))], 1) @ model.world_projection(ego, yaw_offset=yaw).T
+    np.testing.assert_allclose(uvw[:, :2] / uvw[:, 2:], expected, atol=1e-6)
+    np.testing.assert_allclose(model.project(model.world_to_camera(ego, points, yaw)), expected, atol=1e-6)
+    np.testing.assert_allclose(model.rig.camera_rotation(yaw), rot, atol=1e-12)
+
+
+def test_vista_convention_on_frames_recorded_larger():
+    """A 600x960 recording synthesized at 400x640 matches VISTA's model fed the area-resized frame."""
+    import cv2
+
+    from avlib.envs.vista_real.views import vista_homography_view
+
+    cam, native_cam = CameraParams.rig(400, 640), CameraParams.rig(600, 960)
+    native = _road(native_cam)
+    resized = cv2.resize(native, (640, 400), interpolation=cv2.INTER_AREA)
+    model, region = CameraModel(cam, native_cam, convention="vista"), cnn_region(cam)
+    for rel in VISTA_OFFSETS[:3]:
+        ref = vista_homography_view(cam, resized, rel, slice(190, 260), slice(176, 486))
+        assert psnr(synthesize(model, native, rel, region), ref) >= 35.0, rel

@@ -8,6 +8,10 @@ from the world at that pose. The drop in PSNR is the error model of data-driven 
 everything off the ground plane, disoccluded (black) borders, and the recording's own compression. A second
 ROI score after a small Gaussian blur separates those from the renderer's texture aliasing, which differs
 between any two viewpoints even where the synthesized geometry is exact.
+
+Both synthesis conventions are measured: ``exact`` (the calibration's pinhole geometry; the unsuffixed
+columns) and ``vista`` (what VISTA 2.0.6 computes; the ``_vista`` columns). ``--against vista`` compares both
+with the real VISTA's renderer instead (:mod:`avlib.bench.vista_compare`).
 """
 
 from __future__ import annotations
@@ -18,7 +22,11 @@ from pathlib import Path
 
 from avlib import paths
 
-COLUMNS = ["sweep", "lateral_m", "yaw_deg", "psnr_roi_db", "psnr_roi_lowpass_db", "psnr_full_db", "black_roi_pct", "frames"]
+METRICS = ["psnr_roi_db", "psnr_roi_lowpass_db", "psnr_full_db", "black_roi_pct"]
+"""Per-offset metrics, for the ``exact`` convention; the ``vista`` convention's carry a ``_vista`` suffix."""
+CONVENTIONS = {"exact": "", "vista": "_vista"}
+"""Synthesis convention -> column suffix."""
+COLUMNS = ["sweep", "lateral_m", "yaw_deg", *METRICS, *(f"{m}{CONVENTIONS['vista']}" for m in METRICS), "frames"]
 LOWPASS_SIGMA_PX = 2.0
 """Gaussian blur before ``psnr_roi_lowpass_db``: removes texture-sampling noise of the renderer, keeps geometry."""
 
@@ -31,7 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lateral-steps", type=int, default=6, help="lateral offsets from 0 to 1.5 m (default: 6 steps)")
     parser.add_argument("--yaw-steps", type=int, default=5, help="yaw offsets from 0 to 10 degrees (default: 5 steps)")
     parser.add_argument("--against", choices=("truth", "vista"), default="truth",
-                        help="compare with the true rendered view (default) or with the real VISTA 2.0.6 (make vista)")
+                        help="compare both synthesis conventions (exact, vista) with the true rendered view (default) "
+                             "or with the real VISTA 2.0.6 (make vista; writes fidelity_<trace>_vista.csv and "
+                             "vista_*_<trace>.*)")
 
 
 def psnr(a, b) -> float:
@@ -48,9 +58,20 @@ def offsets(lateral_steps: int, yaw_steps: int) -> list[tuple[str, float, float]
     return rows + [("yaw", 0.0, 10.0 * i / yaw_steps) for i in range(1, yaw_steps + 1)]
 
 
-def measure(trace_dir: Path, n_frames: int, sweep: list[tuple[str, float, float]]) -> list[dict]:
-    """Mean PSNR of synthesized against true views per offset, over ``n_frames`` sample frames."""
+def _scores(model, frame, true, rel: tuple, roi, full, true_roi) -> tuple[float, float, float, float]:
+    """(ROI PSNR, low-passed ROI PSNR, full-frame PSNR, black ROI fraction) of one synthesized view."""
     import cv2
+
+    from avlib.envs.vista.synthesis import synthesize
+
+    synth_roi = synthesize(model, frame, rel, roi)
+    blur = [cv2.GaussianBlur(x, (0, 0), LOWPASS_SIGMA_PX) for x in (synth_roi, true_roi)]
+    full_score = psnr(synthesize(model, frame, rel, full), true)
+    return psnr(synth_roi, true_roi), psnr(*blur), full_score, float((synth_roi.max(2) == 0).mean())
+
+
+def measure(trace_dir: Path, n_frames: int, sweep: list[tuple[str, float, float]]) -> list[dict]:
+    """Mean PSNR of synthesized (both conventions) against true views per offset, over ``n_frames`` frames."""
     import numpy as np
 
     from avlib.envs.vista.dynamics import compose
@@ -62,7 +83,8 @@ def measure(trace_dir: Path, n_frames: int, sweep: list[tuple[str, float, float]
     trace, world = Trace.load(trace_dir), RoadWorld.load(trace_dir)
     frames = trace.frames()
     camera = trace.camera.resized(*SIM_SIZE)
-    model, identity = CameraModel(camera, trace.camera), CameraModel(camera)
+    models = {c: CameraModel(camera, trace.camera, convention=c) for c in CONVENTIONS}
+    identity = CameraModel(camera)
     roi, full = cnn_region(camera), full_region(camera)
     # Sample frames spread over the good frames, away from both ends.
     good = np.flatnonzero(trace.good_frames)
@@ -70,20 +92,32 @@ def measure(trace_dir: Path, n_frames: int, sweep: list[tuple[str, float, float]
     rows = []
     for name, lateral, yaw_deg in sweep:
         rel = (lateral, 0.0, math.radians(yaw_deg))
-        scores = []
+        scores = {c: [] for c in CONVENTIONS}
         for i in picks.tolist():
             true = world.render_view(np.array(compose(tuple(world.human_poses[i]), *rel)), camera, size=SIM_SIZE)
-            synth_roi = synthesize(model, np.asarray(frames[i]), rel, roi)
             true_roi = synthesize(identity, true, (0.0, 0.0, 0.0), roi)  # the same window of the true frame
-            blur = [cv2.GaussianBlur(x, (0, 0), LOWPASS_SIGMA_PX) for x in (synth_roi, true_roi)]
-            full_score = psnr(synthesize(model, np.asarray(frames[i]), rel, full), true)
-            scores.append((psnr(synth_roi, true_roi), psnr(*blur), full_score, float((synth_roi.max(2) == 0).mean())))
-        s = np.array(scores)
-        rows.append({"sweep": name, "lateral_m": round(lateral, 3), "yaw_deg": round(yaw_deg, 2),
-                     "psnr_roi_db": round(float(s[:, 0].mean()), 2), "psnr_roi_lowpass_db": round(float(s[:, 1].mean()), 2),
-                     "psnr_full_db": round(float(s[:, 2].mean()), 2), "black_roi_pct": round(100.0 * float(s[:, 3].mean()), 2),
-                     "frames": len(picks)})
+            for c, model in models.items():
+                scores[c].append(_scores(model, np.asarray(frames[i]), true, rel, roi, full, true_roi))
+        row = {"sweep": name, "lateral_m": round(lateral, 3), "yaw_deg": round(yaw_deg, 2), "frames": len(picks)}
+        for c, suffix in CONVENTIONS.items():
+            mean = np.array(scores[c]).mean(0)
+            row.update({f"{m}{suffix}": round(float(v) * (100.0 if m == "black_roi_pct" else 1.0), 2)
+                        for m, v in zip(METRICS, mean, strict=True)})
+        rows.append(row)
     return rows
+
+
+def summary_lines(table, columns: dict[str, str]) -> list[str]:
+    """``label: min / mean / max dB`` of each ``{label: column}`` over the table's offsets (finite values)."""
+    import numpy as np
+
+    out = []
+    for label, column in columns.items():
+        v = np.asarray(table[column], dtype=np.float64)
+        v = v[np.isfinite(v)]
+        if v.size:
+            out.append(f"{label}: min {v.min():.1f} / mean {v.mean():.1f} / max {v.max():.1f} dB")
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -103,8 +137,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"avlib bench fidelity: {exc}")
         return 2
     table = pd.DataFrame(rows, columns=COLUMNS)
-    print(f"FIXED_PLANE fidelity on {args.trace} (synthesized vs true view; ROI = the 70x310 observation)")
+    print(f"FIXED_PLANE fidelity on {args.trace} (synthesized vs true view; ROI = the 70x310 observation; "
+          "unsuffixed columns: exact convention, _vista: vista convention)")
     print(table.to_string(index=False))
+    print("\n".join(summary_lines(table, {f"ROI PSNR vs truth, {c}": f"psnr_roi_db{x}" for c, x in CONVENTIONS.items()})))
     out = Path(args.out) / f"fidelity_{Path(args.trace).name}.csv"
     with atomic_open(out, "w") as fh:
         table.to_csv(fh, index=False)
@@ -113,17 +149,21 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _against_vista(args: argparse.Namespace) -> int:
-    """avlib's synthesis and dynamics against the real VISTA on the same trace (tables and figure into --out)."""
+    """Both conventions and the dynamics against the real VISTA on the same trace (tables and figure into --out)."""
     import json
 
-    from avlib.bench.vista_compare import compare, speed
+    from avlib.bench.vista_compare import COMPARED, compare, speed
 
     try:
-        summary = compare(args.trace, args.out)
+        summary, files = compare(args.trace, args.out)
     except ImportError as exc:
         print(f"avlib bench fidelity --against vista: the real VISTA is not installed ({exc}); run `make vista`")
         return 2
     summary["speed"] = speed(args.trace, steps=30)
     print(json.dumps(summary, indent=2, default=str))
-    print(f"wrote vista_fidelity.csv, vista_drive.csv, vista_fidelity.png and vista_compare.json to {args.out}")
+    for label, key in COMPARED.items():
+        if key in summary:
+            s = summary[key]
+            print(f"{label}: min {s['min']:.1f} / mean {s['mean']:.1f} / max {s['max']:.1f} dB")
+    print(f"wrote {', '.join(str(f) for f in files)}")
     return 0

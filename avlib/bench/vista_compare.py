@@ -1,13 +1,15 @@
 """avlib's VISTA-style simulator checked against the real VISTA 2.0.6: view fidelity, dynamics and speed.
 
-- :func:`compare`: for a grid of lateral and yaw offsets, the CNN region of interest that avlib synthesizes vs
-  the one VISTA's renderer gives from the *same* decoded frame (PSNR, SSIM), plus a closed-form model of
-  VISTA's conventions (:mod:`avlib.envs.vista_real.views`) that shows where the two differ, and, when the
-  trace carries its 3-D world (``avlib_world.json``), the true view; then the same action sequence driven in
-  both simulators from the same frame (pose difference over time). Writes a table, the drive series, a JSON
-  summary and a figure of image pairs into ``out_dir``.
-- :func:`speed`: steps per second of both environments (the paper's task, 400x640, ego + obstacle car) on the
-  same trace, in one process.
+- :func:`compare`: for a grid of lateral and yaw offsets, the CNN region of interest that avlib synthesizes in
+  each convention (``exact``, ``vista``) vs the one VISTA's renderer gives from the *same* decoded frame (PSNR,
+  SSIM), plus the per-pixel model of VISTA's conventions (:mod:`avlib.envs.vista_real.views`), and, when the
+  trace carries its 3-D world (``avlib_world.json``), each against the true view; then the same action
+  sequence driven in both simulators from the same frame (pose difference over time). Writes a table, the
+  drive series, a JSON summary and a figure of image rows into ``out_dir``. Column names are
+  ``<metric>_<what>_<against>`` with ``exact``/``vista`` = avlib's conventions, ``model`` = the per-pixel
+  model, ``real`` = the real VISTA 2.0.6 renderer and ``truth`` = the true view.
+- :func:`speed`: steps per second of VISTA's and avlib's environments (both conventions; the paper's task,
+  400x640, ego + obstacle car) on the same trace, in one process.
 
 Needs the optional ``vista`` extra (``make vista``).
 """
@@ -32,6 +34,12 @@ DEFAULT_YAW_DEG = (-10.0, -5.0, 0.0, 5.0, 10.0)
 """Yaw offsets of the fidelity grid, degrees (positive = left)."""
 FIGURE_OFFSETS = ((0.0, 0.0), (1.5, 0.0), (-1.5, 0.0), (0.0, 10.0), (1.5, -10.0))
 """(lateral m, yaw deg) pairs shown in the figure when on the grid."""
+CONVENTIONS = ("exact", "vista")
+"""avlib's synthesis conventions compared."""
+COMPARED = {"exact vs real VISTA": "psnr_exact_real", "vista vs real VISTA": "psnr_vista_real",
+            "per-pixel model vs real VISTA": "psnr_model_real", "exact vs truth": "psnr_exact_truth",
+            "vista vs truth": "psnr_vista_truth", "real VISTA vs truth": "psnr_real_truth"}
+"""Headline PSNR comparisons: label -> column (min / mean / max in the summary)."""
 
 
 def _source(trace: Any, frame: int, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
@@ -56,19 +64,36 @@ def _truth_renderer(trace_dir: Path, camera: Any, frame: int) -> Any:
     return lambda rel: world.render_view(np.array(compose(ref, *rel)), camera, (camera.height, camera.width))
 
 
+def _grid_row(frame: int, lat: float, yd: float, views: dict[str, np.ndarray], truth: np.ndarray | None) -> dict:
+    """Metrics of one offset: each of avlib's conventions and the per-pixel model against the real VISTA, and
+    everything against the true view when there is one."""
+    from avlib.envs.vista_real.metrics import psnr, ssim
+
+    real = views["real"]
+    row = {"frame": frame, "lateral_m": lat, "yaw_deg": yd}
+    for name in (*CONVENTIONS, "model"):
+        row[f"psnr_{name}_real"], row[f"ssim_{name}_real"] = psnr(views[name], real), ssim(views[name], real)
+    for name in (*CONVENTIONS, "real"):
+        row[f"psnr_{name}_truth"] = psnr(views[name], truth) if truth is not None else math.nan
+    row.update({f"black_{name}": float((views[name].max(2) == 0).mean()) for name in (*CONVENTIONS, "real")})
+    return row
+
+
 def fidelity_grid(trace_dir: str | Path, lateral: tuple[float, ...] = DEFAULT_LATERAL,
                   yaw_deg: tuple[float, ...] = DEFAULT_YAW_DEG, frame: int | None = None) -> tuple[list[dict], dict]:
-    """Rows of per-offset image metrics and the image triplets for the figure.
+    """Rows of per-offset image metrics and the image sets for the figure.
 
     Args:
         trace_dir: a VISTA-format trace folder.
         lateral, yaw_deg: the offset grid.
         frame: the recorded frame to synthesize from (default: the middle good frame of the first segment).
+
+    Returns:
+        (rows, ``{(lateral, yaw): {"exact", "vista", "model", "real", "truth"} -> ROI image or None}``).
     """
     from avlib.envs.vista.routes import SIM_SIZE
     from avlib.envs.vista.synthesis import CameraModel, cnn_region, synthesize
     from avlib.envs.vista.trace import Trace
-    from avlib.envs.vista_real.metrics import psnr, ssim
     from avlib.envs.vista_real.views import VistaViews, vista_homography_view
 
     trace_dir = Path(trace_dir)
@@ -76,7 +101,7 @@ def fidelity_grid(trace_dir: str | Path, lateral: tuple[float, ...] = DEFAULT_LA
     frame = int(trace.segments[0][len(trace.segments[0]) // 2]) if frame is None else int(frame)
     cam = trace.camera.resized(*SIM_SIZE)
     native, src = _source(trace, frame, SIM_SIZE)
-    model, region = CameraModel(cam, trace.camera), cnn_region(cam)
+    models, region = {c: CameraModel(cam, trace.camera, convention=c) for c in CONVENTIONS}, cnn_region(cam)
     y0, x0 = int(round(region.y0)), int(round(region.x0))
     rows, cols = slice(y0, y0 + region.height), slice(x0, x0 + region.width)
     truth_of = _truth_renderer(trace_dir, cam, frame)
@@ -86,19 +111,13 @@ def fidelity_grid(trace_dir: str | Path, lateral: tuple[float, ...] = DEFAULT_LA
         for lat in lateral:
             for yd in yaw_deg:
                 rel = (float(lat), 0.0, math.radians(yd))
-                ours = synthesize(model, native, rel, region)
-                theirs = vista.render(src, rel)[rows, cols]
-                modelled = vista_homography_view(cam, src, rel, rows, cols)
+                views = {c: synthesize(m, native, rel, region) for c, m in models.items()}
+                views["real"] = vista.render(src, rel)[rows, cols]
+                views["model"] = vista_homography_view(cam, src, rel, rows, cols)
                 truth = truth_of(rel)[rows, cols].copy() if truth_of else None  # the renderer reuses its buffer
-                table.append({
-                    "frame": frame, "lateral_m": lat, "yaw_deg": yd,
-                    "psnr_avlib_vista": psnr(ours, theirs), "ssim_avlib_vista": ssim(ours, theirs),
-                    "psnr_vistamodel_vista": psnr(modelled, theirs), "ssim_vistamodel_vista": ssim(modelled, theirs),
-                    "psnr_avlib_truth": psnr(ours, truth) if truth is not None else math.nan,
-                    "psnr_vista_truth": psnr(theirs, truth) if truth is not None else math.nan,
-                    "black_avlib": float((ours.max(2) == 0).mean()), "black_vista": float((theirs.max(2) == 0).mean())})
+                table.append(_grid_row(frame, lat, yd, views, truth))
                 if (lat, yd) in FIGURE_OFFSETS:
-                    images[(lat, yd)] = (ours, theirs, truth)
+                    images[(lat, yd)] = {**views, "truth": truth}
     finally:
         vista.close()
     return table, images
@@ -211,7 +230,7 @@ def _csv_text(rows: list[dict]) -> str:
 
 
 def _figure(images: dict, path: Path) -> None:
-    """Rows of (avlib, VISTA, true view if known, |avlib - VISTA|) ROIs, one row per offset."""
+    """Rows of (avlib exact, avlib vista, VISTA, true view if known, |vista - VISTA|) ROIs, one row per offset."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -220,13 +239,14 @@ def _figure(images: dict, path: Path) -> None:
     from avlib.io import atomic_open
 
     keys = [k for k in FIGURE_OFFSETS if k in images]
-    has_truth = any(images[k][2] is not None for k in keys)
-    cols = ["avlib", "VISTA 2.0.6"] + (["true view"] if has_truth else []) + ["|avlib - VISTA| x4"]
+    has_truth = any(images[k]["truth"] is not None for k in keys)
+    cols = ["avlib exact", "avlib vista", "VISTA 2.0.6"] + (["true view"] if has_truth else []) + ["|vista - VISTA| x4"]
     fig, axes = plt.subplots(len(keys), len(cols), figsize=(3.2 * len(cols), 0.95 * len(keys) + 0.6), squeeze=False)
     for r, key in enumerate(keys):
-        ours, theirs, truth = images[key]
-        diff = np.clip(np.abs(ours.astype(np.int16) - theirs.astype(np.int16)) * 4, 0, 255).astype(np.uint8)
-        panels = [ours, theirs] + ([truth if truth is not None else np.zeros_like(ours)] if has_truth else []) + [diff]
+        views = images[key]
+        diff = np.clip(np.abs(views["vista"].astype(np.int16) - views["real"].astype(np.int16)) * 4, 0, 255)
+        truth = views["truth"] if views["truth"] is not None else np.zeros_like(views["real"])
+        panels = [views["exact"], views["vista"], views["real"]] + ([truth] if has_truth else []) + [diff.astype(np.uint8)]
         for c, img in enumerate(panels):
             ax = axes[r][c]
             ax.imshow(img)
@@ -252,28 +272,33 @@ def _agg(table: list[dict], key: str) -> dict:
 
 def compare(trace_dir: str | Path, out_dir: str | Path, lateral: tuple[float, ...] = DEFAULT_LATERAL,
             yaw_deg: tuple[float, ...] = DEFAULT_YAW_DEG, frame: int | None = None, drive_seconds: float = 10.0,
-            seed: int = 0) -> dict:
-    """Run the fidelity grid and the drive; write ``vista_fidelity.csv``, ``vista_drive.csv``,
-    ``vista_fidelity.png`` and ``vista_compare.json`` into ``out_dir``; return the JSON summary."""
+            seed: int = 0) -> tuple[dict, list[Path]]:
+    """Run the fidelity grid and the drive; write ``fidelity_<trace>_vista.csv``, ``vista_drive_<trace>.csv``,
+    ``vista_fidelity_<trace>.png`` and ``vista_compare_<trace>.json`` into ``out_dir``.
+
+    Returns:
+        (the JSON summary, the files written).
+    """
     from avlib.io import write_json, write_text
 
-    out = Path(out_dir)
+    out, name = Path(out_dir), Path(trace_dir).name
     table, images = fidelity_grid(trace_dir, lateral, yaw_deg, frame)
     series, drive_summary = drive(trace_dir, drive_seconds, seed)
     _, drive_fixed = drive(trace_dir, drive_seconds, seed, vista_wheel_base=2.78)
     summary = {"trace": str(trace_dir), "frame": table[0]["frame"], "size": [400, 640], "offsets": len(table),
                "lateral_m": list(lateral), "yaw_deg": list(yaw_deg)}
-    for key in ("psnr_avlib_vista", "ssim_avlib_vista", "psnr_vistamodel_vista", "ssim_vistamodel_vista",
-                "psnr_avlib_truth", "psnr_vista_truth"):
+    for key in [k for k in table[0] if k.startswith(("psnr_", "ssim_"))]:
         if _agg(table, key):
             summary[key] = _agg(table, key)
     summary["drive"] = drive_summary
     summary["drive_vista_wheel_base_2.78"] = drive_fixed
-    write_text(out / "vista_fidelity.csv", _csv_text(table))
-    write_text(out / "vista_drive.csv", _csv_text(series))
-    _figure(images, out / "vista_fidelity.png")
-    write_json(out / "vista_compare.json", summary)
-    return summary
+    files = [out / f"fidelity_{name}_vista.csv", out / f"vista_drive_{name}.csv", out / f"vista_fidelity_{name}.png",
+             out / f"vista_compare_{name}.json"]
+    write_text(files[0], _csv_text(table))
+    write_text(files[1], _csv_text(series))
+    _figure(images, files[2])
+    write_json(files[3], summary)
+    return summary, files
 
 
 def _time_env(env: Any, actions: np.ndarray, seed: int) -> dict:
@@ -295,7 +320,8 @@ def _time_env(env: Any, actions: np.ndarray, seed: int) -> dict:
 
 
 def speed(trace_dir: str | Path, steps: int = 30, seed: int = 0, avlib_steps: int | None = None) -> dict:
-    """Steps/s of avlib's ``VistaLaneObstacleEnv`` and of ``VistaRealLaneObstacleEnv`` (real VISTA) on one trace.
+    """Steps/s of avlib's ``VistaLaneObstacleEnv`` (``avlib``: exact convention, ``avlib_vista``: vista) and of
+    ``VistaRealLaneObstacleEnv`` (real VISTA) on one trace.
 
     Both run the paper's task (CNN observation from a 400x640 camera, ego + obstacle car) with the same seeded
     gentle actions; only ``step()`` is timed. avlib's env runs ``avlib_steps`` (default ``max(50 * steps,
@@ -316,8 +342,10 @@ def speed(trace_dir: str | Path, steps: int = 30, seed: int = 0, avlib_steps: in
     finally:
         real.close()
     vista["build_s"] = build_s
-    ours = VistaLaneObstacleEnv(trace_paths=[trace_dir])
-    avlib = _time_env(ours, actions[:avlib_steps], seed)
-    ours.close()
+    timed = {}
+    for key, convention in (("avlib", "exact"), ("avlib_vista", "vista")):
+        ours = VistaLaneObstacleEnv(trace_paths=[trace_dir], synthesis=convention)
+        timed[key] = _time_env(ours, actions[:avlib_steps], seed)
+        ours.close()
     return {"trace": str(trace_dir), "size": [400, 640], "cars": 2, "obs": "cnn", "cpu_count": os.cpu_count(),
-            "vista": vista, "avlib": avlib, "speedup": avlib["steps_per_s"] / vista["steps_per_s"]}
+            "vista": vista, **timed, "speedup": timed["avlib"]["steps_per_s"] / vista["steps_per_s"]}

@@ -139,8 +139,12 @@ class ObstacleCar:
         key = np.where(self._group < 4, -wheel_depth[np.minimum(self._group, 3)], self._group.astype(float) * 1e9)
         return np.argsort(key, kind="stable")
 
-    def draw(self, image: np.ndarray, model: CameraModel, ego: tuple[float, float, float], region: Region) -> bool:
+    def draw(self, image: np.ndarray, model: CameraModel, ego: tuple[float, float, float], region: Region,
+             yaw_offset: float = 0.0) -> bool:
         """Paint the car into ``image`` (the rendered ``region`` of the ego view at pose ``ego``) in place.
+
+        ``yaw_offset``: the ego's yaw relative to the recorded pose, which the ``vista`` convention's object
+        camera depends on (:meth:`CameraModel.world_projection`).
 
         Returns:
             Whether any face was drawn.
@@ -150,7 +154,7 @@ class ObstacleCar:
         cam_pos = np.array([ego[0], ego[1], model.height_m])
         # A face is seen from its front side: n . (centre - camera) < 0.
         visible = self._normal_dot_centre < self.normals @ cam_pos
-        uvw = self._homogeneous @ model.world_projection(ego, region).T
+        uvw = self._homogeneous @ model.world_projection(ego, region, yaw_offset).T
         z = uvw[:, 2]
         if z.max() <= NEAR:
             return False
@@ -161,7 +165,7 @@ class ObstacleCar:
             inside = ((face_uv.max(1) >= -1.0) & (face_uv.min(1) <= (region.width, region.height))).all(1)
             visible &= inside
         else:
-            cam = model.world_to_camera(ego, self.vertices)
+            cam = model.world_to_camera(ego, self.vertices, yaw_offset)
             visible &= (z[self._padded] > NEAR).any(1)
         if not visible.any():
             return False

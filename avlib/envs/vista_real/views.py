@@ -1,9 +1,10 @@
-"""Novel views straight from VISTA's renderer, and a closed-form model of what that renderer computes.
+"""Novel views straight from VISTA's renderer, and a per-pixel model of what that renderer computes.
 
 :class:`VistaViews` drives VISTA 2.0.6's own ``ViewSynthesis`` (pyrender over EGL) on a given frame, so a
 fidelity check compares synthesizers on the very same input pixels. :func:`vista_homography_view` reproduces
-VISTA's FIXED_PLANE result with two homographies *including VISTA's conventions*, which differ from the
-pinhole geometry of the calibration (and of avlib's synthesis):
+VISTA's FIXED_PLANE result *including VISTA's conventions* by casting every pixel's ray at the two planes of
+VISTA's scene; those conventions (:class:`avlib.envs.vista.synthesis.VistaRig`) differ from the pinhole
+geometry of the calibration (avlib's ``exact`` synthesis):
 
 - the principal point is taken as the image centre (``cx, cy = w/2, h/2``), not the calibrated one;
 - the mesh depth of the main camera is divided by 1.1, so parallax is that of a ground plane 1.1x nearer;
@@ -15,7 +16,9 @@ pinhole geometry of the calibration (and of avlib's synthesis):
 - the pitch lives only in the ground plane (the camera node is never pitched), so a yaw offset turns the
   camera about its own, pitched, y axis rather than about the vertical.
 
-Agreement between this model and VISTA's rendering shows which of those conventions explain a difference.
+avlib's ``vista`` synthesis convention computes the same thing as two plane homographies and a boundary line
+(:func:`avlib.envs.vista.synthesis.synthesize`); this per-pixel ray cast is the independent reference it is
+tested against, and agreement between it and VISTA's rendering shows which conventions explain a difference.
 """
 
 from __future__ import annotations
@@ -23,11 +26,9 @@ from __future__ import annotations
 import numpy as np
 
 from avlib.envs.vista.camera import CameraParams
+from avlib.envs.vista.synthesis import FAR_DEPTH, MAIN_DEPTH_DIVISOR, VistaRig, VistaScene
 
-FAR_DEPTH = 10000.0 / 10.0
-"""VISTA's depth for rays that miss the ground (``zfar / 10``)."""
-MAIN_DEPTH_DIVISOR = 1.1
-"""VISTA's ``k / 1.1`` "fronter order" hack for the main camera's mesh."""
+__all__ = ["FAR_DEPTH", "MAIN_DEPTH_DIVISOR", "VistaViews", "vista_homography_view"]
 
 
 class VistaViews:
@@ -62,55 +63,35 @@ class VistaViews:
         release_renderer(self.synth._renderer)
 
 
-def _euler_xyz(matrix_or_quat: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_quat(matrix_or_quat).as_euler("xyz")
-
-
-def _plane_maps(H_pix: np.ndarray, G: np.ndarray, plane_n: np.ndarray, plane_c: np.ndarray, origin: np.ndarray,
-                rays: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Ray-plane distance (inf when missed) and source pixel coordinates for rays (3, n) from ``origin``."""
-    denom = plane_n @ rays
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = (plane_c - plane_n @ origin) / denom
-    s = np.where(s > 0, s, np.inf)
-    src = H_pix @ (G @ rays)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        uv = src[:2] / src[2]
-    return s, uv
+def _nearest_hit(scene: VistaScene, rays: np.ndarray) -> np.ndarray:
+    """The point (3, n) where each ray (3, n) from the scene's origin first meets the ground or the far plane."""
+    o = scene.origin
+    best, point = np.full(rays.shape[1], np.inf), np.zeros_like(rays)
+    for n, c in (scene.ground, scene.far):  # ground first: it wins ties
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = (c - n @ o) / (n @ rays)
+        s = np.where(s > 0, s, np.inf)
+        nearer = s < best
+        point[:, nearer] = o[:, None] + s[nearer] * rays[:, nearer]
+        best = np.where(nearer, s, best)
+    return point
 
 
 def vista_homography_view(camera: CameraParams, source_rgb: np.ndarray, relative: tuple[float, float, float],
                           rows: slice, cols: slice) -> np.ndarray:
-    """VISTA's FIXED_PLANE view (RGB) of the window ``rows x cols`` of a ``camera``-sized frame, in closed form."""
-    import cv2
-    from scipy.spatial.transform import Rotation
+    """VISTA's FIXED_PLANE view (RGB) of the window ``rows x cols`` of a ``camera``-sized frame, ray by ray.
 
-    h, w = camera.height, camera.width
-    fx, fy = camera.fx, camera.fy
-    Kc = np.array([[fx, 0.0, w / 2.0], [0.0, fy, h / 2.0], [0.0, 0.0, 1.0]])
-    q = np.asarray(camera.quaternion, float)
-    R_q = Rotation.from_quat(q).as_matrix()
-    lat, lon, yaw = relative
-    R_cam = Rotation.from_euler("xyz", np.array([0.0, yaw, 0.0]) + _euler_xyz(q)).as_matrix()
-    R_local = R_q.T @ R_cam  # camera axes -> mesh-local axes (the node translations cancel but for the ego's)
-    origin = R_q.T @ np.array([lat, 0.0, -lon])
-    n = camera.ground_normal
-    d = float(np.asarray(camera.position) @ n)
-    jj, ii = np.meshgrid(np.arange(cols.start, cols.stop) + 0.5, np.arange(rows.start, rows.stop) + 0.5)
-    # OpenGL camera: looks down -z, y up; pixel rows grow downward.
-    rays_cam = np.stack([(jj.ravel() - w / 2.0) / fx, -(ii.ravel() - h / 2.0) / fy, -np.ones(jj.size)])
-    rays = R_local @ rays_cam
-    # Mesh-local point X -> vertex pixel (u, v) = K (X / X_z); the colour there is source column w-1-u, row v.
-    mirror = np.array([[-1.0, 0.0, w - 1.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-    H_pix = mirror @ Kc
-    out_maps = []
-    for plane_n, plane_c in ((n, -d / MAIN_DEPTH_DIVISOR), (np.array([0.0, 0.0, 1.0]), -FAR_DEPTH / MAIN_DEPTH_DIVISOR)):
-        G = np.outer(origin, plane_n) + (plane_c - plane_n @ origin) * np.eye(3)
-        out_maps.append(_plane_maps(H_pix, G, plane_n, plane_c, origin, rays))
-    (s_g, uv_g), (s_s, uv_s) = out_maps
-    uv = np.where(s_g <= s_s, uv_g, uv_s).astype(np.float32)
-    shape = (rows.stop - rows.start, cols.stop - cols.start)
+    Every pixel's ray is intersected with both planes of VISTA's scene; the nearer hit is projected into the
+    recorded frame (``cv2.remap``, bilinear, black outside).
+    """
+    import cv2
+
+    scene = VistaRig(camera).scene(relative)
+    jj, ii = np.meshgrid(np.arange(cols.start, cols.stop, dtype=float), np.arange(rows.start, rows.stop, dtype=float))
+    pixels = np.stack([jj.ravel(), ii.ravel(), np.ones(jj.size)])
+    src = scene.pixel_from_point @ _nearest_hit(scene, scene.ray_from_pixel @ pixels)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = (src[:2] / src[2]).astype(np.float32)
+    shape = jj.shape
     return cv2.remap(source_rgb, uv[0].reshape(shape), uv[1].reshape(shape), cv2.INTER_LINEAR,
                      borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0))
