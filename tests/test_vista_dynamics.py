@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
+from avlib.envs.vista.config import VistaEnvConfig
 from avlib.envs.vista.dynamics import CarGeometry, RecordedPath, arc_step, compose, integrate_path, relative_state
 from avlib.envs.vista.obstacle import footprint
-from avlib.envs.vista.reward import CRASH_OVERLAP, EgoCollider, lane_reward, overlap_fraction, step_outcome
+from avlib.envs.vista.reward import CRASH_OVERLAP, EgoCollider, StepState, TaskRules, lane_reward, overlap_fraction
 
 
 def _euler_bicycle(pose, curvature, speed, duration, n=20000):
@@ -94,8 +95,8 @@ def test_collider_equals_the_formula_on_constructed_poses():
         assert direct == pytest.approx(want_direct, abs=1e-9)
         assert grown == pytest.approx(want_grown, rel=1e-9, abs=1e-9)
         assert grown == pytest.approx(overlap_fraction(e, other, 5.0), abs=1e-12)
-        crash, reward = step_outcome(collider, ego, 0.3, [other], 4.0, 10.0)
-        assert crash == (want_direct > CRASH_OVERLAP)
-        assert reward == pytest.approx(1.0 - (0.3 / 2.0) ** 2 - 10.0 * want_grown)
+        terminal, reward = TaskRules(VistaEnvConfig(), CarGeometry()).judge(StepState(0.3, 0.0, 0.0, direct, grown, False))
+        assert (terminal == "crash") == (want_direct > CRASH_OVERLAP)
+        assert reward == pytest.approx(0.0 if terminal else 1.0 - (0.3 / 2.0) ** 2 - 10.0 * want_grown)
         hits += grown > 0
     assert hits > 20

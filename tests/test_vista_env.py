@@ -153,7 +153,7 @@ def test_zero_offset_observation_is_the_recorded_frame(tmp_path):
     from avlib.envs.vista.trace import Trace
 
     path = write_tiny_trace(tmp_path / "full", n=40, size=(400, 640), speed=10.0)
-    env = make(VISTA_LANE, path)
+    env = make(VISTA_LANE, path, min_steps_ahead=5)  # a 1.3 s trace
     obs, info = env.reset(seed=0, options={"start_index": 2})
     decoded = Trace.load(path).frames()
     assert np.array_equal(obs, decoded[info["frame"]][190:260, 176:486])

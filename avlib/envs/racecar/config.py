@@ -29,8 +29,10 @@ class RacecarEnvConfig:
                                             doc="reward per forward step; null: track length / max_episode_steps")
     lane_weight: float = bounded(1.0, 0.0, 100.0, doc="lane penalty at the lane edge, in units of the distance reward")
     laps: int = bounded(1, 1, 1000, doc="laps that finish an episode (terminated, terminal 'finished')")
-    start: Literal["grid", "random"] = "grid"
-    """Start pose: 'grid' = the track's start line on the centre line; 'random' = anywhere, with jitter."""
+    start: Literal["grid", "grid_jitter", "random"] = "grid_jitter"
+    """Start pose: 'grid' = the track's start line on the centre line (the seed changes nothing); 'grid_jitter' =
+    the start line with seeded offsets (along <= 1 m, sideways <= 0.2 w, heading <= 0.1 rad), so evaluation seeds
+    differ; 'random' = anywhere on the track, with jitter."""
     stuck_s: float = bounded(2.0, 0.1, 1000.0, doc="end the episode after this long below 0.05 m/s")
     camera_fov_deg: float = bounded(90.0, 20.0, 150.0, doc="vertical field of view of the car camera (Racecar-Gym: 90)")
     camera_pitch_deg: float = bounded(10.0, -30.0, 60.0, doc="downward tilt of the car camera")

@@ -15,6 +15,7 @@ from avlib.envs.racecar.progress import LapCounter
 DT = 0.01
 """Physics step in seconds (Racecar-Gym's `time_step`); one env step is one physics step."""
 STUCK_SPEED = 0.05
+START_MODES = ("grid", "grid_jitter", "random")
 
 
 class RacecarLaneEnv(gymnasium.Env):
@@ -52,8 +53,11 @@ class RacecarLaneEnv(gymnasium.Env):
     gives ``r = 0`` for that step.
 
     ## Starting State
-    ``reset(options={"mode": "grid"})`` (default ``start``): on the centre line at the track's start, heading along
-    it, rolling at the target speed. ``"random"``: a uniform point of the track, +-0.3 w lateral, +-0.2 rad heading.
+    ``reset(options={"mode": "grid"})``: on the centre line at the track's start, heading along it, rolling at the
+    target speed (the same pose every episode, whatever the seed). ``"grid_jitter"`` (the default ``start``): the
+    grid pose moved by seeded draws of U[0, 1] m along the line, U[-0.2, 0.2] w sideways and U[-0.1, 0.1] rad of
+    heading, so evaluation seeds give different episodes while every start stays on the start line. ``"random"``:
+    a uniform point of the track, +-0.3 w lateral, +-0.2 rad heading.
     ``options={"backwards": True}`` turns the car against the driving direction. Progress and laps count from the
     start pose.
 
@@ -98,11 +102,16 @@ class RacecarLaneEnv(gymnasium.Env):
         super().reset(seed=seed)
         options = options or {}
         mode = options.get("mode", self.cfg.start)
-        if mode not in ("grid", "random"):
-            raise ValueError(f"reset option mode={mode!r} is not supported; use 'grid' or 'random'")
+        if mode not in START_MODES:
+            raise ValueError(f"reset option mode={mode!r} is not supported; use one of {', '.join(START_MODES)}")
         line = self.track
         s0, lateral, dyaw = 0.0, 0.0, 0.0
-        if mode == "random":
+        if mode == "grid_jitter":
+            w = float(line.half_width[line.nearest_index(line.pose_at(0.0)[0])])
+            s0 = float(self.np_random.uniform(0.0, 1.0))
+            lateral = float(self.np_random.uniform(-0.2, 0.2)) * w
+            dyaw = float(self.np_random.uniform(-0.1, 0.1))
+        elif mode == "random":
             s0 = float(self.np_random.uniform(0.0, line.length))
             w = float(line.half_width[line.nearest_index(line.pose_at(s0)[0])])
             lateral = float(self.np_random.uniform(-0.3, 0.3)) * w

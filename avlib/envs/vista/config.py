@@ -9,6 +9,23 @@ from avlib.schema import ParamsError, bounded
 
 
 @dataclass
+class WellPosedReward:
+    """The ``well_posed`` reward variant: eq. 3-5 with the two flaws of the paper's reading removed.
+
+    With the paper's 5 m buffer x 10 the best possible pass costs -356 to -481 (an obstacle entirely off the
+    road still ~-459), while a crash or leaving the lane ends the episode at 0: crashing is free and passing is
+    punished. Here (1) only the part of the obstacle that stands on the road is penalized, (2) the proximity
+    penalty is a mild shaping term (a 1 m buffer, factor 1: a pass at the crash threshold costs about -15), and
+    (3) ending the episode by a failure (crash, out of lane, steering limit) costs ``failure_penalty`` once.
+    """
+
+    collision_buffer_m: float = bounded(1.0, 0.0, 50.0, doc="ego polygon dilation of the proximity penalty, in m")
+    collision_scale: float = bounded(1.0, 0.0, 1000.0, doc="factor on the on-road overlap fraction")
+    failure_penalty: float = bounded(100.0, 0.0, 1e6, doc="reward of the step that ends the episode by crash, "
+                                     "out_of_lane or max_rotation, negated (100: the convergence bar)")
+
+
+@dataclass
 class VistaEnvConfig:
     """The paper's VISTA task: lane following with a static obstacle car (paper eq. 3-5)."""
 
@@ -20,7 +37,28 @@ class VistaEnvConfig:
     collision_buffer_m: float = bounded(5.0, 0.0, 50.0, doc="ego polygon dilation of eq. 5, in m")
     collision_scale: float = bounded(10.0, 0.0, 1000.0, doc="factor on the overlap fraction of eq. 5")
     max_rotation_deg: float = bounded(130.0, 0.0, 180.0, lo_open=True, doc="steering-angle limit that ends an episode")
+    rotation_limit: Literal["steering_wheel", "heading"] = "steering_wheel"
+    """What "the steering angle exceeds 130 degrees" limits: ``steering_wheel`` = the steering-wheel angle
+    ``degrees(arctan(2.78 kappa)) x 14.7`` (``|kappa| > 0.0559`` 1/m); ``heading`` = VISTA's own bound of its
+    lane-following task, the ego's heading relative to the recorded pose beyond ``max_heading_deg``."""
+    max_heading_deg: float = bounded(18.0, 0.0, 180.0, lo_open=True, doc="heading limit of rotation_limit=heading "
+                                     "(VISTA: pi/10 rad = 18 degrees)")
+    action_box: Literal["controller", "steering_limit"] = "controller"
+    """Curvature range of the action space: ``controller`` = what VISTA's controller realizes (+-0.3354 1/m, of
+    which 83 % ends the episode at once under the steering-wheel limit); ``steering_limit`` = +-the curvature of
+    the steering-wheel limit (0.0559 1/m at 130 degrees), so no action ends the episode by itself."""
+    reward: Literal["paper", "well_posed"] = "paper"
+    """``paper``: eq. 3-5 with the authors' 5 m buffer x 10 (for reproduction); ``well_posed``: see
+    :class:`WellPosedReward`."""
+    well_posed: WellPosedReward = field(default_factory=WellPosedReward)
+    """Settings of the ``well_posed`` reward variant."""
+    min_steps_ahead: int = bounded(150, 1, 100_000, doc="episode starts leave at least this many steps (1/30 s) of "
+                                   "recorded road ahead (the convergence bar of 100 needs 100 steps)")
     max_episode_steps: int = bounded(1000, 1, 1_000_000, doc="time limit (reported as truncated)")
+    synthesis: Literal["exact", "vista"] = "exact"
+    """View-synthesis convention: ``exact`` = the pinhole geometry of the calibration (the physically true view);
+    ``vista`` = what VISTA 2.0.6's renderer computes (its principal point, depth scale, quaternion and pixel
+    conventions), so views match the simulator the paper used (see :mod:`avlib.envs.vista.synthesis`)."""
 
 
 @dataclass

@@ -41,6 +41,10 @@ class CarGeometry:
         """VISTA's ``curvature2tireangle``: ``arctan(wheel_base * curvature)`` in radians."""
         return math.atan(self.wheel_base * curvature)
 
+    def curvature_at_steering_wheel(self, degrees: float) -> float:
+        """The curvature whose steering-wheel angle is ``degrees`` (inverse of :meth:`steering_wheel_deg`)."""
+        return math.tan(math.radians(degrees / self.steering_ratio)) / self.wheel_base
+
     def steering_wheel_deg(self, curvature: float) -> float:
         """Steering-wheel angle in degrees: tire angle times the steering ratio.
 

@@ -7,6 +7,7 @@ ego's view is synthesized from the closest recorded frame (:mod:`avlib.envs.vist
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +18,7 @@ from gymnasium import spaces
 from avlib.envs.vista.config import VistaEnvConfig
 from avlib.envs.vista.dynamics import CarGeometry, Localization, RecordedPath, arc_step, compose
 from avlib.envs.vista.obstacle import PAINTS, ObstacleCar
-from avlib.envs.vista.reward import EgoCollider, step_outcome
+from avlib.envs.vista.reward import EgoCollider, StepState, TaskRules, on_road_part, road_strip
 from avlib.envs.vista.routes import Route, StartSampler, find_traces, load_route
 from avlib.envs.vista.synthesis import CameraModel, Region, cnn_region, full_region, synthesize, vit_region
 
@@ -105,6 +106,45 @@ _OBSTACLE_TEXT = (
     "    U[obstacle_lateral_m] m sideways (positive = right); it is static and drawn into every view.\n")
 
 
+@dataclass(frozen=True)
+class DriverState:
+    """A snapshot for scripted drivers (baselines): ground truth a learned policy never sees."""
+
+    ego: tuple[float, float, float]
+    """Ego pose (x, y, heading) in the recorded path's world frame."""
+    path: RecordedPath
+    """The recorded segment the episode drives on."""
+    index: int
+    """Index of the closest recorded pose."""
+    relative: tuple[float, float, float]
+    """``(lateral, longitudinal, yaw)`` of the ego from that pose."""
+    speed: float
+    """The ego's speed (the trace's), m/s."""
+    obstacle: tuple[float, float] | None
+    """``(arc length along the path, lateral offset positive right)`` of the obstacle, or None."""
+    max_curvature: float
+    """The action bound, 1/m."""
+
+
+def curvature_bound(config: VistaEnvConfig, car: CarGeometry) -> float:
+    """The largest curvature of the action box ``config.action_box`` (see :class:`VistaEnvConfig`), 1/m."""
+    if config.action_box == "controller":
+        return car.max_curvature
+    return min(car.curvature_at_steering_wheel(config.max_rotation_deg), car.max_curvature)
+
+
+def start_sampler(routes: list[Route], config: VistaEnvConfig, car: CarGeometry, with_obstacle: bool) -> StartSampler:
+    """Episode starts that leave room for the obstacle (if any) and ``min_steps_ahead`` steps of road."""
+    ahead_m = config.obstacle_distance_m[1] + car.length if with_obstacle else 2.0 * car.length
+    ahead_s = config.min_steps_ahead * car.dt
+    starts = StartSampler(routes, ahead_m, ahead_s)
+    if not starts:
+        names = ", ".join(r.name for r in routes)
+        raise ValueError(f"traces {names}: no good segment has {ahead_m:.0f} m and {ahead_s:.1f} s of road ahead of any "
+                         "frame; record longer traces, or lower obstacle_distance_m or min_steps_ahead")
+    return starts
+
+
 class VistaLaneEnv(gym.Env):
     __doc__ = _DOC.format(title="Data-driven lane following from a recorded drive (the paper's VISTA task, no obstacle).",
                           no_obstacle="; 0 here, there is no obstacle", obstacle="")
@@ -117,22 +157,19 @@ class VistaLaneEnv(gym.Env):
         self.obs_kind, self.render_mode = obs, render_mode
         self.car = CarGeometry()
         self.routes: list[Route] = [load_route(p) for p in find_traces(trace_paths)]
-        ahead = self.config.obstacle_distance_m[1] + self.car.length if self.with_obstacle else 2.0 * self.car.length
-        self._starts = StartSampler(self.routes, ahead)
-        if not self._starts:
-            names = ", ".join(r.name for r in self.routes)
-            raise ValueError(f"traces {names}: no good segment has {ahead:.0f} m of road ahead of any frame; "
-                             "record longer traces or lower obstacle_distance_m")
-        self._models = [CameraModel(r.camera, r.source_camera) for r in self.routes]
+        self._starts = start_sampler(self.routes, self.config, self.car, self.with_obstacle)
+        self._models = [CameraModel(r.camera, r.source_camera, convention=self.config.synthesis) for r in self.routes]
         # One window per trace (calibrations may differ); every window renders at the same observation shape.
         self._regions = [cnn_region(r.camera) if obs == "cnn" else vit_region(r.camera) for r in self.routes]
         self._region: Region = self._regions[0]
-        k = self.car.max_curvature
-        self.action_space = spaces.Box(-k, k, (1,), np.float32)
+        self.rules = TaskRules(self.config, self.car)
+        self._max_curvature = curvature_bound(self.config, self.car)
+        self.action_space = spaces.Box(-self._max_curvature, self._max_curvature, (1,), np.float32)
         self.observation_space = spaces.Box(0, 255, (*self._region.shape, 3), np.uint8)
         self.step_timings = dict.fromkeys(TIMING_KEYS, 0.0)
-        self._collider = EgoCollider(self.car.length, self.car.width, self.config.collision_buffer_m)
+        self._collider = EgoCollider(self.car.length, self.car.width, self.rules.buffer_m)
         self._route = self._path = self._loc = self._obstacle = None
+        self._penalized: list[np.ndarray] = []
 
     # -- episode -------------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
@@ -148,6 +185,7 @@ class VistaLaneEnv(gym.Env):
         self._loc: Localization = self._path.relocalize(self._ego, start)
         self._kappa, self._steps = 0.0, 0
         self._obstacle = self._spawn_obstacle() if self.with_obstacle else None
+        self._penalized = self._penalized_shapes()
         return self._observe(), self._info(None)
 
     def _pinned_start(self, options: dict, r: int, s: int, start: int) -> tuple[int, int, int]:
@@ -170,10 +208,21 @@ class VistaLaneEnv(gym.Env):
         """VISTA's ado-car placement: on the recorded road U[a, b] m ahead, shifted sideways by U[c, d] m."""
         distance = self.np_random.uniform(*self.config.obstacle_distance_m)
         lateral = self.np_random.uniform(*self.config.obstacle_lateral_m)
+        self._obstacle_lateral = float(lateral)
         paint = PAINTS[int(self.np_random.integers(len(PAINTS)))]
         self._obstacle_arc = float(self._path.arc[self._start] + distance)
         pose = compose(self._path.pose_at_arc(self._obstacle_arc), lateral, 0.0, 0.0)
         return ObstacleCar(pose, paint, self.car.length, self.car.width, self.car.wheel_base)
+
+    def _penalized_shapes(self) -> list[np.ndarray]:
+        """What the proximity penalty counts: the obstacle's footprint, or (``well_posed``) its part on the road."""
+        if self._obstacle is None:
+            return []
+        if not self.rules.on_road_only:
+            return [self._obstacle.footprint]
+        road = road_strip(self._path, self._obstacle_arc, self.rules.half_width, 2.0 * self.car.length)
+        part = on_road_part(self._obstacle.footprint, road)
+        return [] if part is None else [part]
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Steer by curvature for ``1/30`` s; see the class docstring for rewards and termination."""
@@ -201,25 +250,25 @@ class VistaLaneEnv(gym.Env):
             raise ValueError(f"action {action!r} must hold exactly one value (curvature in 1/m)")
         if not np.isfinite(a[0]):
             raise ValueError(f"action {a[0]!r} is not a finite curvature; check the policy output for NaN/inf")
-        k = self.car.max_curvature
+        k = self._max_curvature  # float64: at the bound, the steering-wheel limit is reached, never exceeded
         return min(max(float(a[0]), -k), k)
 
     def _outcome(self, kappa: float) -> tuple[str | None, float]:
-        lateral = self._loc.relative[0]
-        others = [self._obstacle.footprint] if self._obstacle is not None else []
-        crash, reward = step_outcome(self._collider, self._ego, lateral, others, self.config.road_width,
-                                     self.config.collision_scale)
-        if crash:
-            terminal = "crash"
-        elif abs(lateral) > self.config.road_width / 2.0:
-            terminal = "out_of_lane"
-        elif abs(self.car.steering_wheel_deg(kappa)) > self.config.max_rotation_deg:
-            terminal = "max_rotation"
-        elif self._loc.at_end:
-            terminal = "route_end"
-        else:
-            terminal = None
-        return terminal, (0.0 if terminal else reward)
+        lateral, _, yaw = self._loc.relative
+        crash = penalty = 0.0
+        if self._obstacle is not None:
+            crash, grown = self._collider.overlaps(self._ego, self._obstacle.footprint)
+            penalty = sum(self._collider.overlaps(self._ego, shape)[1] for shape in self._penalized) \
+                if self.rules.on_road_only else grown
+        return self.rules.judge(StepState(lateral, yaw, kappa, crash, penalty, self._loc.at_end))
+
+    def driver_state(self) -> DriverState:
+        """What a scripted driver may know: the ego pose, the recorded path and where the obstacle stands."""
+        if self._loc is None:
+            raise RuntimeError("call reset() before driver_state()")
+        obstacle = None if self._obstacle is None else (self._obstacle_arc, self._obstacle_lateral)
+        return DriverState(self._ego, self._path, self._loc.index, self._loc.relative, self._loc.speed, obstacle,
+                           self._max_curvature)
 
     # -- views ---------------------------------------------------------------------------------------------
     def _view(self, region: Region) -> np.ndarray:
@@ -229,7 +278,7 @@ class VistaLaneEnv(gym.Env):
         t1 = time.perf_counter()
         self.step_timings["synthesis"] += t1 - t0
         if self._obstacle is not None:
-            self._obstacle.draw(image, self._model, self._ego, region)
+            self._obstacle.draw(image, self._model, self._ego, region, yaw_offset=self._loc.relative[2])
             self.step_timings["obstacle"] += time.perf_counter() - t1
         return image
 

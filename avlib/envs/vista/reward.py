@@ -4,13 +4,20 @@
 lane centre, ``Z_lat`` half the road width) and ``r_collision = -|Dilate(P_ego) ∩ P_other| / |P_ego|``
 (eq. 5). The paper only says the ego polygon is "dilated 10-fold"; we follow the authors' published scripts:
 the ego box is buffered by ``buffer_m`` (5 m) and the overlap fraction is multiplied by ``scale`` (10).
+:class:`TaskRules` also holds the ``well_posed`` variant and the readings of the steering limit.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from avlib.envs.vista.config import VistaEnvConfig
+    from avlib.envs.vista.dynamics import CarGeometry, RecordedPath
 
 CRASH_OVERLAP = 0.05
 """VISTA's ``overlap_threshold``: a crash is ``|P_ego ∩ P_other| / |P_ego| > 0.05``."""
@@ -42,16 +49,6 @@ def overlap_fraction(ego: np.ndarray, other: np.ndarray, buffer_m: float = 0.0) 
     p_ego, p_other = Polygon(ego), Polygon(other)
     grown = p_ego.buffer(buffer_m) if buffer_m > 0 else p_ego
     return float(grown.intersection(p_other).area / p_ego.area)
-
-
-def collision_reward(ego: np.ndarray, others: list[np.ndarray], buffer_m: float, scale: float) -> float:
-    """Eq. 5 with our reading: ``-scale * sum_o |Buffer(P_ego, buffer_m) ∩ P_o| / |P_ego|``."""
-    return -scale * sum(overlap_fraction(ego, o, buffer_m) for o in others)
-
-
-def crashed(ego: np.ndarray, others: list[np.ndarray], threshold: float = CRASH_OVERLAP) -> bool:
-    """VISTA's crash test: the undilated overlap with any other car exceeds ``threshold`` of the ego area."""
-    return any(overlap_fraction(ego, o) > threshold for o in others)
 
 
 class EgoCollider:
@@ -95,12 +92,89 @@ def footprint_local(length: float, width: float) -> np.ndarray:
     return np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
 
 
-def step_outcome(collider: EgoCollider, ego: tuple[float, float, float], lateral_m: float, others: list[np.ndarray],
-                 road_width: float, scale: float) -> tuple[bool, float]:
-    """``(crashed, reward)`` of one step: VISTA's crash test and eq. 3 (the caller gives 0 on termination)."""
-    crash, penalty = False, 0.0
-    for other in others:
-        direct, grown = collider.overlaps(ego, other)
-        crash = crash or direct > CRASH_OVERLAP
-        penalty += grown
-    return crash, lane_reward(lateral_m, road_width) - scale * penalty
+FAILURES = ("crash", "out_of_lane", "max_rotation")
+"""Terminal causes that are the agent's failure (``route_end`` is the recording running out)."""
+
+
+@dataclass(frozen=True)
+class StepState:
+    """What one step of the VISTA task is judged on, however the simulator computed it."""
+
+    lateral_m: float
+    """Ego offset from the recorded path (positive right)."""
+    yaw_rad: float
+    """Ego heading relative to the closest recorded pose."""
+    curvature: float
+    """The curvature the ego steered this step (1/m)."""
+    crash_overlap: float
+    """``|P_ego ∩ P_obstacle| / |P_ego|`` (undilated, whole obstacle)."""
+    penalty_overlap: float
+    """``|Buffer(P_ego, rules.buffer_m) ∩ P_penalized| / |P_ego|``: the whole obstacle (``paper``) or its on-road
+    part (``well_posed``)."""
+    at_route_end: bool
+    """The closest recorded pose is the segment's last."""
+
+
+class TaskRules:
+    """Termination and reward of the VISTA task (paper eq. 3-5 and its readings), one implementation for every
+    simulator that runs the task (avlib's env and the real-VISTA adapter).
+
+    Causes are checked in the order crash, out_of_lane, max_rotation, route_end. The ``paper`` reward gives 0 on
+    every terminating step; ``well_posed`` gives ``-failure_penalty`` when the cause is a failure.
+    """
+
+    def __init__(self, config: VistaEnvConfig, car: CarGeometry) -> None:
+        self.config = config
+        self.half_width = config.road_width / 2.0
+        self.curvature_limit = car.curvature_at_steering_wheel(config.max_rotation_deg)
+        """``|kappa|`` beyond which the steering-wheel reading of the 130-degree limit ends the episode."""
+        self.heading_limit = math.radians(config.max_heading_deg)
+        wp = config.well_posed
+        self.well_posed = config.reward == "well_posed"
+        self.buffer_m = wp.collision_buffer_m if self.well_posed else config.collision_buffer_m
+        """Dilation of the ego polygon in the proximity penalty."""
+        self.scale = wp.collision_scale if self.well_posed else config.collision_scale
+        self.failure_reward = -wp.failure_penalty if self.well_posed else 0.0
+        self.on_road_only = self.well_posed
+        """Penalize only the part of the obstacle that stands on the road."""
+
+    def rotation_exceeded(self, curvature: float, yaw_rad: float) -> bool:
+        """The steering limit of the chosen reading (``rotation_limit``)."""
+        if self.config.rotation_limit == "heading":
+            return abs(yaw_rad) > self.heading_limit
+        return abs(curvature) > self.curvature_limit
+
+    def judge(self, state: StepState) -> tuple[str | None, float]:
+        """``(terminal cause or None, reward)`` of one step."""
+        if state.crash_overlap > CRASH_OVERLAP:
+            terminal = "crash"
+        elif abs(state.lateral_m) > self.half_width:
+            terminal = "out_of_lane"
+        elif self.rotation_exceeded(state.curvature, state.yaw_rad):
+            terminal = "max_rotation"
+        elif state.at_route_end:
+            terminal = "route_end"
+        else:
+            return None, lane_reward(state.lateral_m, self.config.road_width) - self.scale * state.penalty_overlap
+        return terminal, (self.failure_reward if terminal in FAILURES else 0.0)
+
+
+def road_strip(path: RecordedPath, arc_m: float, half_width: float, reach_m: float) -> np.ndarray:
+    """Polygon corners (k, 2) of the road (``+-half_width`` about the recorded path) within ``reach_m`` of ``arc_m``."""
+    from avlib.envs.vista.dynamics import compose
+
+    s = np.linspace(max(arc_m - reach_m, 0.0), min(arc_m + reach_m, float(path.arc[-1])), 24)
+    poses = [path.pose_at_arc(float(v)) for v in s]
+    left = [compose(p, -half_width, 0.0, 0.0)[:2] for p in poses]
+    right = [compose(p, half_width, 0.0, 0.0)[:2] for p in poses]
+    return np.array(left + right[::-1])
+
+
+def on_road_part(footprint: np.ndarray, road: np.ndarray) -> np.ndarray | None:
+    """Corners of ``footprint ∩ road`` (None when nothing of the footprint is on the road)."""
+    from shapely import Polygon
+
+    part = Polygon(footprint).intersection(Polygon(road))
+    if part.is_empty or part.area <= 0.0 or part.geom_type != "Polygon":
+        return None
+    return np.asarray(part.exterior.coords)[:-1]

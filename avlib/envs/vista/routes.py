@@ -103,7 +103,7 @@ def _frame_weights(curvature: np.ndarray) -> np.ndarray:
 
 @dataclass
 class StartSampler:
-    """VISTA's reset draw over the frames that leave ``ahead_m`` metres of recorded road, precomputed.
+    """VISTA's reset draw over the frames that leave ``ahead_m`` metres and ``ahead_s`` seconds of recorded road.
 
     Each level (trace, segment, frame) is drawn by inverting a cumulative weight table with one uniform
     number, which is what ``rng.choice(p=...)`` does, without re-validating ``p`` at every reset.
@@ -111,12 +111,14 @@ class StartSampler:
 
     routes: list[Route]
     ahead_m: float
+    ahead_s: float = 0.0
 
     def __post_init__(self) -> None:
         self.options: dict[int, list[tuple[int, np.ndarray, np.ndarray]]] = {}
         for r, route in enumerate(self.routes):
             for s, path in enumerate(route.paths):
-                ok = np.flatnonzero(path.arc[-1] - path.arc[:-1] >= self.ahead_m)
+                ok = np.flatnonzero((path.arc[-1] - path.arc[:-1] >= self.ahead_m)
+                                    & (path.times[-1] - path.times[:-1] >= self.ahead_s))
                 if ok.size:
                     cdf = np.cumsum(_frame_weights(route.curvatures[s][ok]))
                     self.options.setdefault(r, []).append((s, ok, cdf))

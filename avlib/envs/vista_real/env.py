@@ -20,8 +20,9 @@ import numpy as np
 from gymnasium import spaces
 
 from avlib.envs.vista.dynamics import CarGeometry
-from avlib.envs.vista.env import TIMING_KEYS, VistaLaneObstacleEnv, task_config
-from avlib.envs.vista.routes import SIM_SIZE, StartSampler, find_traces
+from avlib.envs.vista.env import TIMING_KEYS, VistaLaneObstacleEnv, curvature_bound, start_sampler, task_config
+from avlib.envs.vista.reward import TaskRules
+from avlib.envs.vista.routes import SIM_SIZE, find_traces
 from avlib.envs.vista.synthesis import Region, cnn_region, vit_region
 from avlib.envs.vista_real import task as vtask
 from avlib.envs.vista_real.compat import import_vista
@@ -52,16 +53,15 @@ class VistaRealLaneObstacleEnv(gym.Env):
         self.car = CarGeometry()
         self.trace_paths = [Path(p) for p in find_traces(trace_paths)]
         self.routes = [vtask.load_route_paths(p) for p in self.trace_paths]
-        ahead = self.config.obstacle_distance_m[1] + self.car.length
-        self._starts = StartSampler(self.routes, ahead)
-        if not self._starts:
-            names = ", ".join(r.name for r in self.routes)
-            raise ValueError(f"traces {names}: no good segment has {ahead:.0f} m of road ahead of any frame; "
-                             "record longer traces or lower obstacle_distance_m")
+        if self.config.reward != "paper":
+            raise ValueError(f"reward={self.config.reward!r} is not supported on the real VISTA (its footprints are not "
+                             "clipped to the road); use reward='paper'")
+        self._starts = start_sampler(self.routes, self.config, self.car, with_obstacle=True)
         camera = self.routes[0].source_camera.resized(*self.size)
         self._region: Region = cnn_region(camera) if obs == "cnn" else vit_region(camera)
-        k = self.car.max_curvature
-        self.action_space = spaces.Box(-k, k, (1,), np.float32)
+        self.rules = TaskRules(self.config, self.car)
+        self._max_curvature = curvature_bound(self.config, self.car)
+        self.action_space = spaces.Box(-self._max_curvature, self._max_curvature, (1,), np.float32)
         self.observation_space = spaces.Box(0, 255, (*self._region.shape, 3), np.uint8)
         self.step_timings = dict.fromkeys(TIMING_KEYS, 0.0)
         import_vista()
@@ -101,7 +101,7 @@ class VistaRealLaneObstacleEnv(gym.Env):
         self._frame_bgr = self.task.ego_agent.observations["camera_front"]
         obs = self._observe()
         t2 = clock()
-        terminal, reward = vtask.outcome(self.task, kappa, self.config, self.car)
+        terminal, reward = vtask.outcome(self.task, kappa, self.rules)
         t3 = clock()
         self.step_timings["dynamics"] += t1 - t0
         self.step_timings["synthesis"] += t2 - t1  # VISTA renders background and obstacle in one call

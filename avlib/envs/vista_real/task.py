@@ -16,10 +16,8 @@ import numpy as np
 
 from avlib.envs.vista.config import VistaEnvConfig
 from avlib.envs.vista.dynamics import CarGeometry
+from avlib.envs.vista.reward import CRASH_OVERLAP, StepState, TaskRules
 from avlib.envs.vista.routes import Route
-
-CRASH_OVERLAP = 0.05
-"""VISTA's ``overlap_threshold`` (and avlib's)."""
 
 
 def load_route_paths(path: Path) -> Route:
@@ -118,25 +116,13 @@ def overlaps(task: Any, buffer_m: float) -> tuple[float, float]:
     return float(p_ego.intersection(p_ado).area / p_ego.area), float(grown.intersection(p_ado).area / p_ego.area)
 
 
-def outcome(task: Any, curvature: float, config: VistaEnvConfig, car: CarGeometry) -> tuple[str | None, float]:
-    """(terminal cause or None, reward) exactly as avlib's env decides them, from VISTA's state."""
+def outcome(task: Any, curvature: float, rules: TaskRules) -> tuple[str | None, float]:
+    """(terminal cause or None, reward) by avlib's rules (:class:`~avlib.envs.vista.reward.TaskRules`), from VISTA's
+    state and footprints."""
     ego = task.ego_agent
-    lateral = float(ego.relative_state.x)
-    direct, grown = overlaps(task, config.collision_buffer_m)
-    if direct > CRASH_OVERLAP:
-        terminal = "crash"
-    elif abs(lateral) > config.road_width / 2.0:
-        terminal = "out_of_lane"
-    elif abs(car.steering_wheel_deg(curvature)) > config.max_rotation_deg:
-        terminal = "max_rotation"
-    elif ego.done:
-        terminal = "route_end"
-    else:
-        terminal = None
-    if terminal:
-        return terminal, 0.0
-    lane = 1.0 - (abs(lateral) / (config.road_width / 2.0)) ** 2
-    return None, float(lane - config.collision_scale * grown)
+    lateral, _, yaw = (float(v) for v in ego.relative_state.numpy())
+    direct, grown = overlaps(task, rules.buffer_m)
+    return rules.judge(StepState(lateral, yaw, curvature, direct, grown, bool(ego.done)))
 
 
 def close_task(task: Any) -> None:
