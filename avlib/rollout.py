@@ -35,7 +35,6 @@ def load_policy(run_dir: str | Path, render_mode: str | None = None) -> tuple[An
     Raises:
         FileNotFoundError: the folder holds no ``checkpoint.pt``.
     """
-    import gymnasium
     import torch
 
     import avlib  # noqa: F401 - registers the environments
@@ -43,14 +42,14 @@ def load_policy(run_dir: str | Path, render_mode: str | None = None) -> tuple[An
     from avlib.models.config import ModelsConfig
     from avlib.schema import from_data
     from avlib.train import checkpoint
+    from avlib.train.envs import make_env
 
     path = Path(run_dir) / "checkpoint.pt"
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no checkpoint; train the run first (avlib train ... --out {run_dir})")
     state = checkpoint.load(path, torch.device("cpu"))
     spec = state["spec"]
-    extra = {} if spec["max_episode_steps"] is None else {"max_episode_steps": spec["max_episode_steps"]}
-    env = gymnasium.make(spec["env_id"], render_mode=render_mode, **extra, **spec["env_kwargs"])
+    env = make_env(spec["env_id"], spec["env_kwargs"], spec["max_episode_steps"], render_mode=render_mode)
     models = from_data(ModelsConfig, {spec["model"]: spec["model_config"], **spec["policy_head"]}, "models")
     policy = create_policy(spec["model"], env.observation_space, env.action_space, models)
     policy.load_state_dict(state["policy"])

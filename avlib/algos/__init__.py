@@ -13,8 +13,10 @@ ALGORITHMS = {"reinforce": "avlib.algos.reinforce:Reinforce", "a2c": "avlib.algo
 """The registry: name -> ``module:class`` (imported on use, so the CLI stays light)."""
 
 
-def create_algorithm(name: str, policy: ActorCritic, cfg: AlgosConfig, lr: float) -> Algorithm:
+def create_algorithm(name: str, policy: ActorCritic, cfg: AlgosConfig, lr: float, clip_grad: bool = True) -> Algorithm:
     """Build the named algorithm around ``policy`` with its section of ``params.algos``.
+
+    ``clip_grad``: clip the gradient norm at the section's ``max_grad_norm`` (see ``models.clip_grad``).
 
     Raises:
         ValueError: unknown name.
@@ -24,4 +26,4 @@ def create_algorithm(name: str, policy: ActorCritic, cfg: AlgosConfig, lr: float
     if name not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {name!r}; choose one of {', '.join(ALGORITHMS)}")
     module, cls = ALGORITHMS[name].split(":")
-    return getattr(importlib.import_module(module), cls)(policy, getattr(cfg, name), lr)
+    return getattr(importlib.import_module(module), cls)(policy, getattr(cfg, name), lr, clip_grad)

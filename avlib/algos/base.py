@@ -31,13 +31,17 @@ class Algorithm:
     name = "base"
     uses_critic = True
 
-    def __init__(self, policy: ActorCritic, cfg: Any, lr: float) -> None:
+    def __init__(self, policy: ActorCritic, cfg: Any, lr: float, clip_grad: bool = True) -> None:
         self.policy = policy
         self.cfg = cfg
+        self.clip_grad = clip_grad
+        """Clip the gradient norm at ``cfg.max_grad_norm`` (the paper: only for the AC-ViT)."""
         # Fused: one kernel for all parameters instead of a Python loop of small ops (same Adam, same state).
         self.optimizer = torch.optim.Adam(policy.parameters(), lr=lr, fused=True)
         self.n_steps: int | None = getattr(cfg, "n_steps", None)
         self.num_envs: int = getattr(cfg, "num_envs", 1)
+        self.carries_rollouts: bool = getattr(cfg, "episode_end", "update") == "carry" and self.n_steps is not None
+        """A protocol episode's end keeps the rollout for the next update instead of updating on it."""
         self.updates = 0
 
     def targets(self, buffer: RolloutBuffer, last_values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -60,7 +64,7 @@ class Algorithm:
         """Backpropagate ``loss`` (unless gradients are already accumulated), clip, check, and step.
 
         Returns:
-            The gradient norm before clipping.
+            The gradient norm (before clipping, when the algorithm clips).
 
         Raises:
             TrainingDiverged: the loss or gradient norm is not finite (checked before the parameters change), or
@@ -69,7 +73,11 @@ class Algorithm:
         if loss is not None:
             self._check(loss.item(), "loss")
             loss.backward()
-        norm = float(torch.nn.utils.clip_grad_norm_(self.policy.parameters(), self.cfg.max_grad_norm))
+        params = [p for p in self.policy.parameters() if p.grad is not None]
+        if self.clip_grad:
+            norm = float(torch.nn.utils.clip_grad_norm_(params, self.cfg.max_grad_norm))
+        else:
+            norm = float(torch.nn.utils.get_total_norm([p.grad for p in params]))
         self._check(norm, "gradient norm")
         self.optimizer.step()
         self.optimizer.zero_grad(set_to_none=True)

@@ -61,6 +61,30 @@ class RolloutBuffer:
         self.truncated.append(truncated)
         self.final_values.append(final_values)
 
+    def cut(self, running: np.ndarray, values: np.ndarray) -> None:
+        """End the episodes of the ``running`` workers at the last stored step as truncations valued ``values``."""
+        self.truncated[-1] = self.truncated[-1] | running
+        self.final_values[-1] = np.where(running, values, self.final_values[-1])
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        """Everything stored, as tensors (for a checkpoint; empty when nothing is stored)."""
+        if not len(self):
+            return {}
+        arrays = {"values": self.values, "rewards": self.rewards, "terminated": self.terminated,
+                  "truncated": self.truncated, "final_values": self.final_values}
+        state = {k: torch.stack(getattr(self, k)).cpu() for k in ("obs", "actions", "logp")}
+        return state | {k: torch.from_numpy(np.stack(v)) for k, v in arrays.items()}
+
+    def load_state_dict(self, state: dict[str, torch.Tensor], device: torch.device) -> None:
+        """Restore what :meth:`state_dict` returned (tensors back on ``device``, arrays as numpy)."""
+        self.clear()
+        if not state:
+            return
+        for key in ("obs", "actions", "logp"):
+            setattr(self, key, list(state[key].to(device).unbind(0)))
+        for key in ("values", "rewards", "terminated", "truncated", "final_values"):
+            setattr(self, key, list(state[key].numpy()))
+
     def arrays(self, last_values: np.ndarray) -> dict[str, np.ndarray]:
         """``(T, N)`` float64 arrays for :mod:`avlib.algos.returns`.
 

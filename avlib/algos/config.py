@@ -34,6 +34,10 @@ class A2CConfig:
     vf_coef: float = bounded(0.5, 0.0, 100.0, doc="value-loss weight")
     ent_coef: float = bounded(0.0, 0.0, 1.0, doc="entropy bonus")
     max_grad_norm: float = bounded(2.0, 0.0, 1e6, lo_open=True, doc="gradient clipping")
+    episode_end: Literal["update", "carry"] = "update"
+    """What a protocol episode's end does to the rollout: ``update`` (Algorithm 1 line 16: learn from whatever was
+    collected, however short) or ``carry`` (keep it for the next update, so every update has ``n_steps`` steps per
+    worker). A2C takes one gradient step per update, so a short tail weighs like any other update."""
 
 
 @dataclass
@@ -51,6 +55,11 @@ class PPOConfig:
     vf_coef: float = bounded(0.5, 0.0, 100.0, doc="value-loss weight")
     ent_coef: float = bounded(0.0, 0.0, 1.0, doc="entropy bonus")
     max_grad_norm: float = bounded(2.0, 0.0, 1e6, lo_open=True, doc="gradient clipping")
+    episode_end: Literal["update", "carry"] = "carry"
+    """``carry`` (default): the rollout continues across protocol episodes and PPO updates every ``n_steps`` steps,
+    the paper's "update the NN after every T steps" and SB3's schedule. ``update``: also update at every episode
+    end (Algorithm 1 line 16 taken literally), which gives 10 epochs of minibatch steps on tails of a few steps
+    (16 % of updates under 32 samples in a 150-episode run) with per-minibatch advantage normalization."""
 
 
 @dataclass

@@ -15,8 +15,8 @@ class PPO(Algorithm):
 
     name = "ppo"
 
-    def __init__(self, policy: torch.nn.Module, cfg: object, lr: float) -> None:
-        super().__init__(policy, cfg, lr)
+    def __init__(self, policy: torch.nn.Module, cfg: object, lr: float, clip_grad: bool = True) -> None:
+        super().__init__(policy, cfg, lr, clip_grad)
         self.num_envs = 1  # the paper runs PPO with one worker to show its stable step.
 
     def update(self, batch: Batch) -> dict[str, float]:

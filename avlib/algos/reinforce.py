@@ -16,8 +16,8 @@ class Reinforce(Algorithm):
     name = "reinforce"
     uses_critic = False
 
-    def __init__(self, policy: torch.nn.Module, cfg: object, lr: float) -> None:
-        super().__init__(policy, cfg, lr)
+    def __init__(self, policy: torch.nn.Module, cfg: object, lr: float, clip_grad: bool = True) -> None:
+        super().__init__(policy, cfg, lr, clip_grad)
         self.n_steps = None  # Monte-Carlo returns need the whole episode.
         self.num_envs = 1
 

@@ -134,7 +134,7 @@ def _time_avlib(spec, args: argparse.Namespace) -> dict[str, Any]:
     mode = spec.algos.a2c.vector if spec.algo == "a2c" else "sync"
     obs_space, act_space = probe_spaces(factory)
     algo = create_algorithm(spec.algo, create_policy(spec.model, obs_space, act_space, spec.models).to(device),
-                            spec.algos, spec.lr)
+                            spec.algos, spec.lr, spec.clip_grad)
     envs = make_vector_env(factory, algo.num_envs, mode)
     collector = Collector(envs, algo, spec.seed, device)
     steps, seconds, episode = 0, 0.0, 0

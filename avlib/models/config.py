@@ -60,9 +60,12 @@ class ModelsConfig:
     vit: ViTConfig = field(default_factory=ViTConfig)
     resnet50: ResNetConfig = field(default_factory=ResNetConfig)
     init_sigma: float = bounded(0.03, 1e-3, 10.0, doc="initial standard deviation of the action Gaussian, in units of "
-                                "the action range's half-width (VISTA: 0.03 -> 0.01 1/m of curvature, well inside "
-                                "the ~0.047 1/m where the 130-degree steering limit ends an episode)")
+                                "the action range's half-width (VISTA, curvature box +-0.3354 1/m: 0.03 -> 0.010 1/m, "
+                                "well inside the 0.0559 1/m where the 130-degree steering-wheel limit ends an episode)")
     min_sigma: float = bounded(1e-3, 1e-6, 1.0, doc="lower bound on the Gaussian's standard deviation")
+    clip_grad: list[Literal["cnn", "vit", "resnet50"]] = field(default_factory=lambda: ["vit"])
+    """Networks whose updates clip the gradient norm at the algorithm's ``max_grad_norm``. The paper clips at 2.0
+    for the AC-ViT only (``[vit]``); ``[cnn, vit, resnet50]`` clips every network (the norm is still reported)."""
     precision: Precision = "fp32"
     """``fp32``: everything in float32 (the paper's setting, and bit-for-bit reproducible on one machine);
     ``bf16``: the image encoder runs under bfloat16 autocast (weights, optimizer, heads, log-probabilities and

@@ -35,7 +35,9 @@ class Collector:
 
     A protocol episode lasts until every worker has finished one episode; a worker that finishes early is
     reset (same step) and keeps collecting, and the episodes still running at the end are cut and treated as
-    truncated (bootstrapped). The policy acts in eval mode and learns in train mode, which matters only for
+    truncated (bootstrapped). An algorithm that carries rollouts (``episode_end: carry``) updates only every
+    ``n_steps``; what is left at an episode's end stays in :attr:`buffer` for the next one (and the checkpoint).
+    The policy acts in eval mode and learns in train mode, which matters only for
     ResNet50's BatchNorm (running statistics while acting, batch statistics in the update). Every episode
     starts from ``reset(seed=...)`` with seeds from :func:`avlib.seeding.train_seeds`, so a checkpoint at an
     episode boundary needs no simulator state.
@@ -64,6 +66,7 @@ class Collector:
         finished_once = np.zeros(n, dtype=bool)
         ep_return = np.zeros(n)
         t0 = time.perf_counter()
+        carry = self.algo.carries_rollouts and not continuous
         while True:
             obs, done, rewards = self._step(obs)
             ep_return += rewards
@@ -73,7 +76,7 @@ class Collector:
             finished_once |= done
             stats.steps += n
             end = (not continuous and finished_once.all()) or (max_steps is not None and stats.steps >= max_steps)
-            if end or (self.algo.n_steps is not None and len(self.buffer) >= self.algo.n_steps):
+            if (end and not carry) or (self.algo.n_steps is not None and len(self.buffer) >= self.algo.n_steps):
                 t1 = time.perf_counter()
                 stats.collect_s += t1 - t0
                 for key, value in self._update(obs).items():
@@ -82,8 +85,17 @@ class Collector:
                 t0 = time.perf_counter()
                 stats.update_s += t0 - t1
             if end:
+                if carry and len(self.buffer):
+                    self._cut_running(obs, ~done)
                 break
         return stats
+
+    def _cut_running(self, obs: np.ndarray, running: np.ndarray) -> None:
+        """Close the carried rollout at a protocol episode's end: still-running workers are truncated there."""
+        if not running.any():
+            return
+        values = self._values(obs) if self.algo.uses_critic else np.zeros(len(running))
+        self.buffer.cut(running, values)
 
     def _step(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         policy = self.algo.policy

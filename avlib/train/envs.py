@@ -39,9 +39,11 @@ def env_kwargs(env_id: str, model: str, params: Params, traces: list[str | Path]
         suite = suite_of(env_id)
     except ValueError:
         return {}
-    # Both simulators take their task settings (params.envs.<suite>) as keyword arguments; the id picks the env
-    # and the time limit goes to gymnasium.make's TimeLimit (its own max_episode_steps argument), see max_episode_steps.
-    task = {k: v for k, v in to_data(getattr(params.envs, suite)).items() if k not in ("id", "max_episode_steps")}
+    # Both simulators take their task settings (params.envs.<suite>) as keyword arguments, the task's own time limit
+    # included (Racecar derives its distance reward from it); the id picks the env. The profile's cap on episode
+    # length goes to the TimeLimit wrapper instead (see max_episode_steps), so it shortens episodes without
+    # changing the reward scale.
+    task = {k: v for k, v in to_data(getattr(params.envs, suite)).items() if k != "id"}
     if suite == "vista":
         folders = traces or [paths.SYNTHETIC_TRACES / params.traces.hard_trace]
         return {"trace_paths": [str(Path(t)) for t in folders], "obs": "vit" if model == "vit" else "cnn", **task}
@@ -71,15 +73,34 @@ class _Factory:
         self.env_id, self.kwargs, self.max_steps = env_id, kwargs, max_steps
 
     def __call__(self) -> gymnasium.Env:
-        import gymnasium
+        return make_env(self.env_id, self.kwargs, self.max_steps)
 
-        import avlib  # noqa: F401 - registers the avlib ids inside subprocess workers
 
-        extra = {} if self.max_steps is None else {"max_episode_steps": self.max_steps}
-        try:
-            return gymnasium.make(self.env_id, **extra, **self.kwargs)
-        except (gymnasium.error.Error, TypeError) as exc:
-            raise ValueError(f"cannot make environment {self.env_id!r} with {self.kwargs}: {exc}") from None
+def make_env(env_id: str, kwargs: dict[str, Any], max_steps: int | None, **make_kwargs: Any) -> gymnasium.Env:
+    """``gymnasium.make`` with ``kwargs`` passed to the env's constructor *as given* and the TimeLimit at ``max_steps``.
+
+    ``gymnasium.make(id, max_episode_steps=N, **kwargs)`` would take a ``max_episode_steps`` in ``kwargs`` for its
+    own wrapper; building the spec with the kwargs in it hands the env its task time limit (which Racecar's reward
+    scale depends on) while the wrapper applies ``max_steps`` (the profile's cap). ``make_kwargs`` (e.g.
+    ``render_mode``) go to ``gymnasium.make``.
+    """
+    import dataclasses
+    import importlib
+
+    import gymnasium
+
+    import avlib  # noqa: F401 - registers the avlib ids inside subprocess workers
+
+    try:
+        module, _, name = env_id.rpartition(":")
+        if module:  # Gymnasium's "module:id" form: the module registers the id when imported
+            importlib.import_module(module)
+        spec = gymnasium.spec(name)
+        limit = spec.max_episode_steps if max_steps is None else max_steps
+        spec = dataclasses.replace(spec, kwargs={**spec.kwargs, **kwargs}, max_episode_steps=limit)
+        return gymnasium.make(spec, **make_kwargs)
+    except (gymnasium.error.Error, TypeError, ImportError) as exc:
+        raise ValueError(f"cannot make environment {env_id!r} with {kwargs}: {exc}") from None
 
 
 def probe_spaces(factory: Callable[[], gymnasium.Env]) -> tuple[gymnasium.Space, gymnasium.Space]:

@@ -54,20 +54,22 @@ class Trainer:
         self.factory = env_factory(spec.env_id, spec.env_kwargs, spec.max_episode_steps)
         obs_space, act_space = probe_spaces(self.factory)
         policy = create_policy(spec.model, obs_space, act_space, spec.models).to(self.device)
-        self.algo = create_algorithm(spec.algo, policy, spec.algos, spec.lr)
+        self.algo = create_algorithm(spec.algo, policy, spec.algos, spec.lr, spec.clip_grad)
         self.rows: list[dict[str, Any]] = []
         self.episode, self.env_steps, self.elapsed = 0, 0, 0.0
+        self._rollout: dict[str, torch.Tensor] = {}
         if resume and self.ckpt_path.exists():
             self._restore(checkpoint.load(self.ckpt_path, self.device))
         mode = spec.algos.a2c.vector if spec.algo == "a2c" else "sync"
         self.envs = make_vector_env(self.factory, self.algo.num_envs, mode)
         self.collector = Collector(self.envs, self.algo, spec.seed, self.device)
+        self.collector.buffer.load_state_dict(self._rollout, self.device)  # a carried rollout continues after a resume
 
     def _state(self) -> dict[str, Any]:
         return {"spec": self.spec.to_data(), "episode": self.episode, "env_steps": self.env_steps,
                 "updates": self.algo.updates, "elapsed": self.elapsed, "rows": self.rows,
                 "policy": self.algo.policy.state_dict(), "optimizer": self.algo.optimizer.state_dict(),
-                "rng": seeding.rng_state()}
+                "rollout": self.collector.buffer.state_dict(), "rng": seeding.rng_state()}
 
     def _restore(self, state: dict[str, Any]) -> None:
         mine, theirs = dict(self.spec.to_data()), dict(state["spec"])
@@ -81,6 +83,7 @@ class Trainer:
         self.algo.updates = state["updates"]
         self.episode, self.env_steps, self.elapsed = state["episode"], state["env_steps"], state["elapsed"]
         self.rows = list(state["rows"])
+        self._rollout = state.get("rollout", {})
         seeding.set_rng_state(state["rng"])  # last: building the policy above drew from the streams
 
     def run(self, progress: bool = True) -> Path:

@@ -48,6 +48,11 @@ class RunSpec:
             raise ValueError(f"{self.episodes} episodes x {workers} workers would reuse evaluation seeds; raise "
                              f"protocol.eval_seed_offset above {self.episodes * workers}")
 
+    @property
+    def clip_grad(self) -> bool:
+        """Whether this run's updates clip the gradient norm (``models.clip_grad`` lists the network)."""
+        return self.model in self.models.clip_grad
+
     def to_data(self) -> dict[str, Any]:
         """Plain data (JSON/YAML-ready, and loadable with ``torch.load(weights_only=True)``)."""
         return {"env_id": self.env_id, "algo": self.algo, "model": self.model, "seed": self.seed,
@@ -55,7 +60,7 @@ class RunSpec:
                 "max_episode_steps": self.max_episode_steps, "algo_config": to_data(getattr(self.algos, self.algo)),
                 "model_config": to_data(getattr(self.models, self.model)),
                 "policy_head": {"init_sigma": self.models.init_sigma, "min_sigma": self.models.min_sigma,
-                                "precision": self.models.precision},
+                                "precision": self.models.precision, "clip_grad": list(self.models.clip_grad)},
                 "protocol": to_data(self.protocol), "deterministic": self.deterministic}
 
 
