@@ -44,6 +44,7 @@ stages:
       - models.${item.exp.model}
       - models.init_sigma
       - models.min_sigma
+      - models.clip_grad
       - models.precision
     outs:
       - data/runs/vista/${item.exp.algo}-${item.exp.model}/trial${item.trial}
@@ -73,18 +74,40 @@ stages:
       - models.${item.exp.model}
       - models.init_sigma
       - models.min_sigma
+      - models.clip_grad
       - models.precision
     outs:
       - data/runs/racecar/${item.exp.algo}-${item.exp.model}/trial${item.trial}
 
+  baselines:  # reference lines of every figure and table: zero action and scripted drivers on the evaluation seeds
+    cmd: avlib baselines --out data/baselines
+    deps:
+      - avlib/baselines.py
+      - avlib/commands/baselines.py
+      - avlib/envs
+      - data/traces/synthetic
+    params:
+      - profile
+      - profiles
+      - protocol.eval_episodes
+      - protocol.eval_seed_offset
+      - envs
+      - traces.hard_trace
+    outs:
+      - data/baselines
+
   analysis:
     cmd:
       - mkdir -p data/notebooks
-      - papermill --no-progress-bar notebooks/30_analysis.ipynb data/notebooks/30_analysis.ipynb -p runs_dir data/runs -p out_dir data/analysis
+      - >-
+        papermill --no-progress-bar notebooks/30_analysis.ipynb data/notebooks/30_analysis.ipynb
+        -p runs_dir data/runs -p out_dir data/analysis -p baselines_dir data/baselines
     deps:
       - notebooks/30_analysis.ipynb
       - avlib/analysis
+      - avlib/baselines.py
       - data/runs
+      - data/baselines
     params:
       - analysis
       - experiments

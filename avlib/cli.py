@@ -16,6 +16,7 @@ COMMANDS = {
     "traces": "record, check and summarize VISTA-format driving traces",
     "train": "train one (env, algorithm, model, seed) run by the paper's Algorithm 1",
     "bench": "measure environment, training and view-synthesis speed and fidelity",
+    "baselines": "the zero action and scripted drivers on the protocol's evaluation seeds (reference lines)",
     "analyze": "Table 1 and the statistics beyond it, from a folder of runs",
     "params": "validate and show params.yaml",
 }

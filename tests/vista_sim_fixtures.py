@@ -12,6 +12,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from avlib.envs.vista.camera import CameraParams
 from avlib.envs.vista.trace import write_trace
@@ -68,3 +69,27 @@ def psnr(a: np.ndarray, b: np.ndarray) -> float:
     """Peak signal-to-noise ratio in dB of two uint8 images."""
     mse = float(np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2))
     return float("inf") if mse == 0 else 10.0 * math.log10(255.0 ** 2 / mse)
+
+
+@pytest.fixture(scope="module")
+def plane_trace(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 96 m straight drive at 12 m/s (240 frames, 100x160): room for the obstacle and 5 s of road ahead.
+
+    Import with ``from vista_sim_fixtures import plane_cache, plane_trace  # noqa: F401``; ``plane_cache`` (use it
+    as ``autouse`` through a module fixture or directly) keeps the frame cache in the temporary folder.
+    """
+    from avlib import paths
+
+    root = tmp_path_factory.mktemp("plane")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(paths, "DATA", root / "data")
+        yield write_plane_trace(root / "plane", n=240)
+
+
+@pytest.fixture
+def plane_cache(plane_trace: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """The frame cache of :func:`plane_trace` in its temporary folder; returns the trace."""
+    from avlib import paths
+
+    monkeypatch.setattr(paths, "DATA", plane_trace.parent / "data")
+    return plane_trace

@@ -56,6 +56,11 @@ def drive_episode(env: Any, policy: torch.nn.Module, seed: int, device: torch.de
             break
     if observe is not None:
         observe(env, steps)
+    return episode_result(total, steps, terminated, truncated, info)
+
+
+def episode_result(total: float, steps: int, terminated: bool, truncated: bool, info: dict[str, Any]) -> dict[str, Any]:
+    """What an evaluation episode reports, from its return, length and last step (see :func:`drive_episode`)."""
     terminal = info.get("terminal") or ("time_limit" if truncated and not terminated else "done")
     completion, distance = info.get("completion"), info.get("distance_m")
     return {"return": total, "steps": steps, "completion": float("nan") if completion is None else float(completion),

@@ -29,13 +29,13 @@ def _cell(value: Any) -> str:
     return str(value)
 
 
-def csv_text(rows: list[dict[str, Any]]) -> str:
-    """The CSV text of ``rows`` (missing diagnostics are empty cells)."""
+def csv_text(rows: list[dict[str, Any]], columns: tuple[str, ...] = COLUMNS) -> str:
+    """The CSV text of ``rows`` (missing values and NaN are empty cells, floats exact)."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(COLUMNS)
+    writer.writerow(columns)
     for row in rows:
-        writer.writerow([_cell(row.get(c)) for c in COLUMNS])
+        writer.writerow([_cell(row.get(c)) for c in columns])
     return buf.getvalue()
 
 
