@@ -94,13 +94,18 @@ class AnalysisView:
     notes: list[str]
 
 
-def analyze(params: Params, runs_dir: str | Path, out_dir: str | Path) -> AnalysisView:
-    """Stage ``analysis``: Table 1 and the statistics beyond it, from every run under ``runs_dir``."""
+def analyze(params: Params, runs_dir: str | Path, out_dir: str | Path,
+            baselines_dir: str | Path | None = None) -> AnalysisView:
+    """Stage ``analysis``: Table 1 and the statistics beyond it, from every run under ``runs_dir``.
+
+    ``baselines_dir`` (``data/baselines``) adds the baseline policies' returns; ``None`` leaves them out.
+    """
     from avlib.analysis import analyze as run_analysis
     from avlib.analysis.config import from_params
 
     cfg, lrs = from_params(params)
-    result = run_analysis(runs_dir, out_dir, cfg, lrs=lrs, figures=False)  # the paper stage draws the figures
+    result = run_analysis(runs_dir, out_dir, cfg, lrs=lrs, figures=False,  # the paper stage draws the figures
+                          baselines_dir=baselines_dir)
     return AnalysisView(result.tables["table1"], result.tables["final_iqm"], result.final, result.notes)
 
 

@@ -2,13 +2,15 @@
 
 Each figure shows, per configuration, the mean over trials (thin line), the spread over trials (band:
 min-max range, or mean +- one standard deviation) and the trailing rolling mean of the mean (bold), with
-the paper's convergence bar. Figures are drawn on a bare :class:`matplotlib.figure.Figure` (Agg, no
-pyplot state), saved as PNG and PDF atomically and without time stamps, so ``dvc repro`` reproduces
-them byte for byte.
+the suite's convergence bar (dashed) and, when given, the mean return of each baseline policy of the suite
+(zero action dotted grey, scripted driver dash-dot black). Figures are drawn on a bare
+:class:`matplotlib.figure.Figure` (Agg, no pyplot state), saved as PNG and PDF atomically and without time
+stamps, so ``dvc repro`` reproduces them byte for byte.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,6 +21,10 @@ from avlib.io import atomic_open
 ALGO_COLORS = {"ppo": "#1f77b4", "a2c": "#d62728", "reinforce": "#2ca02c"}
 """One colour per algorithm, the same in every figure."""
 SPREAD_TEXT = {"minmax": "min-max range over trials", "std": "mean ± 1 std over trials"}
+BASELINE_STYLES = {"zero": {"color": "0.55", "linestyle": ":"}, "scripted": {"color": "black", "linestyle": "-."},
+                   "avoider": {"color": "#9467bd", "linestyle": (0, (5, 2, 1, 2, 1, 2))}}
+"""Line style of each baseline's reference line; another baseline gets :data:`OTHER_BASELINE_STYLE`."""
+OTHER_BASELINE_STYLE = {"color": "#8c564b", "linestyle": (0, (3, 1, 1, 1, 1, 1))}
 
 
 @dataclass(frozen=True)
@@ -50,6 +56,8 @@ class FigureResult:
     plotted: list[str] = field(default_factory=list)
     missing: list[str] = field(default_factory=list)
     """Configurations of the spec with no runs: skipped, and named on the figure."""
+    references: list[str] = field(default_factory=list)
+    """Legend labels of the horizontal reference lines: the baselines', then the convergence bar's."""
 
 
 def _label(config: str) -> str:
@@ -69,8 +77,20 @@ def _draw(ax, c: pd.DataFrame, config: str, color: str, spread: str) -> None:
     ax.plot(x, c["rolling"].to_numpy(), color=color, linewidth=2.2, label=f"{_label(config)} ({trials} trials)")
 
 
+def _draw_baselines(ax, baselines: pd.DataFrame | None, suite: str) -> dict[str, float]:
+    """A labelled horizontal line at the mean return of each baseline of ``suite``; returns label -> level."""
+    if baselines is None:
+        return {}
+    lines = {}
+    for row in baselines[baselines["suite"] == suite].itertuples():
+        label = f"{row.baseline} baseline ({row.return_mean:.1f})"
+        ax.axhline(row.return_mean, linewidth=1.3, label=label, **BASELINE_STYLES.get(row.baseline, OTHER_BASELINE_STYLE))
+        lines[label] = float(row.return_mean)
+    return lines
+
+
 def plot_learning_curves(curve: pd.DataFrame, spec: FigureSpec, out_dir: str | Path, *, window: int, bar: float,
-                         spread: str = "minmax") -> FigureResult:
+                         spread: str = "minmax", baselines: pd.DataFrame | None = None) -> FigureResult:
     """Draw one learning-curve figure and save it as ``<out_dir>/<spec.name>.png`` and ``.pdf``.
 
     Args:
@@ -78,8 +98,10 @@ def plot_learning_curves(curve: pd.DataFrame, spec: FigureSpec, out_dir: str | P
         spec: the figure (suite and configurations); configurations without runs are skipped and noted.
         out_dir: folder of the figure files.
         window: rolling-mean window, for the caption.
-        bar: the convergence bar drawn as a dashed line.
+        bar: the convergence bar of the figure's suite, drawn as a dashed line.
         spread: ``minmax`` or ``std`` band.
+        baselines: the baselines table (``suite, baseline, return_mean``, :mod:`avlib.analysis.baselines`);
+            those of the figure's suite are drawn as reference lines.
     """
     from matplotlib.figure import Figure
 
@@ -95,10 +117,14 @@ def plot_learning_curves(curve: pd.DataFrame, spec: FigureSpec, out_dir: str | P
             continue
         _draw(ax, c, config, ALGO_COLORS.get(config.split("-")[0], "#7f7f7f"), spread)
         result.plotted.append(config)
+    levels = _draw_baselines(ax, baselines, spec.suite)
     if not result.plotted:
-        ax.set_ylim(0, 1.5 * bar if bar > 0 else 1.0)
+        top = max([bar, *levels.values()])
+        ax.set_ylim(min([0.0, *levels.values()]), 1.5 * top if top > 0 else 1.0)
         ax.text(0.5, 0.3, "no runs for this figure yet", transform=ax.transAxes, ha="center", va="center", color="0.4")
-    ax.axhline(bar, color="0.35", linestyle="--", linewidth=1.0, label=f"convergence bar ({bar:g})")
+    bar_label = f"convergence bar ({bar:g})"
+    ax.axhline(bar, color="0.35", linestyle="--", linewidth=1.0, label=bar_label)
+    result.references = [*levels, bar_label]
     ax.set_xlabel("Episode")
     ax.set_ylabel("Cumulative evaluation reward")
     ax.set_title(f"{spec.paper_ref}: {spec.title}", fontsize=11)
@@ -124,7 +150,14 @@ def save_figure(fig, stem: Path) -> list[Path]:
     return files
 
 
-def plot_paper_figures(curve: pd.DataFrame, out_dir: str | Path, *, window: int, bar: float,
-                       spread: str = "minmax") -> list[FigureResult]:
-    """All of :data:`FIGURES`; figures whose configurations are all missing are still written (with a note)."""
-    return [plot_learning_curves(curve, spec, out_dir, window=window, bar=bar, spread=spread) for spec in FIGURES]
+def plot_paper_figures(curve: pd.DataFrame, out_dir: str | Path, *, window: int, bars: Mapping[str, float],
+                       spread: str = "minmax", baselines: pd.DataFrame | None = None) -> list[FigureResult]:
+    """All of :data:`FIGURES`; figures whose configurations are all missing are still written (with a note).
+
+    ``bars`` is ``analysis.convergence_bar`` (per suite, see :func:`avlib.analysis.config.suite_bar`);
+    ``baselines`` the baselines table, or ``None``.
+    """
+    from avlib.analysis.config import suite_bar
+
+    return [plot_learning_curves(curve, spec, out_dir, window=window, bar=suite_bar(bars, spec.suite), spread=spread,
+                                 baselines=baselines) for spec in FIGURES]

@@ -186,13 +186,20 @@ def test_missing_column_names_the_file_and_the_column(tmp_path: Path) -> None:
         read_run(run)
 
 
+def _put_text(csv: Path, column: str, index: int, text: str) -> pd.DataFrame:
+    """Write ``text`` into one cell of a numeric column of ``csv``; returns the table as it was read."""
+    df = pd.read_csv(csv)
+    bad = df.copy()
+    bad[column] = bad[column].astype(object)
+    bad.loc[index, column] = text
+    bad.to_csv(csv, index=False)
+    return df
+
+
 def test_bad_cells_and_repeated_episodes_are_named(tmp_path: Path) -> None:
     run = _one_run(tmp_path)
     csv = run / "episodes.csv"
-    df = pd.read_csv(csv)
-    df["eval_return"] = df["eval_return"].astype(object)
-    df.loc[2, "eval_return"] = "oops"
-    df.to_csv(csv, index=False)
+    _put_text(csv, "eval_return", 2, "oops")
     with pytest.raises(RunsError, match=r"column eval_return row 3: 'oops' is not a finite number"):
         read_run(run)
     df = pd.read_csv(csv)
@@ -300,8 +307,9 @@ def test_settings_from_params_and_flags() -> None:
 
     params = config.Params()
     params.analysis.rolling_window = 7
-    cfg, lrs = from_params(params, last_k=5, convergence_bar=None)
-    assert (cfg.rolling_window, cfg.last_k, cfg.convergence_bar) == (7, 5, 100.0)
+    cfg, lrs = from_params(params, last_k=5, convergence_bar={"racecar": 30.0})
+    assert (cfg.rolling_window, cfg.last_k) == (7, 5)
+    assert cfg.convergence_bar == {"vista": 100.0, "racecar": 30.0, "vista_well_posed": 177.2}
     assert lrs[("vista", "ppo-vit")] == 5e-6 and lrs[("racecar", "a2c-resnet50")] == 5e-5
     with pytest.raises(ValueError, match="last_k"):
         from_params(None, last_k=0)
@@ -376,3 +384,209 @@ def test_terminal_causes_of_several_eval_episodes_are_counted_each() -> None:
 
     causes = terminal_causes(pd.Series(["crash|out_of_lane", "time_limit", "crash|"]))
     assert causes.tolist() == ["crash", "out_of_lane", "time_limit", "crash", "time_limit"]
+
+
+# --- incomplete runs -------------------------------------------------------------------------------------------
+
+PLANNED = 40
+CUT = 25
+
+
+@pytest.fixture
+def cut_runs(tmp_path: Path) -> Path:
+    """4 runs of 40 planned episodes; seed 3 stopped after 25 with a high tail, so the naive mean jumps at 25."""
+    root = tmp_path / "runs"
+    rng = np.random.default_rng(4)
+    for seed in range(4):
+        curve = 50.0 + rng.normal(0, 5, PLANNED)
+        n = CUT if seed == 3 else PLANNED
+        run = write_run(root / "vista" / "ppo-cnn" / f"seed{seed}", curve[:n] + (150.0 if seed == 3 else 0.0), rng,
+                        algo="ppo", model="cnn", seed=seed, lr=5e-5, env_id="avlib/VistaLaneObstacle-v0")
+        meta = json.loads((run / "run.json").read_text())
+        status = "diverged" if seed == 3 else "complete"
+        (run / "run.json").write_text(json.dumps(meta | {"episodes": PLANNED, "status": status}))
+    return root
+
+
+def _pearson_of_mean(runs: pd.DataFrame, seeds: list[int], episodes: int) -> float:
+    r = runs[runs.seed.isin(seeds) & (runs.episode < episodes)]
+    mean = r.groupby("episode")["eval_return"].mean()
+    assert len(mean) == episodes
+    return sps.pearsonr(mean.index.to_numpy(), mean.to_numpy()).statistic
+
+
+def test_an_incomplete_run_puts_all_runs_on_their_common_episodes(cut_runs: Path, tmp_path: Path) -> None:
+    loaded = load_runs(cut_runs).episodes
+    naive = loaded.groupby("episode")["eval_return"].mean()  # 4 trials to episode 24, then 3: a step down
+    naive_r = sps.pearsonr(naive.index.to_numpy(), naive.to_numpy()).statistic
+    result = analyze(cut_runs, tmp_path / "out", FAST, figures=False)
+    row = result.table1.iloc[0]
+    expected = _pearson_of_mean(loaded, [0, 1, 2, 3], CUT)
+    assert row.pearson_r == pytest.approx(expected, abs=1e-12) and abs(row.pearson_r - naive_r) > 0.1
+    assert (row.trials, row.episodes, row.basis) == (4, CUT, f"common {CUT} of {PLANNED} (1 incomplete)")
+    # every other table reads the same analysed episodes
+    assert result.curves["episode"].max() == CUT - 1 and (result.curves["n_seeds"] == 4).all()
+    assert result.runs.groupby("seed").size().tolist() == [CUT] * 4
+    assert result.tables["trend"].iloc[0].pearson_r == pytest.approx(expected, abs=1e-12)
+    tail = loaded[loaded.episode.between(CUT - 20, CUT - 1)].groupby("seed")["eval_return"].mean()
+    np.testing.assert_allclose(result.final.sort_values("seed")["final"], tail.to_numpy())
+    assert result.tables["convergence"].iloc[0].runs == 4
+    for name in ("table1.csv", "table1.md", "table1.tex"):
+        assert f"common {CUT} of {PLANNED} (1 incomplete)" in (tmp_path / "out" / "tables" / name).read_text(), name
+    assert any("seed 3: 25 of 40 episodes, status diverged" in n for n in result.notes)
+    text = build_paper(tmp_path / "out", tmp_path / "paper").read_text()
+    assert f"4 trials x {CUT} episodes, common {CUT} of {PLANNED} (1 incomplete)" in text
+
+
+def test_excluding_incomplete_runs_keeps_the_complete_ones(cut_runs: Path, tmp_path: Path) -> None:
+    loaded = load_runs(cut_runs).episodes
+    result = analyze(cut_runs, tmp_path / "out", AnalysisConfig(bootstrap_reps=300, incomplete="exclude"), figures=False)
+    row = result.table1.iloc[0]
+    assert row.pearson_r == pytest.approx(_pearson_of_mean(loaded, [0, 1, 2], PLANNED), abs=1e-12)
+    assert (row.trials, row.episodes, row.basis) == (3, PLANNED, "3 complete, 1 incomplete excluded")
+    assert sorted(result.final["seed"]) == [0, 1, 2] and result.iqm.iloc[0].runs == 3
+
+
+def test_a_run_not_marked_complete_is_incomplete_even_with_every_row(cut_runs: Path, tmp_path: Path) -> None:
+    from avlib.analysis.basis import analysed_runs
+
+    run = cut_runs / "vista" / "ppo-cnn" / "seed1"
+    (run / "run.json").write_text(json.dumps(json.loads((run / "run.json").read_text()) | {"status": "running"}))
+    loaded = load_runs(cut_runs)
+    assert loaded.runs.set_index("seed")["complete"].tolist() == [True, False, True, False]
+    basis = analysed_runs(loaded.episodes, loaded.runs, "exclude").table.iloc[0]
+    assert basis.basis == "2 complete, 2 incomplete excluded"
+
+
+def test_all_complete_runs_say_so(analysis) -> None:
+    result, out = analysis
+    assert (result.table1["basis"] == "3 complete").all() and (result.table1["trials"] == 3).all()
+    assert "| 3 complete |" in (out / "tables" / "table1.md").read_text()
+
+
+# --- convergence bar per suite ---------------------------------------------------------------------------------
+
+def test_the_convergence_bar_is_per_suite(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    write_run(tmp_path / "racecar" / "a2c-resnet50" / "seed0", np.full(30, 45.0), rng, algo="a2c", model="resnet50",
+              seed=0, lr=5e-5, env_id="avlib/RacecarLane-v0")
+    write_run(tmp_path / "vista" / "ppo-cnn" / "seed0", np.full(30, 90.0), rng, algo="ppo", model="cnn", seed=0,
+              lr=5e-5, env_id="avlib/VistaLaneObstacle-v0")
+    result = analyze(tmp_path, tmp_path / "out", FAST, figures=False)
+    conv = result.tables["convergence"].set_index("suite")
+    assert conv.loc["racecar", "episode"] == 0 and conv.loc["racecar", "bar"] == pytest.approx(39.4)  # 45 >= 39.4
+    assert pd.isna(conv.loc["vista", "episode"]) and conv.loc["vista", "bar"] == 100.0  # 90 < 100
+    assert result.metrics["racecar/a2c-resnet50"]["convergence_episode"] == 0
+    assert result.metrics["vista/ppo-cnn"]["convergence_episode"] is None
+    manifest = json.loads((tmp_path / "out" / "tables" / "manifest.json").read_text())
+    assert manifest["settings"]["convergence_bar"] == {"vista": 100.0, "racecar": 39.4, "vista_well_posed": 177.2}
+    assert "convergence bar per suite: VISTA 100, Racecar 39.4" in build_paper(tmp_path / "out", tmp_path / "p").read_text()
+
+
+def test_a_suite_without_a_bar_is_an_error_unless_there_is_a_default() -> None:
+    from avlib import config, paths
+    from avlib.analysis.config import suite_bar
+    from avlib.schema import ParamsError
+
+    cfg = AnalysisConfig(convergence_bar={"vista": 100.0})
+    with pytest.raises(KeyError, match="no bar for suite 'racecar'.*add 'racecar: <bar>'"):
+        cfg.bar("racecar")
+    assert suite_bar({"vista": 100.0, "default": 5.0}, "vista_well_posed") == 5.0
+    with pytest.raises(ParamsError, match="empty"):
+        AnalysisConfig(convergence_bar={})
+    params, _ = from_params(config.load(paths.ROOT / "params.yaml"))
+    assert params.bar("vista") == 100.0 and params.bar("racecar") < 56.65  # below the scripted driver's lap
+    assert params.incomplete in ("common", "exclude")
+
+
+# --- baselines -------------------------------------------------------------------------------------------------
+
+BASELINE_LEVELS = {("vista", "zero"): 12.0, ("vista", "scripted"): 140.0, ("racecar", "zero"): 2.0,
+                   ("racecar", "scripted"): 56.0}
+ENV_IDS = {"vista": "avlib/VistaLaneObstacle-v0", "racecar": "avlib/RacecarLane-v0"}
+
+
+def _write_baselines(folder: Path, episodes: int = 8) -> Path:
+    from avlib.baselines import COLUMNS
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for suite in ("vista", "racecar"):
+        rows = [{"suite": suite, "env_id": ENV_IDS[suite], "reward": "paper" if suite == "vista" else "default",
+                 "baseline": name, "episode": i, "seed": 1000 + i, "return": level + i, "steps": 100 + i,
+                 "completion": 0.5, "distance_m": 20.0 if i else None, "terminal": "crash" if i % 2 else "time_limit"}
+                for (s, name), level in BASELINE_LEVELS.items() if s == suite for i in range(episodes)]
+        pd.DataFrame(rows, columns=list(COLUMNS)).to_csv(folder / f"{suite}.csv", index=False)
+    return folder
+
+
+def test_baselines_are_summarised_marked_and_kept_out_of_the_training_tables(runs_root: Path, tmp_path: Path) -> None:
+    folder = _write_baselines(tmp_path / "baselines")
+    out = tmp_path / "out"
+    result = analyze(runs_root, out, FAST, figures=False, baselines_dir=folder)
+    table = pd.read_csv(out / "tables" / "baselines.csv")
+    assert list(zip(table.suite, table.baseline, strict=True)) == list(BASELINE_LEVELS)
+    for row in table.itertuples():
+        level = BASELINE_LEVELS[(row.suite, row.baseline)]
+        assert row.return_mean == pytest.approx(level + 3.5) and row.ci_low < row.return_mean < row.ci_high
+        assert (row.episodes, row.steps_mean, row.completion_mean) == (8, 103.5, 0.5)
+        assert (row.share_crash, row.share_time_limit) == (0.5, 0.5)
+    iqm = result.iqm.set_index(["suite", "config"])
+    zero = iqm.loc[("vista", "baseline:zero")]
+    assert zero.kind == "baseline" and zero["mean"] == pytest.approx(15.5) and zero.iqm == pytest.approx(15.5)
+    assert (iqm.loc[("vista", "ppo-cnn"), "kind"], iqm.loc[("vista", "ppo-cnn"), "k"]) == ("trained", 20)
+    assert "| baseline:scripted | baseline |" in (out / "tables" / "final_iqm.md").read_text()
+    for name in ("table1", "improvement", "trend", "convergence", "driving"):
+        frame = result.tables[name]
+        assert not frame.astype(str).apply(lambda c: c.str.startswith("baseline")).any().any(), name
+    assert not any(key.split("/")[1].startswith("baseline") for key in result.metrics)
+    manifest = json.loads((out / "tables" / "manifest.json").read_text())
+    assert {"name": "baselines", "files": ["baselines.csv", "baselines.md"]}.items() <= next(
+        t for t in manifest["tables"] if t["name"] == "baselines").items()
+    text = build_paper(out, tmp_path / "paper").read_text()
+    assert "Zero-action and scripted baseline policies" in text and (tmp_path / "paper/tables/baselines.md").exists()
+    assert "- Baselines, vista: mean return zero 15.5" in text and "scripted baseline (59.5)" in text  # figure 3
+
+
+def test_without_baselines_nothing_changes(analysis) -> None:
+    result, out = analysis
+    assert "baselines" not in result.tables and not (out / "tables" / "baselines.csv").exists()
+    assert set(result.iqm["kind"]) == {"trained"}
+    manifest = json.loads((out / "tables" / "manifest.json").read_text())
+    assert "baselines" not in [t["name"] for t in manifest["tables"]]
+
+
+def test_bad_baseline_files_are_named(tmp_path: Path) -> None:
+    from avlib.analysis.baselines import read_baselines
+
+    folder = _write_baselines(tmp_path / "b")
+    csv = folder / "vista.csv"
+    df = _put_text(csv, "return", 2, "abc")
+    with pytest.raises(RunsError, match=r"vista\.csv: column return row 3: 'abc' is not a finite number"):
+        read_baselines(folder)
+    df.drop(columns=["steps"]).to_csv(csv, index=False)
+    with pytest.raises(RunsError, match=r"vista\.csv: missing column\(s\) steps"):
+        read_baselines(folder)
+    pd.read_csv(folder / "racecar.csv").to_csv(csv, index=False)
+    with pytest.raises(RunsError, match=r"vista\.csv: column suite row 1: 'racecar' is not the file's suite 'vista'"):
+        read_baselines(folder)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(FileNotFoundError, match="no <suite>.csv"):
+        read_baselines(tmp_path / "empty")
+
+
+def test_analyze_command_takes_baselines_incomplete_and_suite_bars(runs_root: Path, tmp_path: Path,
+                                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    from avlib.commands import analyze as command
+
+    parser = argparse.ArgumentParser()
+    command.register(parser)
+    args = parser.parse_args([str(runs_root), "--out", str(tmp_path / "out"), "--reps", "200", "--no-figures",
+                              "--baselines", str(_write_baselines(tmp_path / "b")), "--bar", "racecar=20",
+                              "--incomplete", "exclude"])
+    assert args.func(args) == 0
+    assert "3 trials x 40 episodes (3 complete)" in capsys.readouterr().out
+    conv = pd.read_csv(tmp_path / "out" / "tables" / "convergence.csv").set_index("suite")["bar"]
+    assert conv["racecar"] == 20.0 and (conv["vista"] == 100.0).all()
+    assert (tmp_path / "out" / "tables" / "baselines.md").exists()
+    with pytest.raises(SystemExit):
+        parser.parse_args([str(runs_root), "--out", "x", "--bar", "20"])

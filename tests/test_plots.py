@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from avlib import plots
@@ -12,6 +13,7 @@ from avlib.analysis.synthetic import write_synthetic_runs
 
 CONFIGS = {("vista", "ppo-cnn"): (5e-5, 100.0, 150.0), ("vista", "a2c-cnn"): (5e-5, 40.0, 160.0),
            ("vista", "ppo-vit"): (5e-6, 30.0, 110.0), ("racecar", "a2c-resnet50"): (5e-5, 10.0, 25.0)}
+BARS = {"vista": 100.0, "racecar": 39.4}
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +24,7 @@ def curve(tmp_path_factory: pytest.TempPathFactory):
 
 
 def test_paper_figures_are_written_as_png_and_pdf(curve, tmp_path: Path) -> None:
-    results = plots.plot_paper_figures(curve, tmp_path, window=5, bar=100)
+    results = plots.plot_paper_figures(curve, tmp_path, window=5, bars=BARS)
     assert [r.spec.name for r in results] == ["figure2", "figure1_left", "figure3"]
     for r in results:
         png, pdf = tmp_path / f"{r.spec.name}.png", tmp_path / f"{r.spec.name}.pdf"
@@ -55,3 +57,22 @@ def test_figures_are_byte_identical_when_redrawn(curve, tmp_path: Path) -> None:
 def test_unknown_spread_is_rejected(curve, tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="spread: 'iqr' is not allowed"):
         plots.plot_learning_curves(curve, plots.FIGURES[0], tmp_path, window=5, bar=100, spread="iqr")
+
+
+def test_each_figure_draws_its_suites_bar_and_baselines(curve, tmp_path: Path) -> None:
+    baselines = pd.DataFrame({"suite": ["vista", "vista", "racecar", "racecar"],
+                              "baseline": ["zero", "scripted", "zero", "scripted"],
+                              "return_mean": [12.0, 143.6, 1.5, 56.6]})
+    fig2, fig1, fig3 = plots.plot_paper_figures(curve, tmp_path / "with", window=5, bars=BARS, baselines=baselines)
+    assert fig2.references == ["zero baseline (12.0)", "scripted baseline (143.6)", "convergence bar (100)"]
+    assert fig3.references == ["zero baseline (1.5)", "scripted baseline (56.6)", "convergence bar (39.4)"]
+    plain = plots.plot_paper_figures(curve, tmp_path / "without", window=5, bars=BARS)
+    assert [r.references for r in plain] == [["convergence bar (100)"]] * 2 + [["convergence bar (39.4)"]]
+    assert (tmp_path / "with" / "figure3.png").read_bytes() != (tmp_path / "without" / "figure3.png").read_bytes()
+    with pytest.raises(KeyError, match="no bar for suite 'racecar'"):
+        plots.plot_paper_figures(curve, tmp_path, window=5, bars={"vista": 100.0})
+
+
+def test_baseline_lines_have_distinct_styles() -> None:
+    styles = [plots.BASELINE_STYLES[name] for name in ("zero", "scripted")]
+    assert styles[0] != styles[1] and styles[0]["linestyle"] == ":" and styles[1]["linestyle"] == "-."

@@ -1,6 +1,8 @@
 """Analysis of training runs: the paper's Table 1 and the statistics beyond it.
 
 - :mod:`avlib.analysis.load`: discover and validate run folders into one tidy table.
+- :mod:`avlib.analysis.basis`: the rule for incomplete runs (``analysis.incomplete``), applied once for all tables.
+- :mod:`avlib.analysis.baselines`: read, validate and summarise the baseline policies' evaluation episodes.
 - :mod:`avlib.analysis.stats`, :mod:`avlib.analysis.trend`: pure statistics (Pearson, IQM, stratified
   bootstrap, probability of improvement, Mann-Kendall with Hamed-Rao, convergence).
 - :mod:`avlib.analysis.summary`, :mod:`avlib.analysis.tables`: per-configuration tables and their renderings.

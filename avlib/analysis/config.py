@@ -1,15 +1,19 @@
 """Settings of the analysis (Table 1 and the statistics beyond the paper).
 
-A plain dataclass with validated ranges, so it can later sit under an ``analysis:`` key of
-``params.yaml`` unchanged; :func:`avlib.analysis.pipeline.analyze` takes one.
+A plain dataclass with validated ranges, read from the ``analysis:`` key of ``params.yaml``;
+:func:`avlib.analysis.pipeline.analyze` takes one.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Literal
 
-from avlib.schema import bounded
+from avlib.schema import ParamsError, bounded
+
+DEFAULT_BAR_KEY = "default"
+"""Key of :attr:`AnalysisConfig.convergence_bar` used for a suite that has no bar of its own."""
 
 
 @dataclass
@@ -18,19 +22,72 @@ class AnalysisConfig:
 
     last_k: int = bounded(20, 1, 100000, doc="final performance = mean eval return over the last K episodes of a run")
     rolling_window: int = bounded(20, 1, 10000, doc="window of the trailing rolling mean (figures, convergence)")
-    convergence_bar: float = bounded(100.0, None, None, doc="cumulative eval reward that counts as converged (paper)")
+    convergence_bar: dict[str, float] = bounded({"vista": 100.0, "racecar": 39.4, "vista_well_posed": 177.2}, None, None,
+                                                doc="cumulative eval reward that counts as converged, per suite")
+    """Convergence bar per suite (runs folder name); a ``default`` key, if given, serves every other suite.
+
+    The paper's bar of 100 is a VISTA return. A bar on another reward scale is set to the same fraction of
+    what a scripted driver scores on that suite: VISTA's scripted lane follower scores a mean of 143.6 on the
+    obstacle task (20 episodes), so 100 is 0.696 of it; the Racecar pure-pursuit driver
+    (``avlib.envs.racecar.driver``) scores 56.65 on the default ``avlib/RacecarLane-v0`` (austria track, one
+    lap finished in 2487 of 3000 steps, the same on every reset seed; at most 68.37, the track length), so the
+    Racecar bar is 0.696 x 56.65 = 39.4. A single bar of 100 for Racecar could never be reached. Runs with the
+    well-posed VISTA reward (suite ``vista_well_posed``): the lane follower scores 254.6 there (same 20
+    episodes, ``avlib bench readings``), so 0.696 x 254.6 = 177.2.
+    """
+    incomplete: Literal["common", "exclude"] = "common"
+    """What to do with a configuration's incomplete runs (fewer rows than ``run.json``'s ``episodes``, or a
+    ``status`` other than ``complete``, e.g. ``diverged`` or ``running``).
+
+    ``common`` (default) keeps every run and analyses all runs of the configuration on the episodes they all
+    have; ``exclude`` drops the incomplete runs and analyses the complete ones. Either way each trial mean
+    averages the same runs at every episode. ``common`` is the default because a run that diverged or stopped
+    is a result of the method: dropping it would report only the trials that went well (survivorship bias),
+    while shortening the curves is visible in Table 1's ``basis`` column.
+    """
     bootstrap_reps: int = bounded(5000, 100, 1_000_000, doc="bootstrap resamples for every confidence interval")
     bootstrap_seed: int = bounded(0, 0, 2**31 - 1, doc="seed of the bootstrap generator (CIs are deterministic)")
     confidence: float = bounded(0.95, 0.5, 1.0, hi_open=True, doc="coverage of the confidence intervals")
     spread: Literal["minmax", "std"] = "minmax"
     """Band drawn around the mean curve: range over trials (``minmax``) or mean +- one std (``std``)."""
 
+    def __post_init__(self) -> None:
+        if not self.convergence_bar:
+            raise ParamsError("convergence_bar: {} is empty; give a bar per suite, e.g. {vista: 100.0, racecar: 39.4}")
+
+    def bar(self, suite: str) -> float:
+        """The convergence bar of ``suite`` (see :func:`suite_bar`)."""
+        return suite_bar(self.convergence_bar, suite)
+
+
+def suite_bar(bars: Mapping[str, float], suite: str) -> float:
+    """The convergence bar of ``suite``: its own entry, else the ``default`` entry.
+
+    Raises:
+        KeyError: ``bars`` has neither, with the line to add to ``params.yaml``.
+    """
+    if suite in bars:
+        return float(bars[suite])
+    if DEFAULT_BAR_KEY in bars:
+        return float(bars[DEFAULT_BAR_KEY])
+    raise KeyError(f"analysis.convergence_bar: no bar for suite {suite!r} (bars for {', '.join(bars)}); "
+                   f"add '{suite}: <bar>' (on that suite's reward scale) or a '{DEFAULT_BAR_KEY}' key to params.yaml")
+
+
+def bars_text(bars: Mapping[str, float]) -> str:
+    """The bars as one phrase, e.g. ``VISTA 100, Racecar 39.4``."""
+    from avlib.analysis.summary import SUITE_NAMES, display
+
+    return ", ".join(f"{display(suite, SUITE_NAMES) if suite != DEFAULT_BAR_KEY else 'other suites'} {bar:g}"
+                     for suite, bar in bars.items())
+
 
 def from_params(params: object | None = None, **overrides: object) -> tuple[AnalysisConfig, dict[tuple[str, str], float]]:
     """Analysis settings and Table 1 learning rates from :class:`avlib.config.Params`, with overrides.
 
     ``params.analysis`` gives the settings, ``params.experiments`` the learning rate per ``(suite, config)``;
-    keyword ``overrides`` that are not ``None`` win over all of them.
+    keyword ``overrides`` that are not ``None`` win over all of them, except ``convergence_bar``, whose
+    entries are merged into the suites' bars (``{"racecar": 30.0}`` changes only Racecar's).
 
     Returns:
         The validated settings and the learning rates.
@@ -45,5 +102,8 @@ def from_params(params: object | None = None, **overrides: object) -> tuple[Anal
         values |= asdict(getattr(params, "analysis", AnalysisConfig()))
         experiments = params.experiments  # type: ignore[attr-defined]
         lrs = {(suite, exp.name): exp.lr for suite in ("vista", "racecar") for exp in getattr(experiments, suite, [])}
+    bars = overrides.pop("convergence_bar", None)
+    if bars:
+        values["convergence_bar"] = dict(values.get("convergence_bar") or AnalysisConfig().convergence_bar) | dict(bars)
     values |= {k: v for k, v in overrides.items() if v is not None}
     return from_data(AnalysisConfig, values, "analysis"), lrs

@@ -5,7 +5,8 @@ and holds ``episodes.csv`` (one row per training episode, each followed by one e
 paper's Algorithm 1) and ``run.json`` (what ran; its ``seed`` is authoritative). Slots without
 ``episodes.csv`` (e.g. the ``skipped.json`` marker of a profile with fewer trials) are ignored. The loaded
 table has one row per (run, episode) with the identifying columns ``suite, config, algo, model, seed,
-env_id, lr`` in front of the CSV's own columns.
+env_id, lr`` in front of the CSV's own columns; a second table has one row per run with its length, the
+length ``run.json`` planned and its ``status`` (what :mod:`avlib.analysis.basis` needs to treat incomplete runs).
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ OPTIONAL_NUMERIC = ("eval_distance_m", "train_distance_m")
 ID_COLUMNS = ("suite", "config", "algo", "model", "seed", "env_id", "lr")
 TIME_LIMIT = "time_limit"
 """Terminal cause recorded for an evaluation episode that was truncated (empty cell in the CSV)."""
+COMPLETE = "complete"
+"""``run.json`` status of a run that trained all its planned episodes (the trainer's last write)."""
 
 _SEED_DIR = re.compile(r"^(seed|trial)(\d+)$")
 
@@ -45,6 +48,8 @@ class Runs:
     """One row per (run, episode); identifying columns first."""
     notes: list[str] = field(default_factory=list)
     """Human-readable remarks (skipped folders, short runs), repeated in the reports."""
+    runs: pd.DataFrame = field(default_factory=pd.DataFrame)
+    """One row per run: ``suite, config, seed, rows, planned, status, complete`` (see :func:`run_state`)."""
 
 
 def discover(root: str | Path) -> list[Path]:
@@ -73,14 +78,9 @@ def read_run(run_dir: str | Path) -> pd.DataFrame:
     run_dir = Path(run_dir)
     meta = _read_meta(run_dir)
     csv = run_dir / "episodes.csv"
-    try:
-        df = pd.read_csv(csv, keep_default_na=False, na_values=[""], dtype={"eval_terminal": str})
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise RunsError(f"{csv}: is not a readable CSV ({str(exc).splitlines()[0]}); rewrite it or remove the run") from None
-    missing = [c for c in REQUIRED_COLUMNS if c not in df.columns]
-    if missing:
-        raise RunsError(f"{csv}: missing column(s) {', '.join(missing)}; the trainer must write {', '.join(REQUIRED_COLUMNS)}")
-    _check_numeric(df, csv)
+    df = read_csv(csv, REQUIRED_COLUMNS, text_columns=("eval_terminal",), writer="the trainer")
+    numeric = [c for c in REQUIRED_COLUMNS if c != "eval_terminal"] + [c for c in OPTIONAL_NUMERIC if c in df.columns]
+    check_numeric(df, csv, numeric, FINITE_COLUMNS)
     if df["episode"].duplicated().any():
         dup = int(df.loc[df["episode"].duplicated(), "episode"].iloc[0])
         raise RunsError(f"{csv}: episode {dup} appears twice; each episode must have exactly one row")
@@ -102,7 +102,7 @@ def load_runs(root: str | Path, lrs: dict[tuple[str, str], float] | None = None)
     Returns:
         The table (sorted by suite, config, seed, episode) and loading notes.
     """
-    frames, notes, seen = [], [], {}
+    frames, notes, seen, states = [], [], {}, []
     for run_dir in discover(root):
         df = read_run(run_dir)
         if df.empty:
@@ -114,22 +114,58 @@ def load_runs(root: str | Path, lrs: dict[tuple[str, str], float] | None = None)
         seen[key] = run_dir
         if lrs and np.isnan(df["lr"].iloc[0]):
             df["lr"] = lrs.get((key[0], key[1]), np.nan)
-        planned = _planned_episodes(run_dir)
-        if planned is not None and len(df) < planned:
-            notes.append(f"{run_dir}: {len(df)} of {planned} planned episodes (run incomplete)")
+        state = run_state(run_dir, len(df))
+        if state["planned"] is not None and len(df) < state["planned"]:
+            notes.append(f"{run_dir}: {len(df)} of {state['planned']} planned episodes (run incomplete)")
+        states.append({"suite": key[0], "config": key[1], "seed": key[2]} | state)
         frames.append(df)
     if not frames:
         raise FileNotFoundError(f"{root}: every run is empty; train first (dvc repro train_vista train_racecar)")
     table = pd.concat(frames, ignore_index=True).sort_values(["suite", "config", "seed", "episode"], kind="stable")
-    return Runs(table.reset_index(drop=True), notes)
+    return Runs(table.reset_index(drop=True), notes, pd.DataFrame(states))
 
 
-def _check_numeric(df: pd.DataFrame, csv: Path) -> None:
-    """Convert the numeric columns in place, stopping at the first cell that is not a number."""
-    numeric = [c for c in REQUIRED_COLUMNS if c != "eval_terminal"] + [c for c in OPTIONAL_NUMERIC if c in df.columns]
+def run_state(run_dir: Path, rows: int) -> dict:
+    """How far a run got: ``rows`` loaded, ``planned`` episodes and ``status`` from ``run.json``, and ``complete``.
+
+    A run is complete when its status is ``complete`` (or absent, for runs written before the trainer recorded
+    one) and it has at least the planned number of rows (when a plan is recorded).
+    """
+    meta = _read_json_object(run_dir / "run.json")
+    planned = meta.get("episodes")
+    planned = int(planned) if isinstance(planned, int | float) and not isinstance(planned, bool) else None
+    status = str(meta.get("status", COMPLETE))
+    complete = status == COMPLETE and (planned is None or rows >= planned)
+    return {"rows": rows, "planned": planned, "status": status, "complete": complete}
+
+
+def read_csv(csv: Path, required: tuple[str, ...], text_columns: tuple[str, ...], writer: str) -> pd.DataFrame:
+    """Read ``csv`` (empty cells as missing, ``text_columns`` as text) and check it has the ``required`` columns.
+
+    Raises:
+        RunsError: the file is not a readable CSV or lacks a column; the message names the file.
+    """
+    try:
+        df = pd.read_csv(csv, keep_default_na=False, na_values=[""], dtype=dict.fromkeys(text_columns, str))
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise RunsError(f"{csv}: is not a readable CSV ({str(exc).splitlines()[0]}); rewrite it or remove it") from None
+    missing = [c for c in required if c not in df.columns]
+    if missing:
+        raise RunsError(f"{csv}: missing column(s) {', '.join(missing)}; {writer} must write {', '.join(required)}")
+    return df
+
+
+def check_numeric(df: pd.DataFrame, csv: Path, numeric: list[str], finite: tuple[str, ...]) -> None:
+    """Convert the ``numeric`` columns in place, stopping at the first cell that is not a number.
+
+    Cells of the ``finite`` columns must be finite numbers; the others may be empty but never text.
+
+    Raises:
+        RunsError: naming the file, the column, the row (1-based, header not counted) and the value.
+    """
     for col in numeric:
         values = pd.to_numeric(df[col], errors="coerce")
-        if col in FINITE_COLUMNS:
+        if col in finite:
             bad = ~np.isfinite(values.to_numpy(float))
         else:  # diagnostics may be empty (e.g. no value loss for REINFORCE) but never text
             bad = (values.isna() & df[col].notna()).to_numpy()
@@ -149,12 +185,7 @@ def _read_meta(run_dir: Path) -> dict:
     meta = {"suite": suite, "config": config, "algo": algo, "model": model, "seed": seed, "env_id": suite, "lr": np.nan}
     path = run_dir / "run.json"
     if path.exists():
-        try:
-            data = json.loads(path.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise RunsError(f"{path}: is not valid JSON ({exc}); rewrite it or remove the run") from None
-        if not isinstance(data, dict):
-            raise RunsError(f"{path}: must hold a JSON object with algo, model, lr, seed, env_id, episodes")
+        data = _read_json_object(path)
         for key in ("algo", "model", "seed") if kind == "seed" else ("algo", "model"):
             if key in data and str(data[key]) != str(meta[key]):
                 raise RunsError(f"{path}: {key}={data[key]!r} contradicts the folder name {run_dir}; "
@@ -167,9 +198,18 @@ def _read_meta(run_dir: Path) -> dict:
     return meta
 
 
-def _planned_episodes(run_dir: Path) -> int | None:
+def _read_json_object(path: Path) -> dict:
+    """The object in ``run.json``; an empty one when the file is missing.
+
+    Raises:
+        RunsError: the file is not valid JSON or holds something other than an object.
+    """
+    if not path.exists():
+        return {}
     try:
-        value = json.loads((run_dir / "run.json").read_text()).get("episodes")
-        return int(value) if value is not None else None
-    except (OSError, ValueError, TypeError, AttributeError):
-        return None
+        data = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise RunsError(f"{path}: is not valid JSON ({exc}); rewrite it or remove the run") from None
+    if not isinstance(data, dict):
+        raise RunsError(f"{path}: must hold a JSON object with algo, model, lr, seed, env_id, episodes")
+    return data

@@ -117,6 +117,7 @@ def build_paper(analysis_dir: str | Path, paper_dir: str | Path, analysis_stage:
         The README's path.
     """
     from avlib import plots
+    from avlib.analysis.baselines import read_table
     from avlib.analysis.pipeline import read_curves
 
     analysis_dir, paper_dir = Path(analysis_dir), Path(paper_dir)
@@ -127,16 +128,19 @@ def build_paper(analysis_dir: str | Path, paper_dir: str | Path, analysis_stage:
             _copy(analysis_dir / "tables" / name, paper_dir / "tables" / name)
     settings = manifest["settings"]
     figs = plots.plot_paper_figures(read_curves(analysis_dir), paper_dir / "figures", window=settings["rolling_window"],
-                                    bar=settings["convergence_bar"], spread=settings["spread"])
+                                    bars=settings["convergence_bar"], spread=settings["spread"],
+                                    baselines=read_table(analysis_dir))
     figures = [{"name": f.spec.name, "paper_ref": f.spec.paper_ref, "title": f.spec.title, "plotted": f.plotted,
-                "missing": f.missing, "files": [p.relative_to(paper_dir).as_posix() for p in f.files]} for f in figs]
+                "missing": f.missing, "references": f.references,
+                "files": [p.relative_to(paper_dir).as_posix() for p in f.files]} for f in figs]
     readme = paper_dir / "README.md"
     write_text(readme, readme_text(analysis_dir, paper_dir, manifest, figures, analysis_stage, paper_stage))
     return readme
 
 
 def _headline(analysis_dir: Path) -> list[str]:
-    """One line per configuration: Table 1's PC and p-value, final IQM with its CI, and convergence."""
+    """One line per configuration (Table 1's PC, p-value and basis, final IQM with its CI, convergence), then
+    one per suite with baselines."""
     from avlib.analysis.summary import SUITE_NAMES, display
     from avlib.analysis.tables import fmt_episode, fmt_p
 
@@ -150,10 +154,26 @@ def _headline(analysis_dir: Path) -> list[str]:
         q, c = iqm.loc[key], conv.loc[key]
         ep = fmt_episode(c["episode"])
         lines.append(f"- {display(row['suite'], SUITE_NAMES)} {row['algorithm']}-{row['network']}: "
-                     f"PC {fmt_num(row['pearson_r'])} (p {fmt_p(row['p_value'])}); final IQM {fmt_num(q['iqm'], 1)} "
+                     f"PC {fmt_num(row['pearson_r'])} (p {fmt_p(row['p_value'])}; {int(row['trials'])} trials x "
+                     f"{int(row['episodes'])} episodes, {row['basis']}); final IQM {fmt_num(q['iqm'], 1)} "
                      f"(95% CI {fmt_num(q['ci_low'], 1)} to {fmt_num(q['ci_high'], 1)}, {int(q['runs'])} runs, "
                      f"last {int(q['k'])} episodes); converged: {ep if ep == 'never' else 'from episode ' + ep} "
-                     f"({int(c['runs_converged'])} of {int(c['runs'])} runs on their own)")
+                     f"({int(c['runs_converged'])} of {int(c['runs'])} runs on their own; bar {c['bar']:g})")
+    return lines + _baseline_headline(analysis_dir)
+
+
+def _baseline_headline(analysis_dir: Path) -> list[str]:
+    """One line per suite with baselines: each baseline's mean return and its CI."""
+    from avlib.analysis.baselines import read_table
+
+    table = read_table(analysis_dir)
+    if table is None:
+        return []
+    lines = []
+    for suite, b in table.groupby("suite", sort=False):
+        parts = [f"{r.baseline} {fmt_num(r.return_mean, 1)} (95% CI {fmt_num(r.ci_low, 1)} to {fmt_num(r.ci_high, 1)}, "
+                 f"{int(r.episodes)} episodes)" for r in b.itertuples()]
+        lines.append(f"- Baselines, {suite}: mean return {'; '.join(parts)}")
     return lines
 
 

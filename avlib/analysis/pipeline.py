@@ -6,6 +6,7 @@ the files it writes ``tables/manifest.json``, the index the paper README is gene
 Layout of the output folder (``data/analysis`` in the pipeline)::
 
     tables/       table1.{csv,md,tex}, final_iqm, improvement, trend, convergence, driving (.csv + .md),
+                  baselines (.csv + .md, when a baselines folder is given),
                   final_scores.csv (per run), curves_<suite>.csv (wide), manifest.json
     metrics.json  headline numbers per configuration (``dvc metrics show``)
     curves.csv    trial-mean eval return per (suite, config, episode) (``dvc plots show``, y = eval_return_mean)
@@ -21,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from avlib.analysis import load, summary, tables
+from avlib.analysis import baselines, basis, load, summary, tables
 from avlib.analysis.config import AnalysisConfig
 from avlib.io import atomic_open, write_json, write_text
 
@@ -32,8 +33,10 @@ TABLES = {
     "trend": ("beyond the paper", "trend tests: Pearson (naive, effective n), Spearman, Mann-Kendall (Hamed-Rao)"),
     "convergence": ("beyond the paper", "first episode from which the rolling mean stays at or above the bar"),
     "driving": ("beyond the paper", "track completion, terminal causes and collisions per km (eval episodes)"),
+    "baselines": ("beyond the paper", "zero-action and scripted baseline policies on the evaluation seeds "
+                                      "(mean return with bootstrap CIs, steps, completion, terminal causes)"),
 }
-"""Each table: where it sits relative to the paper, and what it holds."""
+"""Each table: where it sits relative to the paper, and what it holds (``baselines`` only when given)."""
 
 
 @dataclass
@@ -41,12 +44,17 @@ class Analysis:
     """Everything :func:`analyze` computed (the same numbers it wrote)."""
 
     runs: pd.DataFrame
+    """The analysed episodes: the loaded runs after the incomplete-run rule (:mod:`avlib.analysis.basis`)."""
     curves: pd.DataFrame
     tables: dict[str, pd.DataFrame]
     final: pd.DataFrame
     metrics: dict
     figures: list = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    basis: pd.DataFrame = field(default_factory=pd.DataFrame)
+    """Per configuration: trials and episodes analysed, and how incomplete runs were treated."""
+    baselines: pd.DataFrame | None = None
+    """The validated baseline episodes, when a baselines folder was given."""
 
     @property
     def table1(self) -> pd.DataFrame:
@@ -59,20 +67,41 @@ class Analysis:
         return self.tables["final_iqm"]
 
 
-def compute(runs: pd.DataFrame, cfg: AnalysisConfig) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, pd.DataFrame]]:
-    """Curves, final scores and every table from the tidy run table (no file is written)."""
+def compute(runs: pd.DataFrame, cfg: AnalysisConfig, run_basis: pd.DataFrame,
+            baseline_episodes: pd.DataFrame | None = None) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, pd.DataFrame]]:
+    """Curves, final scores and every table from the analysed episodes (no file is written).
+
+    Args:
+        runs: the analysed episodes (:func:`avlib.analysis.basis.analysed_runs`).
+        cfg: analysis settings.
+        run_basis: the basis per configuration, for Table 1.
+        baseline_episodes: validated baseline episodes (:func:`avlib.analysis.baselines.read_baselines`), or
+            ``None``: they add the ``baselines`` table and marked rows of ``final_iqm``.
+    """
     curve = summary.curves(runs, cfg.rolling_window)
     final = summary.ordered(summary.final_scores(runs, cfg.last_k))
     out = {
-        "table1": summary.table1(runs, curve),
-        "final_iqm": summary.iqm_table(final, cfg),
+        "table1": summary.table1(runs, curve, run_basis),
+        "final_iqm": _final_iqm(final, cfg, baseline_episodes),
         "improvement": summary.improvement_table(final, cfg),
         "trend": summary.trend_table(curve),
         "convergence": summary.convergence_table(runs, curve, cfg),
         "driving": summary.driving_table(runs, final),
     }
     out = {name: df if name == "improvement" else summary.ordered(df) for name, df in out.items()}
+    if baseline_episodes is not None:
+        out["baselines"] = baselines.baselines_table(baseline_episodes, cfg)
     return curve, final, out
+
+
+def _final_iqm(final: pd.DataFrame, cfg: AnalysisConfig, baseline_episodes: pd.DataFrame | None) -> pd.DataFrame:
+    """The final-performance table, with the baselines' rows (kind ``baseline``) after each suite's configurations."""
+    trained = summary.iqm_table(final, cfg)
+    if baseline_episodes is None:
+        return trained
+    out = pd.concat([trained, baselines.final_rows(baseline_episodes, cfg)], ignore_index=True)
+    out["k"] = out["k"].astype("Int64")  # a baseline has no last-K window
+    return out
 
 
 def _clean(value: object) -> object:
@@ -96,7 +125,10 @@ def metrics(tabs: dict[str, pd.DataFrame]) -> dict:
              "driving": {"completion_mean": "completion_mean", "collisions_per_km": "collisions_per_km"}}
     out: dict[str, dict] = {}
     for name, cols in picks.items():
-        for _, row in tabs[name].iterrows():
+        rows = tabs[name]
+        if "kind" in rows:
+            rows = rows[rows["kind"] == summary.TRAINED]  # baselines are reference lines, not configurations
+        for _, row in rows.iterrows():
             entry = out.setdefault(f"{row['suite']}/{row['config']}", {})
             entry |= {key: _clean(row[col]) for col, key in cols.items()}
     return out
@@ -108,6 +140,8 @@ def _write_csv(df: pd.DataFrame, path: Path) -> None:
 
 
 def _columns(name: str, df: pd.DataFrame) -> list:
+    if name == "baselines":
+        return tables.baselines_columns(df)
     return {"table1": tables.TABLE1_COLUMNS, "final_iqm": tables.IQM_COLUMNS, "improvement": tables.IMPROVEMENT_COLUMNS,
             "trend": tables.TREND_COLUMNS, "convergence": tables.CONVERGENCE_COLUMNS}.get(name) or tables.driving_columns(df)
 
@@ -152,16 +186,19 @@ def read_curves(analysis_dir: str | Path) -> pd.DataFrame:
 
 
 def analyze(runs_root: str | Path, out_dir: str | Path, cfg: AnalysisConfig | None = None,
-            lrs: dict[tuple[str, str], float] | None = None, figures: bool = True) -> Analysis:
+            lrs: dict[tuple[str, str], float] | None = None, figures: bool = True,
+            baselines_dir: str | Path | None = None) -> Analysis:
     """Load the runs under ``runs_root`` and write every analysis output into ``out_dir``.
 
     Args:
         runs_root: folder of ``<suite>/<algo>-<model>/seed<k>/episodes.csv`` runs.
         out_dir: output folder (created); each file is written atomically.
-        cfg: analysis settings (defaults: last 20 episodes, window 20, bar 100, 5000 resamples, seed 0).
+        cfg: analysis settings (defaults: last 20 episodes, window 20, bars VISTA 100 and Racecar 39.4, incomplete
+            runs analysed on common episodes, 5000 resamples, seed 0).
         lrs: learning rate per ``(suite, config)`` for runs whose ``run.json`` lacks one.
         figures: also draw the paper's figures into ``out_dir/figures`` (the ``paper`` stage draws its own copy
             from ``curves.csv`` with :func:`avlib.analysis.paper.build_paper`).
+        baselines_dir: folder of ``<suite>.csv`` baseline episodes (``data/baselines``), or ``None`` for none.
 
     Returns:
         The computed tables, curves and metrics.
@@ -171,23 +208,27 @@ def analyze(runs_root: str | Path, out_dir: str | Path, cfg: AnalysisConfig | No
     cfg = cfg or AnalysisConfig()
     out = Path(out_dir)
     loaded = load.load_runs(runs_root, lrs)
-    curve, final, tabs = compute(loaded.episodes, cfg)
+    analysed = basis.analysed_runs(loaded.episodes, loaded.runs, cfg.incomplete)
+    baseline_episodes = baselines.read_baselines(baselines_dir) if baselines_dir is not None else None
+    curve, final, tabs = compute(analysed.episodes, cfg, analysed.table, baseline_episodes)
     files = write_tables(tabs, out / "tables")
     _write_csv(final, out / "tables" / "final_scores.csv")
     curve_files = write_curves(curve, out)
     met = metrics(tabs)
     write_json(out / "metrics.json", met)
-    figs = plots.plot_paper_figures(curve, out / "figures", window=cfg.rolling_window, bar=cfg.convergence_bar,
-                                    spread=cfg.spread) if figures else []
+    figs = plots.plot_paper_figures(curve, out / "figures", window=cfg.rolling_window, bars=cfg.convergence_bar,
+                                    spread=cfg.spread, baselines=tabs.get("baselines")) if figures else []
     missing = sorted({c for f in figs for c in f.missing})
-    notes = loaded.notes + ([f"figures: no runs for {', '.join(missing)} (skipped)"] if missing else [])
+    notes = loaded.notes + analysed.notes + ([f"figures: no runs for {', '.join(missing)} (skipped)"] if missing else [])
     manifest = {
         "settings": asdict(cfg),
-        "tables": [{"name": n, "paper_ref": TABLES[n][0], "title": TABLES[n][1], "files": files[n]} for n in TABLES],
+        "tables": [{"name": n, "paper_ref": TABLES[n][0], "title": TABLES[n][1], "files": files[n]} for n in TABLES
+                   if n in tabs],
         "data": {"final_scores": ["tables/final_scores.csv"], "curves": curve_files, "metrics": ["metrics.json"]},
         "configs": [f"{s}/{c}" for s, c in tabs["table1"][["suite", "config"]].itertuples(index=False)],
-        "runs": int(loaded.episodes.groupby(["suite", "config", "seed"]).ngroups),
+        "runs": int(analysed.episodes.groupby(["suite", "config", "seed"]).ngroups),
+        "runs_loaded": int(len(loaded.runs)),
         "notes": notes,
     }
     write_json(out / "tables" / "manifest.json", manifest)
-    return Analysis(loaded.episodes, curve, tabs, final, met, figs, notes)
+    return Analysis(analysed.episodes, curve, tabs, final, met, figs, notes, analysed.table, baseline_episodes)

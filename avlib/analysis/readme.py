@@ -4,7 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from avlib.analysis.config import bars_text
 from avlib.plots import SPREAD_TEXT
+
+INCOMPLETE_TEXT = {
+    "common": "every run counts, and all runs of a configuration are analysed on the episodes they all have",
+    "exclude": "incomplete runs are left out, and the complete ones are analysed on the episodes they all have",
+}
+"""What ``analysis.incomplete`` does, for the README (Table 1's basis column says what it did per row)."""
 
 READING_TABLE1 = (
     "PC is Pearson's r between the episode number and the evaluation reward averaged over the trials, as in the "
@@ -14,6 +21,12 @@ READING_TABLE1 = (
     "of the residuals) and Mann-Kendall with the Hamed-Rao correction; final performance is compared by IQM "
     "with stratified-bootstrap CIs and by the probability of improvement.")
 
+READING_BASELINES = (
+    "The baselines are reference policies evaluated on the protocol's evaluation seeds, not trained "
+    "configurations: a zero action (steering straight) and a scripted driver. They appear as rows of kind "
+    "`baseline` in the final-performance table (IQM and mean over evaluation episodes) and as reference lines "
+    "in the figures, never in Table 1, the improvement table or the trend tests.")
+
 
 def _section(title: str, analysis_dir: Path, name: str, stage: str, files: list[str]) -> list[str]:
     listed = ", ".join(f"[`tables/{f}`](tables/{f})" for f in files) if files else f"`{name}`"
@@ -22,11 +35,13 @@ def _section(title: str, analysis_dir: Path, name: str, stage: str, files: list[
 
 
 def _figures(figures: list[dict], paper_stage: str) -> list[str]:
-    lines = ["## Figures", "", "| Paper | Figure | Files | Stage | Shows | Not run |", "|---|---|---|---|---|---|"]
+    lines = ["## Figures", "", "| Paper | Figure | Files | Stage | Shows | Not run | Reference lines |",
+             "|---|---|---|---|---|---|---|"]
     for fig in figures:
         files = ", ".join(f"[`{f}`]({f})" for f in fig["files"])
         lines.append(f"| {fig['paper_ref']} | {fig['title']} | {files} | `{paper_stage}` | "
-                     f"{', '.join(fig['plotted']) or '—'} | {', '.join(fig['missing']) or '—'} |")
+                     f"{', '.join(fig['plotted']) or '—'} | {', '.join(fig['missing']) or '—'} | "
+                     f"{', '.join(fig['references']) or '—'} |")
     lines.append("")
     for fig in figures:
         png = next((f for f in fig["files"] if f.endswith(".png")), None)
@@ -47,7 +62,8 @@ def render(analysis_dir: Path, manifest: dict, figures: list[dict], videos: list
         f"`dvc repro {paper_stage}`; do not edit by hand.", "",
         f"Runs analysed: {manifest['runs']}. Final performance = mean evaluation return over the last "
         f"{settings['last_k']} episodes of each run (fewer when runs are shorter); rolling window "
-        f"{settings['rolling_window']} episodes; convergence bar {settings['convergence_bar']:g}; "
+        f"{settings['rolling_window']} episodes; convergence bar per suite: {bars_text(settings['convergence_bar'])}; "
+        f"incomplete runs (`analysis.incomplete: {settings['incomplete']}`): {INCOMPLETE_TEXT[settings['incomplete']]}; "
         f"{settings['bootstrap_reps']} bootstrap resamples (seed {settings['bootstrap_seed']}), "
         f"{settings['confidence']:.0%} intervals; figure band: {SPREAD_TEXT.get(settings['spread'], settings['spread'])}.", "",
         "## Key numbers", "", *headline, "",
@@ -60,6 +76,8 @@ def render(analysis_dir: Path, manifest: dict, figures: list[dict], videos: list
         lines += _section(title, analysis_dir, table["name"], analysis_stage, table["files"])
         if table["name"] == "table1":
             lines += [READING_TABLE1, ""]
+        if table["name"] == "baselines":
+            lines += [READING_BASELINES, ""]
     lines += ["## Videos", ""]
     lines += [f"- [`{v}`]({v}) (stage `{paper_stage}`)" for v in videos] or ["No evaluation videos were rendered."]
     where = manifest.get("location", "the analysis folder")

@@ -23,6 +23,8 @@ CONFIG_ORDER = ("reinforce-cnn", "a2c-cnn", "a2c-vit", "ppo-cnn", "ppo-vit", "a2
 SUITE_ORDER = ("vista", "racecar")
 COLLISION_CAUSES = ("crash", "collision")
 KEYS = ["suite", "config"]
+TRAINED = "trained"
+"""``kind`` of a final-performance row of trained runs (baselines are ``baseline``)."""
 
 
 def display(name: str, table: dict[str, str]) -> str:
@@ -30,12 +32,14 @@ def display(name: str, table: dict[str, str]) -> str:
     return table.get(name, name.upper())
 
 
+def rank(values: pd.Series, order: tuple[str, ...]) -> pd.Series:
+    """Sort keys of ``values``: their position in ``order``, then alphabetical for names not in it."""
+    pos = {name: i for i, name in enumerate(order)}
+    return values.map(lambda v: (pos.get(v, len(order)), v))
+
+
 def ordered(df: pd.DataFrame) -> pd.DataFrame:
     """Rows sorted by suite then configuration in the paper's order."""
-    def rank(values: pd.Series, order: tuple[str, ...]) -> pd.Series:
-        pos = {name: i for i, name in enumerate(order)}
-        return values.map(lambda v: (pos.get(v, len(order)), v))
-
     return df.sort_values(KEYS, key=lambda s: rank(s, SUITE_ORDER if s.name == "suite" else CONFIG_ORDER),
                           kind="stable").reset_index(drop=True)
 
@@ -58,8 +62,13 @@ def _groups(df: pd.DataFrame):
     return df.groupby(KEYS, sort=False)
 
 
-def table1(runs: pd.DataFrame, curve: pd.DataFrame) -> pd.DataFrame:
-    """The paper's Table 1: Pearson r between episode and trial-averaged eval reward, and its p-value."""
+def table1(runs: pd.DataFrame, curve: pd.DataFrame, basis: pd.DataFrame) -> pd.DataFrame:
+    """The paper's Table 1: Pearson r between episode and trial-averaged eval reward, and its p-value.
+
+    ``runs`` and ``curve`` are the analysed episodes (:func:`avlib.analysis.basis.analysed_runs`); each row
+    also says how many trials and episodes it rests on and, from ``basis``, how incomplete runs were treated.
+    """
+    texts = basis.set_index(KEYS)["basis"]
     rows = []
     for (suite, config), c in _groups(curve):
         r = runs[(runs.suite == suite) & (runs.config == config)]
@@ -67,7 +76,8 @@ def table1(runs: pd.DataFrame, curve: pd.DataFrame) -> pd.DataFrame:
         lrs = r["lr"].dropna().unique()
         rows.append({"suite": suite, "config": config, "algorithm": display(r.algo.iloc[0], ALGO_NAMES),
                      "network": display(r.model.iloc[0], MODEL_NAMES), "lr": lrs[0] if len(lrs) == 1 else np.nan,
-                     "pearson_r": pc, "p_value": p, "trials": r.seed.nunique(), "episodes": len(c)})
+                     "pearson_r": pc, "p_value": p, "trials": r.seed.nunique(), "episodes": len(c),
+                     "basis": texts[(suite, config)]})
     return pd.DataFrame(rows)
 
 
@@ -96,7 +106,7 @@ def iqm_table(final: pd.DataFrame, cfg: AnalysisConfig) -> pd.DataFrame:
     for (suite, config), f in _groups(final):
         ci = stats.stratified_bootstrap_ci(_per_task(f), reps=cfg.bootstrap_reps, confidence=cfg.confidence,
                                            seed=cfg.bootstrap_seed)
-        rows.append({"suite": suite, "config": config, "iqm": ci.value, "ci_low": ci.low, "ci_high": ci.high,
+        rows.append({"suite": suite, "config": config, "kind": TRAINED, "iqm": ci.value, "ci_low": ci.low, "ci_high": ci.high,
                      "mean": float(f["final"].mean()), "runs": len(f), "tasks": f["env_id"].nunique(), "k": int(f.k.iloc[0])})
     return pd.DataFrame(rows)
 
@@ -133,15 +143,16 @@ def trend_table(curve: pd.DataFrame) -> pd.DataFrame:
 
 
 def convergence_table(runs: pd.DataFrame, curve: pd.DataFrame, cfg: AnalysisConfig) -> pd.DataFrame:
-    """First episode from which the rolling mean stays >= the bar: of the trial mean, and per run."""
+    """First episode from which the rolling mean stays >= the suite's bar: of the trial mean, and per run."""
     rows = []
     for (suite, config), c in _groups(curve):
-        ep = trend.convergence_episode(c["mean"].to_numpy(), c["episode"].to_numpy(), cfg.convergence_bar, cfg.rolling_window)
+        bar = cfg.bar(suite)
+        ep = trend.convergence_episode(c["mean"].to_numpy(), c["episode"].to_numpy(), bar, cfg.rolling_window)
         r = runs[(runs.suite == suite) & (runs.config == config)]
-        per_run = [trend.convergence_episode(s["eval_return"].to_numpy(), s["episode"].to_numpy(), cfg.convergence_bar,
+        per_run = [trend.convergence_episode(s["eval_return"].to_numpy(), s["episode"].to_numpy(), bar,
                                              cfg.rolling_window) for _, s in r.groupby("seed")]
         rows.append({"suite": suite, "config": config, "episode": ep, "runs_converged": sum(e is not None for e in per_run),
-                     "runs": len(per_run), "final_rolling": float(c["rolling"].iloc[-1]), "bar": cfg.convergence_bar})
+                     "runs": len(per_run), "final_rolling": float(c["rolling"].iloc[-1]), "bar": bar})
     out = pd.DataFrame(rows)
     out["episode"] = out["episode"].astype("Int64")  # "never" stays missing instead of turning the column to float
     return out
@@ -155,6 +166,12 @@ def terminal_causes(terminal: pd.Series) -> pd.Series:
     return causes.replace("", TIME_LIMIT)
 
 
+def cause_shares(causes: pd.Series, all_causes: list[str]) -> dict[str, float]:
+    """``share_<cause>``: the fraction of ``causes`` that is each of ``all_causes`` (0 for an absent one)."""
+    share = causes.value_counts(normalize=True)
+    return {f"share_{c}": float(share.get(c, 0.0)) for c in all_causes}
+
+
 def driving_table(runs: pd.DataFrame, final: pd.DataFrame) -> pd.DataFrame:
     """Track completion, terminal-cause shares and collisions per km of the evaluation episodes."""
     all_causes = sorted(terminal_causes(runs["eval_terminal"]).unique())
@@ -163,10 +180,9 @@ def driving_table(runs: pd.DataFrame, final: pd.DataFrame) -> pd.DataFrame:
         k = int(final[(final.suite == suite) & (final.config == config)].k.iloc[0])
         tail = r.groupby("seed", group_keys=False).tail(k)
         causes = terminal_causes(r["eval_terminal"])
-        share = causes.value_counts(normalize=True)
         row = {"suite": suite, "config": config, "completion_mean": float(r.eval_completion.mean()),
                "completion_final": float(tail.eval_completion.mean()), "eval_episodes": len(causes)}
-        row |= {f"share_{c}": float(share.get(c, 0.0)) for c in all_causes}
+        row |= cause_shares(causes, all_causes)
         km = r["eval_distance_m"].sum() / 1000.0 if "eval_distance_m" in r and r["eval_distance_m"].notna().any() else np.nan
         crashes = int(causes.isin(COLLISION_CAUSES).sum())
         row |= {"km": km, "collisions": crashes, "collisions_per_km": crashes / km if km and km > 0 else np.nan}

@@ -50,6 +50,13 @@ def _text(value: object) -> str:
     return str(value)
 
 
+def fmt_count(value: object) -> str:
+    """A whole number; an em dash for a missing one."""
+    if value is None or value is pd.NA or (isinstance(value, float) and math.isnan(value)):
+        return "—"
+    return str(int(value))
+
+
 TABLE1_COLUMNS: list[Column] = [
     ("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)),
     ("algorithm", "Algorithm", _text),
@@ -59,8 +66,10 @@ TABLE1_COLUMNS: list[Column] = [
     ("p_value", "p-value", fmt_p),
     ("trials", "Trials", _text),
     ("episodes", "Episodes", _text),
+    ("basis", "Basis", _text),
 ]
-"""Table 1 of the paper (algorithm, network, learning rate, Pearson r, p-value) plus suite and size."""
+"""Table 1 of the paper (algorithm, network, learning rate, Pearson r, p-value) plus suite, size and basis
+(how incomplete runs were treated, :func:`avlib.analysis.basis.basis_text`)."""
 
 
 def cells(df: pd.DataFrame, columns: Sequence[Column]) -> tuple[list[str], list[list[str]]]:
@@ -87,10 +96,13 @@ def latex_escape(text: str) -> str:
     return "".join(_LATEX_ESCAPES.get(ch, ch) for ch in text)
 
 
-def latex(df: pd.DataFrame, columns: Sequence[Column], caption: str, label: str) -> str:
-    """A ``table`` environment with a booktabs ``tabular`` (needs ``\\usepackage{booktabs}``)."""
+def latex(df: pd.DataFrame, columns: Sequence[Column], caption: str, label: str, spec: str | None = None) -> str:
+    """A ``table`` environment with a booktabs ``tabular`` (needs ``\\usepackage{booktabs}``).
+
+    ``spec`` aligns the columns (default: three left, the rest right).
+    """
     header, body = cells(df, columns)
-    spec = "l" * 3 + "r" * (len(header) - 3)
+    spec = spec or "l" * 3 + "r" * (len(header) - 3)
     lines = [r"\begin{table}[t]", r"\centering", rf"\caption{{{latex_escape(caption)}}}", rf"\label{{{label}}}",
              rf"\begin{{tabular}}{{{spec}}}", r"\toprule", " & ".join(latex_escape(h) for h in header) + r" \\", r"\midrule"]
     lines += [" & ".join(latex_escape(c) for c in row) + r" \\" for row in body]
@@ -109,7 +121,8 @@ def table1_markdown(df: pd.DataFrame) -> str:
 
 def table1_latex(df: pd.DataFrame) -> str:
     """Table 1 as LaTeX."""
-    return latex(df, TABLE1_COLUMNS, TABLE1_CAPTION, "tab:pearson")
+    spec = "l" * 3 + "r" * (len(TABLE1_COLUMNS) - 4) + "l"  # the basis is text
+    return latex(df, TABLE1_COLUMNS, TABLE1_CAPTION, "tab:pearson", spec)
 
 
 def _cfg(v: object) -> str:
@@ -117,11 +130,12 @@ def _cfg(v: object) -> str:
 
 
 IQM_COLUMNS: list[Column] = [
-    ("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)), ("config", "Configuration", _cfg),
+    ("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)), ("config", "Configuration", _cfg), ("kind", "Kind", _text),
     ("iqm", "IQM", lambda v: fmt_num(v, 1)), ("ci_low", "CI low", lambda v: fmt_num(v, 1)),
     ("ci_high", "CI high", lambda v: fmt_num(v, 1)), ("mean", "Mean", lambda v: fmt_num(v, 1)),
-    ("runs", "Runs", _text), ("k", "Last K", _text),
+    ("runs", "Runs (baseline: episodes)", _text), ("k", "Last K", fmt_count),
 ]
+"""Final performance; baseline rows (kind ``baseline``) score evaluation episodes instead of runs."""
 IMPROVEMENT_COLUMNS: list[Column] = [
     ("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)), ("x", "X", _cfg), ("y", "Y", _cfg),
     ("p_improvement", "P(X > Y)", fmt_num), ("ci_low", "CI low", fmt_num), ("ci_high", "CI high", fmt_num),
@@ -140,10 +154,22 @@ CONVERGENCE_COLUMNS: list[Column] = [
 ]
 
 
+def share_columns(df: pd.DataFrame) -> list[Column]:
+    """One column per ``share_<cause>`` of ``df``, headed ``<cause> share``."""
+    return [(c, c.removeprefix("share_").replace("_", " ") + " share", fmt_num) for c in df.columns if c.startswith("share_")]
+
+
 def driving_columns(df: pd.DataFrame) -> list[Column]:
     """Columns of the driving table; one share column per terminal cause present."""
     cols: list[Column] = [("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)), ("config", "Configuration", _cfg),
                           ("completion_mean", "Completion", fmt_num), ("completion_final", "Completion (last K)", fmt_num)]
-    cols += [(c, c.removeprefix("share_").replace("_", " ") + " share", fmt_num) for c in df.columns if c.startswith("share_")]
-    cols += [("collisions_per_km", "Collisions/km", fmt_num)]
-    return cols
+    return cols + share_columns(df) + [("collisions_per_km", "Collisions/km", fmt_num)]
+
+
+def baselines_columns(df: pd.DataFrame) -> list[Column]:
+    """Columns of the baselines table; one share column per terminal cause present."""
+    cols: list[Column] = [("suite", "Suite", _cfg), ("baseline", "Baseline", _text), ("reward", "Reward", _text),
+                          ("episodes", "Episodes", _text), ("return_mean", "Mean return", lambda v: fmt_num(v, 1)),
+                          ("ci_low", "CI low", lambda v: fmt_num(v, 1)), ("ci_high", "CI high", lambda v: fmt_num(v, 1)),
+                          ("steps_mean", "Mean steps", lambda v: fmt_num(v, 0)), ("completion_mean", "Completion", fmt_num)]
+    return cols + share_columns(df)
