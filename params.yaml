@@ -49,6 +49,16 @@ envs:
     collision_buffer_m: 5.0           # eq. 5 "dilate 10-fold": ego box buffered 5 m ...
     collision_scale: 10.0             # ... overlap fraction scaled by 10
     max_rotation_deg: 130.0
+    rotation_limit: steering_wheel    # "steering angle beyond 130 degrees" = steering-wheel angle (heading: VISTA's |yaw| bound)
+    max_heading_deg: 18.0             # used by rotation_limit: heading (VISTA's pi/10)
+    action_box: controller            # +-0.3354 1/m as VISTA's controller (steering_limit: +-0.0559 1/m)
+    reward: paper                     # eq. 3-5 as the authors' scripts read them; well_posed: see README
+    well_posed:
+      collision_buffer_m: 1.0
+      collision_scale: 1.0
+      failure_penalty: 100.0
+    min_steps_ahead: 150              # starts leave 5 s of road: room for the convergence bar of 100
+    synthesis: vista                  # differs from the code default (exact): the paper's views came from VISTA 2.0.6 (README)
     max_episode_steps: 1000
   racecar:
     id: avlib/RacecarLane-v0
@@ -64,7 +74,7 @@ envs:
     distance_reward: null             # null: track length / max_episode_steps (the paper's 0.11376564 on its track)
     lane_weight: 1.0
     laps: 1
-    start: grid
+    start: grid_jitter                # the start line with seeded offsets, so evaluation seeds differ
     stuck_s: 2.0
     camera_fov_deg: 90.0
     camera_pitch_deg: 10.0
@@ -73,8 +83,9 @@ envs:
     render_size: [240, 320]
 
 models:
-  init_sigma: 0.1                     # initial Gaussian sigma, in units of the action half-range
+  init_sigma: 0.03                    # initial Gaussian sigma, in units of the action half-range (0.010 1/m)
   min_sigma: 0.001
+  clip_grad: [vit]                    # networks whose gradients are clipped (paper: the AC-ViT only)
   precision: fp32                     # bf16: the encoder under bfloat16 autocast (~1.6x faster on AMX CPUs and GPUs)
   cnn:
     head_hidden: 100
@@ -106,6 +117,7 @@ algos:
     vf_coef: 0.5
     ent_coef: 0.0
     max_grad_norm: 2.0
+    episode_end: update               # one gradient step per update: a short tail is an ordinary update
   ppo:
     n_steps: 128
     epochs: 10
@@ -117,6 +129,7 @@ algos:
     vf_coef: 0.5
     ent_coef: 0.0
     max_grad_norm: 2.0
+    episode_end: carry                # update every n_steps ("after every T steps"); update: also at episode ends
 
 # The protocol's configurations; learning rates from the paper's Table 1.
 experiments:
@@ -133,7 +146,20 @@ experiments:
 analysis:
   last_k: 20                          # final performance: mean eval return over the last 20 episodes of a run
   rolling_window: 20
-  convergence_bar: 100.0              # paper: converged = a cumulative reward of 100 or more, consistently
+  # Converged = the rolling mean stays at or above the suite's bar (paper: "consistently 100 or more", a VISTA
+  # return). Rule for other reward scales: the same fraction of a scripted driver's return as 100 is of VISTA's
+  # scripted lane follower (mean 143.6 over 20 obstacle-task episodes): 100 / 143.6 = 0.696. Racecar's
+  # pure-pursuit driver scores 56.65 on the default austria track (lap finished in 2487 of 3000 steps, same on
+  # every seed; at most 68.37 = track length), so 0.696 x 56.65 = 39.4. Re-derive it when the track changes.
+  # A suite without an entry is an error unless a `default:` entry is added.
+  convergence_bar:
+    vista: 100.0
+    racecar: 39.4
+    vista_well_posed: 177.2           # same rule: 0.696 x the lane follower's 254.6 under the well-posed reward
+  # Incomplete runs (fewer rows than run.json's episodes, or status diverged/running): `common` analyses all
+  # runs of the configuration on their common episodes (a diverged run still counts: no survivorship bias);
+  # `exclude` drops them. Table 1's basis column says which was done.
+  incomplete: common
   bootstrap_reps: 5000
   bootstrap_seed: 0
   confidence: 0.95

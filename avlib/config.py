@@ -196,6 +196,39 @@ def load(path: str | Path | None = None, profile: str | None = None) -> Params:
     return parse(data, str(path.name if path == paths.PARAMS else path))
 
 
+DELIBERATE = "code default"
+"""The comment words that mark a ``params.yaml`` value deliberately different from the schema default."""
+
+
+def undocumented_differences(text: str) -> list[str]:
+    """Key paths where a parameter file's value differs from the schema default without saying so.
+
+    ``params.yaml`` and the dataclass defaults are one source of defaults: a value may differ only deliberately,
+    with a comment on its line (or the line of its block) containing :data:`DELIBERATE`, e.g.
+    ``init_sigma: 0.05  # differs from the code default 0.03: ...``. Keys the file leaves out are not compared.
+    """
+    lines = text.splitlines()
+    root = yaml.compose(text)
+    found: list[str] = []
+
+    def walk(node: yaml.Node, default: object, path: tuple[str, ...]) -> None:
+        if isinstance(node, yaml.MappingNode) and isinstance(default, dict):
+            for key_node, value_node in node.value:
+                key = key_node.value
+                if key in default:
+                    walk(value_node, default[key], (*path, key))
+            return
+        value = yaml.safe_load(yaml.serialize(node))
+        if value != default:
+            line = lines[node.start_mark.line] if node.start_mark.line < len(lines) else ""
+            if DELIBERATE not in line.partition("#")[2]:
+                found.append(".".join(path))
+
+    if root is not None:
+        walk(root, to_data(Params()), ())
+    return found
+
+
 def dump(params: Params) -> str:
     """The YAML text of ``params`` (round-trips through :func:`parse`)."""
     return yaml.safe_dump(to_data(params), sort_keys=False)

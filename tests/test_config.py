@@ -119,3 +119,18 @@ def test_unreadable_and_non_yaml_files(tmp_path: Path) -> None:
     broken.write_text("profile: [paper\n")
     with pytest.raises(ParamsError, match="broken.yaml: is not valid YAML"):
         config.load(broken)
+
+
+def test_params_yaml_equals_the_schema_defaults_unless_a_comment_says_why() -> None:
+    assert config.undocumented_differences(paths.PARAMS.read_text()) == []
+
+
+def test_an_uncommented_difference_from_the_schema_default_is_found() -> None:
+    text = paths.PARAMS.read_text()
+    drifted = text.replace("  init_sigma: 0.03 ", "  init_sigma: 0.1  ", 1)
+    assert drifted != text
+    assert config.undocumented_differences(drifted) == ["models.init_sigma"]
+    documented = drifted.replace("# initial Gaussian sigma", "# differs from the code default: initial sigma", 1)
+    assert config.undocumented_differences(documented) == []
+    nested = text.replace("      failure_penalty: 100.0", "      failure_penalty: 5.0", 1)
+    assert config.undocumented_differences(nested) == ["envs.vista.well_posed.failure_penalty"]
