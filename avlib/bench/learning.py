@@ -19,17 +19,19 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import shlex
 import subprocess
 import tempfile
 import time
+from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 from avlib.bench.common import bench_spec, child_command, optional_flags
 
-COLUMNS = ("impl", "precision", "seed", "episode", "train_return", "train_steps", "eval_return", "eval_steps", "env_steps",
-           "wall_s")
+COLUMNS = ("impl", "precision", "seed", "episode", "train_return", "train_steps", "eval_return", "eval_steps",
+           "eval_terminal", "env_steps", "wall_s")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -50,6 +52,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--name", default=None, help="results file stem (default: <algo>-<model>)")
     parser.add_argument("--last", type=int, default=20, help="episodes at the end whose evaluation returns are compared")
     parser.add_argument("--jobs", type=int, default=2, help="runs at a time (one torch thread each)")
+    parser.add_argument("--baselines", nargs="*", default=None, metavar="NAME",
+                        help="also drive these baselines (zero, scripted, avoider; none given: zero and scripted) on "
+                             "the evaluation seeds of each seed's last --last episodes, as rows beside the learners")
     parser.add_argument("--trace", action="append", default=None, metavar="DIR", help="VISTA trace folder (repeatable)")
     parser.add_argument("--env-kwargs", default=None, metavar="JSON", help="extra gymnasium.make arguments (JSON)")
     parser.add_argument("--params", default=None, metavar="FILE", help="params file (default: params.yaml)")
@@ -71,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory() as tmp, ThreadPoolExecutor(max(1, args.jobs)) as pool:
         results = list(pool.map(lambda job: _child(args, *job, Path(tmp)), jobs))
     rows = [row for rs in results for row in rs]
+    if args.baselines is not None:
+        rows += baseline_rows(args, rows)
     summary = summarize(rows, args.last)
     _write(out, args.name or f"{args.algo}-{args.model}", rows, summary, args)
     for line in _summary_lines(summary, args):
@@ -105,7 +112,34 @@ def _run_avlib(args: argparse.Namespace, seed: int) -> list[dict[str, Any]]:
     return [{"impl": "avlib", "precision": spec.models.precision, "seed": seed, "episode": int(r["episode"]),
              "train_return": float(r["train_return"]), "train_steps": int(r["train_steps"]),
              "eval_return": float(r["eval_return"]), "eval_steps": int(float(r["eval_steps"])),
-             "env_steps": int(r["env_steps"]), "wall_s": float(r["wall_s"])} for r in rows]
+             "eval_terminal": r["eval_terminal"] or "time_limit", "env_steps": int(r["env_steps"]),
+             "wall_s": float(r["wall_s"])} for r in rows]
+
+
+def baseline_rows(args: argparse.Namespace, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Each baseline on the evaluation seeds of the learners' last ``--last`` episodes, as rows of :data:`COLUMNS`."""
+    from avlib import baselines, seeding
+    from avlib.train.envs import env_factory
+
+    names = args.baselines or list(baselines.BASELINES)
+    spec = _spec(args, args.seeds[0])
+    env = env_factory(spec.env_id, spec.env_kwargs, spec.max_episode_steps)()
+    out = []
+    try:
+        for name in names:
+            policy = baselines.policy_for(name, spec.env_id)
+            for seed in args.seeds:
+                episodes = sorted({int(r["episode"]) for r in rows if int(r["seed"]) == seed})[-args.last:]
+                for episode in episodes:
+                    env_seed = seeding.eval_seed(seed, episode - 1, spec.protocol.eval_seed_offset)
+                    result = baselines.drive_baseline(env, policy, env_seed)
+                    out.append({"impl": f"baseline:{name}", "precision": "-", "seed": seed, "episode": episode,
+                                "train_return": None, "train_steps": 0, "eval_return": result["return"],
+                                "eval_steps": result["steps"], "eval_terminal": result["terminal"], "env_steps": 0,
+                                "wall_s": 0.0})
+    finally:
+        env.close()
+    return out
 
 
 def _run_sb3(args: argparse.Namespace, seed: int) -> list[dict[str, Any]]:
@@ -124,7 +158,7 @@ def _run_sb3(args: argparse.Namespace, seed: int) -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     start = time.perf_counter()
 
-    def evaluate(episode: int) -> tuple[float, int]:
+    def evaluate(episode: int) -> tuple[float, int, str]:
         env = factory()
         one = np.ones(env.action_space.shape, np.float32)
         env = gymnasium.wrappers.RescaleAction(env, -one, one)  # the scale SB3's policy acts in
@@ -133,9 +167,9 @@ def _run_sb3(args: argparse.Namespace, seed: int) -> list[dict[str, Any]]:
             total, steps, done = 0.0, 0, False
             while not done:
                 action, _ = model.predict(obs, deterministic=True)
-                obs, reward, terminated, truncated, _ = env.step(action)
+                obs, reward, terminated, truncated, info = env.step(action)
                 total, steps, done = total + float(reward), steps + 1, terminated or truncated
-            return total, steps
+            return total, steps, info.get("terminal") or "time_limit"
         finally:
             env.close()
 
@@ -146,10 +180,10 @@ def _run_sb3(args: argparse.Namespace, seed: int) -> list[dict[str, Any]]:
             if not self.locals["dones"][0]:
                 return True
             info = self.locals["infos"][0]["episode"]  # from SB3's Monitor wrapper
-            eval_return, eval_steps = evaluate(len(rows))
+            eval_return, eval_steps, terminal = evaluate(len(rows))
             rows.append({"impl": "sb3", "precision": "fp32", "seed": seed, "episode": len(rows) + 1,
                          "train_return": float(info["r"]), "train_steps": int(info["l"]), "eval_return": eval_return,
-                         "eval_steps": eval_steps, "env_steps": int(self.num_timesteps),
+                         "eval_steps": eval_steps, "eval_terminal": terminal, "env_steps": int(self.num_timesteps),
                          "wall_s": time.perf_counter() - start})
             return args.sb3_steps is not None or len(rows) < spec.episodes
 
@@ -171,28 +205,36 @@ def summarize(rows: list[dict[str, Any]], last: int) -> dict[str, dict[str, Any]
         by_impl.setdefault(r["impl"], {}).setdefault(int(r["seed"]), []).append(r)
     out: dict[str, dict[str, Any]] = {}
     for impl, seeds in by_impl.items():
-        finals = {s: float(np.mean([r["eval_return"] for r in sorted(rs, key=lambda r: r["episode"])[-last:]]))
-                  for s, rs in sorted(seeds.items())}
+        tails = {s: sorted(rs, key=lambda r: r["episode"])[-last:] for s, rs in sorted(seeds.items())}
+        finals = {s: float(np.mean([r["eval_return"] for r in tail])) for s, tail in tails.items()}
+        causes = Counter(r.get("eval_terminal") or "time_limit" for tail in tails.values() for r in tail)
+        total = sum(causes.values())
         values = list(finals.values())
         out[impl] = {"precision": next(iter(seeds.values()))[0]["precision"], "seeds": finals,
+                     "terminal_shares": {c: n / total for c, n in sorted(causes.items())},
                      "mean": float(np.mean(values)), "min": min(values), "max": max(values),
                      "wall_s": {s: float(rs[-1]["wall_s"]) for s, rs in sorted(seeds.items())},
                      "env_steps": {s: int(rs[-1]["env_steps"]) for s, rs in sorted(seeds.items())}}
+    learners = {impl: s for impl, s in out.items() if not impl.startswith("baseline:")}
     for impl, s in out.items():
-        s["no_worse"] = all(s["mean"] >= o["min"] for other, o in out.items() if other != impl)
+        s["no_worse"] = all(s["mean"] >= o["min"] for other, o in learners.items() if other != impl)
     return out
 
 
 def _summary_lines(summary: dict[str, dict[str, Any]], args: argparse.Namespace) -> list[str]:
+    causes = sorted({c for s in summary.values() for c in s["terminal_shares"]})
     lines = [f"| impl | precision | mean eval return, last {args.last} episodes, per seed | seed mean | spread | "
-             "no worse than the other | wall s per run, evaluation included | env steps per run |",
-             "|---|---|---|---|---|---|---|---|"]
+             "no worse than the other learners | wall s per run, evaluation included | env steps per run | "
+             + " | ".join(f"{c.replace('_', ' ')} share" for c in causes) + " |",
+             "|---|---|---|---|---|---|---|---|" + "---|" * len(causes)]
     for impl, s in summary.items():
         per_seed = ", ".join(f"{seed}: {v:.1f}" for seed, v in s["seeds"].items())
         walls = ", ".join(f"{v:.0f}" for v in s["wall_s"].values())
         steps = ", ".join(str(v) for v in s["env_steps"].values())
+        shares = " | ".join(f"{s['terminal_shares'].get(c, 0.0):.2f}" for c in causes)
+        verdict = "-" if impl.startswith("baseline:") else ("yes" if s["no_worse"] else "no")
         lines.append(f"| {impl} | {s['precision']} | {per_seed} | {s['mean']:.1f} | {s['min']:.1f}..{s['max']:.1f} | "
-                     f"{'yes' if s['no_worse'] else 'no'} | {walls} | {steps} |")
+                     f"{verdict} | {walls} | {steps} | {shares} |")
     return lines
 
 
@@ -209,7 +251,10 @@ def _write(out: Path, name: str, rows: list[dict[str, Any]], summary: dict[str, 
     command = (f"avlib bench learning --env {args.env} --algo {args.algo} --model {args.model} --episodes {args.episodes} "
                f"--seeds {' '.join(map(str, args.seeds))} --impl {' '.join(args.impl)}"
                f"{' --precision ' + args.precision if args.precision else ''}"
-               f"{' --sb3-steps ' + str(args.sb3_steps) if args.sb3_steps else ''} {traces}").strip()
+               f"{' --sb3-steps ' + str(args.sb3_steps) if args.sb3_steps else ''}"
+               f"{' --env-kwargs ' + shlex.quote(args.env_kwargs) if args.env_kwargs else ''}"
+               f"{' --baselines ' + ' '.join(args.baselines) if args.baselines is not None else ''}"
+               f"{' --last ' + str(args.last) if args.last != 20 else ''} {traces}").strip()
     text = [f"# Learning check: {args.algo}-{args.model} on {args.env}", "", f"`{command}`", "",
             "Each run evaluates the mean action for one episode on a fresh environment after every training episode; "
             f"the table compares the mean evaluation return of the last {args.last} episodes. Budget: "

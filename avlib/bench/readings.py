@@ -1,0 +1,153 @@
+"""``avlib bench readings``: what each reading of the paper does before any learning happens.
+
+For every setting (a reading of the paper where it is silent or ambiguous, as ``params.yaml: envs.vista``
+overrides) it drives, on the same evaluation seeds: an untrained policy (the network at its initialization, at
+``models.init_sigma`` and at the alternative sigma, sampling its Gaussian as training does), the zero action, the
+scripted lane follower and the scripted avoider (:mod:`avlib.baselines`). It reports the median episode length,
+the mean return, the mean discounted return (gamma of PPO) and the terminal-cause shares: whether an untrained
+agent can learn at all, and whether the reward ranks driving past the obstacle above crashing into it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+SETTINGS: dict[str, dict[str, Any]] = {
+    "params.yaml (paper reward, steering-wheel limit, controller box)": {},
+    "action box = steering limit": {"action_box": "steering_limit"},
+    "heading limit (VISTA's lane task)": {"rotation_limit": "heading"},
+    "well-posed reward": {"reward": "well_posed"},
+    "exact synthesis": {"synthesis": "exact"},
+}
+"""The readings compared: name -> overrides of ``params.yaml: envs.vista``."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``avlib bench readings``."""
+    parser.add_argument("--trace", action="append", required=True, metavar="DIR", help="VISTA trace folder")
+    parser.add_argument("--episodes", type=int, default=20, help="episodes per policy and setting (default 20)")
+    parser.add_argument("--sigmas", type=float, nargs="+", default=[0.03, 0.1],
+                        help="initial sigmas of the untrained policy, in units of the action half-range")
+    parser.add_argument("--out", type=Path, default=Path("bench/readings"), help="folder for readings.csv/.md/.json")
+
+
+class UntrainedPolicy:
+    """An untrained CNN policy sampling its Gaussian, as the training collector does at episode 1."""
+
+    def __init__(self, init_sigma: float, env: Any, seed: int) -> None:
+        import torch
+
+        from avlib.models import create_policy
+        from avlib.models.config import ModelsConfig
+        from avlib.train.envs import ActionScaler
+
+        torch.manual_seed(seed)
+        self.policy = create_policy("cnn", env.observation_space, env.action_space,
+                                    ModelsConfig(init_sigma=init_sigma)).eval()
+        self.scaler = ActionScaler(env.action_space)
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def reset(self, env: Any) -> None:
+        """Nothing to forget between episodes."""
+
+    def __call__(self, env: Any, obs: Any) -> Any:
+        import numpy as np
+        import torch
+
+        with torch.no_grad():
+            mu, sigma, _ = self.policy(torch.from_numpy(np.ascontiguousarray(obs)[None]))
+            action = mu + sigma * torch.randn(mu.shape, generator=self.generator)
+        return self.scaler(action.numpy()[0])
+
+
+class Scripted:
+    """A baseline of :mod:`avlib.baselines` behind the ``(env, obs) -> action`` call of this benchmark."""
+
+    def __init__(self, policy: Any) -> None:
+        self.policy = policy
+
+    def reset(self, env: Any) -> None:
+        self.policy.reset(env)
+
+    def __call__(self, env: Any, obs: Any) -> Any:
+        return self.policy(env)
+
+
+def _episode(env: Any, policy: Any, seed: int, gamma: float) -> dict[str, Any]:
+    obs, _ = env.reset(seed=seed)
+    policy.reset(env)
+    total = disc = 0.0
+    steps, scale = 0, 1.0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy(env, obs))
+        total += float(reward)
+        disc += scale * float(reward)
+        scale *= gamma
+        steps += 1
+        if terminated or truncated:
+            return {"return": total, "discounted": disc, "steps": steps,
+                    "terminal": info.get("terminal") or ("time_limit" if truncated else "done")}
+
+
+def measure(traces: list[str], episodes: int, sigmas: list[float]) -> list[dict[str, Any]]:
+    """One row per (setting, policy): median steps, mean return and discounted return, terminal shares.
+
+    Each setting is ``params.yaml``'s VISTA task (``envs.vista``) with the setting's overrides; the time limit is
+    the task's own (no profile cap)."""
+    import numpy as np
+
+    from avlib import baselines, config
+    from avlib.train.envs import env_kwargs, make_env
+
+    params = config.load()
+    gamma = params.algos.ppo.gamma
+    env_id = "avlib/VistaLaneObstacle-v0"
+    seeds = [10_000 + i for i in range(episodes)]
+    rows = []
+    for setting, overrides in SETTINGS.items():
+        env = make_env(env_id, {**env_kwargs(env_id, "cnn", params, traces), **overrides}, None)
+        try:
+            policies = [(f"untrained (sigma {sigma:g})", UntrainedPolicy(sigma, env, 0)) for sigma in sigmas]
+            policies += [(name, Scripted(baselines.policy_for(name, env_id))) for name in ("zero", "scripted", "avoider")]
+            for name, policy in policies:
+                results = [_episode(env, policy, s, gamma) for s in seeds]
+                causes = Counter(r["terminal"] for r in results)
+                rows.append({"setting": setting, "policy": name, "episodes": episodes,
+                             "median_steps": float(np.median([r["steps"] for r in results])),
+                             "mean_return": float(np.mean([r["return"] for r in results])),
+                             "mean_discounted_return": float(np.mean([r["discounted"] for r in results])),
+                             **{f"share_{c}": causes[c] / episodes for c in sorted(causes)}})
+        finally:
+            env.close()
+    return rows
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    """The rows as a Markdown table."""
+    causes = sorted({k for r in rows for k in r if k.startswith("share_")})
+    head = ["setting", "policy", "median steps", "mean return", "mean discounted return"] + [
+        c.removeprefix("share_").replace("_", " ") for c in causes]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    for r in rows:
+        cells = [r["setting"], r["policy"], f"{r['median_steps']:.0f}", f"{r['mean_return']:.1f}",
+                 f"{r['mean_discounted_return']:.1f}"] + [f"{r.get(c, 0.0):.2f}" for c in causes]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def run(args: argparse.Namespace) -> int:
+    """Measure every setting and write ``readings.{json,md}`` into ``--out``."""
+    import torch
+
+    from avlib.io import write_text
+
+    torch.set_num_threads(1)
+    rows = measure(args.trace, args.episodes, args.sigmas)
+    write_text(args.out / "readings.json", json.dumps(rows, indent=2) + "\n")
+    write_text(args.out / "readings.md", markdown(rows))
+    print(markdown(rows))
+    return 0
