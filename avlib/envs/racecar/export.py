@@ -1,9 +1,13 @@
-"""Write a generated track as a Racecar-Gym scene folder (``<name>.yml``, ``<name>.sdf``, meshes, ``maps/maps.npz``).
+"""Write a generated track as a Racecar-Gym scene folder, in Racecar-Gym's own layout.
 
-The folder follows the layout Racecar-Gym loads (see ``reference/racecar_gym.md`` §1), so a generated track can be
-driven there, and it exercises :mod:`avlib.envs.racecar.scene_folder` in the tests. The maps are made here from the
-centre line: ``drivable_area`` is the corridor between the walls, ``norm_distance_from_start`` the arc length of the
-nearest centre-line point over the track length, ``norm_distance_to_obstacle`` the distance transform over its max.
+``<name>.yml`` (``name``, ``sdf``, a ``map:`` block with ``resolution``, ``origin``, ``maps``, ``starting_grid``,
+``checkpoints``, then ``physics`` and ``simulation``), ``<name>.sdf`` (models ``walls`` and ``floor``),
+``meshes/Walls.obj``, ``meshes/Floor.obj``, ``maps/maps.npz`` and ``maps/starts.npz`` (see
+``reference/racecar_gym.md`` §1), so a generated track can be driven there, and it exercises
+:mod:`avlib.envs.racecar.scene_folder` in the tests. The maps are made here from the centre line: ``drivable_area``
+is the corridor between the walls, ``norm_distance_from_start`` the arc length of the nearest centre-line point over
+the track length, ``norm_distance_to_obstacle`` the distance transform over its max. The starting grid is a file of
+cars on the centre line, car 0 at its start and the others 0.7 m apart behind it.
 """
 
 from __future__ import annotations
@@ -16,6 +20,9 @@ import numpy as np
 from avlib.envs.racecar.scene import simplify, wall_mesh
 from avlib.envs.racecar.track import Centerline
 from avlib.io import atomic_open, write_text
+
+MAPS = "maps/maps.npz"
+STARTS = "maps/starts.npz"
 
 _SDF = """<?xml version="1.0"?>
 <sdf version="1.6">
@@ -86,10 +93,39 @@ def write_scene_folder(folder: str | Path, line: Centerline, wall_distance: floa
     write_text(folder / "meshes" / "Floor.obj", obj_text(floor_v, np.array([0, 1, 2, 0, 2, 3])))
     models = "".join(_MODEL.format(model=m, uri=f"meshes/{f}") for m, f in (("walls", "Walls.obj"), ("floor", "Floor.obj")))
     write_text(folder / f"{name}.sdf", _SDF.format(name=name, models=models))
-    write_text(folder / f"{name}.yml", f"resolution: {resolution}\norigin: [{origin[0]:.6f}, {origin[1]:.6f}, 0.0]\n"
-                                       "checkpoints: 5\ngravity: -9.81\ntime_step: 0.01\n")
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **maps)
-    with atomic_open(folder / "maps" / "maps.npz", "wb") as fh:
-        fh.write(buf.getvalue())
+    write_text(folder / f"{name}.yml", scene_yml(name, resolution, origin))
+    _write_npz(folder / MAPS, maps)
+    _write_npz(folder / STARTS, {"data": starting_grid(line)})
     return folder
+
+
+def scene_yml(name: str, resolution: float, origin: tuple[float, float]) -> str:
+    """The ``<name>.yml`` of a scene folder, as Racecar-Gym lays it out."""
+    import yaml
+
+    spec = {
+        "name": name,
+        "sdf": f"{name}.sdf",
+        "map": {"resolution": resolution, "origin": [round(origin[0], 6), round(origin[1], 6), 0.0], "maps": MAPS,
+                "starting_grid": STARTS, "checkpoints": 5},
+        "physics": {"gravity": -9.81},
+        "simulation": {"time_step": 0.01, "rendering": False},
+    }
+    return yaml.safe_dump(spec, sort_keys=False, default_flow_style=None)
+
+
+def starting_grid(line: Centerline, cars: int = 4, gap_m: float = 0.7) -> np.ndarray:
+    """``starts.npz``'s ``data``: one pose (x, y, z, roll, pitch, yaw) per car, in single file behind the start."""
+    poses = []
+    for k in range(cars):
+        xy, yaw = line.pose_at(-gap_m * k)
+        poses.append([xy[0], xy[1], 0.05, 0.0, 0.0, yaw])
+    return np.array(poses)
+
+
+def _write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Write ``arrays`` as a compressed ``.npz`` at ``path``, atomically."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    with atomic_open(path, "wb") as fh:
+        fh.write(buf.getvalue())

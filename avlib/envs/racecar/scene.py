@@ -29,6 +29,10 @@ class Scene:
         line: the centre line progress, laps and the lane reward are measured on.
         name: the track's name (shape or scene-folder name).
         ground: the floor's texture (what the cameras warp onto the floor plane).
+        grid_start: the env's ``grid`` start as (arc length, lateral offset, heading offset) on ``line``: a scene
+            folder's ``starting_grid`` car 0, else the start of the line.
+        checkpoints: Racecar-Gym's number of progress sections. Laps and wrong way are measured on the signed
+            centre-line progress, which passes these sections in order by construction, so they need no count here.
     """
 
     floor: int
@@ -36,6 +40,8 @@ class Scene:
     line: Centerline
     name: str
     ground: GroundTexture
+    grid_start: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    checkpoints: int = 5
 
 
 def wall_mesh(polylines: list[np.ndarray], height: float, inward: list[bool]) -> tuple[np.ndarray, np.ndarray]:
