@@ -48,7 +48,9 @@ def main(argv: list[str] | None = None) -> int:
         # Bad input of the user's: one line naming what is wrong, not a traceback.
         print(f"avlib {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        if exc.args:  # a command that stopped cleanly says what it kept and how to go on
+            print(f"avlib {args.command}: {exc}", file=sys.stderr)
         return 130
 
 

@@ -22,3 +22,21 @@ RUNS = DATA / "runs"
 ANALYSIS = DATA / "analysis"
 PAPER = ROOT / "paper"
 BENCH = ROOT / "bench"
+
+
+def portable(path: str | Path) -> str:
+    """``path`` as a run stores it: relative to :data:`ROOT` when it lies under it, else absolute.
+
+    A relative ``path`` is taken from the working directory, as the user typed it. Checkpoints keep paths in
+    this form, so a run folder copied to another checkout or machine still finds its inputs there.
+    """
+    absolute = Path(os.path.abspath(path))
+    try:
+        return str(absolute.relative_to(ROOT))
+    except ValueError:
+        return str(absolute)
+
+
+def resolve(path: str | Path) -> Path:
+    """The location of a path stored by :func:`portable`: relative paths are under :data:`ROOT`."""
+    return ROOT / path

@@ -25,8 +25,19 @@ class Rollout:
     completion: float
 
 
-def load_policy(run_dir: str | Path, render_mode: str | None = None) -> tuple[Any, Any, dict[str, Any]]:
+def load_policy(run_dir: str | Path, render_mode: str | None = None,
+                env_id: str | None = None) -> tuple[Any, Any, dict[str, Any]]:
     """Rebuild the environment and the trained policy of a run.
+
+    A checkpoint is data from wherever the run folder came from, so its spec may name only avlib's registered
+    environments (never Gymnasium's ``module:id`` form, which imports ``module``), its policy may not exceed
+    :data:`avlib.train.build.MAX_CHECKPOINT_PARAMS` parameters, and every key is checked before use.
+
+    Args:
+        run_dir: a run folder with ``checkpoint.pt``.
+        render_mode: passed to ``gymnasium.make``.
+        env_id: make this environment instead of the checkpoint's: the caller's own choice, so it may be any id,
+            ``module:id`` included (e.g. a test environment).
 
     Returns:
         ``(env, policy, spec)``: a fresh environment (with the run's time limit), the policy in eval mode on CPU,
@@ -34,30 +45,55 @@ def load_policy(run_dir: str | Path, render_mode: str | None = None) -> tuple[An
 
     Raises:
         FileNotFoundError: the folder holds no ``checkpoint.pt``.
+        ValueError: the checkpoint is damaged, names another environment, a missing trace or too large a policy
+            (one line naming the file).
     """
     import torch
 
-    import avlib  # noqa: F401 - registers the environments
-    from avlib.models import create_policy
-    from avlib.models.config import ModelsConfig
-    from avlib.schema import from_data
     from avlib.train import checkpoint
-    from avlib.train.envs import make_env
+    from avlib.train.spec import RunSpec
 
     path = Path(run_dir) / "checkpoint.pt"
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no checkpoint; train the run first (avlib train ... --out {run_dir})")
     state = checkpoint.load(path, torch.device("cpu"))
-    spec = state["spec"]
-    env = make_env(spec["env_id"], spec["env_kwargs"], spec["max_episode_steps"], render_mode=render_mode)
-    models = from_data(ModelsConfig, {spec["model"]: spec["model_config"], **spec["policy_head"]}, "models")
-    policy = create_policy(spec["model"], env.observation_space, env.action_space, models)
-    policy.load_state_dict(state["policy"])
+    spec = RunSpec.from_data(state["spec"])
+    try:
+        env, policy = _rebuild(spec, state["policy"], env_id, render_mode)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    return env, policy, state["spec"]
+
+
+def _rebuild(spec: Any, weights: dict[str, Any], env_id: str | None, render_mode: str | None) -> tuple[Any, Any]:
+    """The environment and the policy with ``weights`` of a checked spec (errors name what in it is wrong)."""
+    import torch
+
+    from avlib.envs import _ENTRY_POINTS
+    from avlib.train import checkpoint
+    from avlib.train.build import MAX_CHECKPOINT_PARAMS, build_policy
+    from avlib.train.envs import make_env, missing_traces
+
+    if env_id is None and spec.env_id not in _ENTRY_POINTS:
+        raise ValueError(f"spec.env_id {spec.env_id!r} is not an avlib environment (one of {', '.join(_ENTRY_POINTS)}); "
+                         f"pass env_id= to load_policy to make it anyway")
+    missing = missing_traces(spec.env_kwargs)
+    if missing:
+        raise ValueError(f"the trace {missing[0]} of spec.env_kwargs.trace_paths is missing; put the trace there "
+                         f"(paths under the project are relative to its root, see AVLIB_ROOT)")
+    env = make_env(env_id or spec.env_id, spec.env_kwargs, spec.max_episode_steps, render_mode=render_mode)
+    try:
+        policy = build_policy(spec, env.observation_space, env.action_space, torch.device("cpu"), MAX_CHECKPOINT_PARAMS)
+        checkpoint.load_into(policy, weights)
+    except BaseException:
+        env.close()
+        raise
     policy.eval()
-    return env, policy, spec
+    return env, policy
 
 
-def rollout(run_dir: str | Path, seed: int, max_frames: int = 600, frame_every: int = 2) -> Rollout:
+def rollout(run_dir: str | Path, seed: int, max_frames: int = 600, frame_every: int = 2,
+            env_id: str | None = None) -> Rollout:
     """Drive one episode with the run's final policy (mean action), keeping every ``frame_every``-th rendered frame.
 
     Args:
@@ -65,12 +101,13 @@ def rollout(run_dir: str | Path, seed: int, max_frames: int = 600, frame_every: 
         seed: the episode's reset seed (use an evaluation seed, disjoint from training seeds).
         max_frames: stop keeping frames after this many (the episode still runs to its end).
         frame_every: keep one frame in this many (a 30 fps episode at 2 gives a 15 fps video).
+        env_id: the caller's environment instead of the checkpoint's (see :func:`load_policy`).
     """
     import torch
 
     from avlib.train.evaluate import drive_episode
 
-    env, policy, _ = load_policy(run_dir, render_mode="rgb_array")
+    env, policy, _ = load_policy(run_dir, render_mode="rgb_array", env_id=env_id)
     frames: list[np.ndarray] = []
     kept = [-1]  # the step of the last kept frame
 

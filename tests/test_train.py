@@ -153,7 +153,7 @@ def test_rollout_from_a_run_folder_replays_the_final_evaluation(tmp_path: Path) 
     last = read_rows(train(spec, out, device="cpu", progress=False))[-1]
     protocol = spec.protocol
     seed = seeding.eval_seed(3, spec.episodes - 1, protocol.eval_seed_offset, 0, protocol.eval_episodes)
-    episode = rollout(out, seed=seed, frame_every=3)
+    episode = rollout(out, seed=seed, frame_every=3, env_id=ENV_ID)  # a test env: the caller names it
     # The rebuilt policy and env drive exactly the last evaluation episode the trainer recorded.
     assert episode.steps == int(float(last["eval_steps"]))
     assert episode.total_reward == pytest.approx(float(last["eval_return"]), rel=1e-6)

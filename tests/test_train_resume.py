@@ -22,35 +22,41 @@ EPISODES = 12
 ONLY_TRAIN = "import avlib.cli as c; c.COMMANDS = {'train': c.COMMANDS['train']}; raise SystemExit(c.main())"
 
 
-def _params_file(tmp_path: Path) -> Path:
+def params_file(tmp_path: Path, checkpoint_every: int = 2, a2c_vector: str = "sync") -> Path:
+    """A params file of small networks and short rollouts in ``tmp_path``."""
     params = config.Params()
     params.models.cnn.head_hidden = 32
     params.algos.ppo.n_steps, params.algos.ppo.epochs, params.algos.ppo.minibatch_size = 8, 2, 4
-    params.protocol.checkpoint_every = 2
+    params.algos.a2c.vector, params.algos.a2c.n_steps = a2c_vector, 5
+    params.protocol.checkpoint_every = checkpoint_every
     path = tmp_path / "params.yaml"
     path.write_text(config.dump(params))
     return path
 
 
-def _command(out: Path, params: Path, resume: bool = False) -> list[str]:
-    cmd = [sys.executable, "-c", ONLY_TRAIN, "train", "--env", "image_env:avlib-test/Image-v0", "--algo", "ppo",
-           "--model", "cnn", "--seed", "3", "--episodes", str(EPISODES), "--out", str(out), "--params", str(params),
+def command(out: Path, params: Path, resume: bool = False, algo: str = "ppo", episodes: int = EPISODES) -> list[str]:
+    """``avlib train`` of a tiny-image-env run into ``out``, as a subprocess command line."""
+    cmd = [sys.executable, "-c", ONLY_TRAIN, "train", "--env", "image_env:avlib-test/Image-v0", "--algo", algo,
+           "--model", "cnn", "--seed", "3", "--episodes", str(episodes), "--out", str(out), "--params", str(params),
            "--device", "cpu", "--threads", "1", "--no-progress",
            "--env-kwargs", '{"height": 64, "width": 64, "max_steps": 16}']
     return cmd + (["--resume"] if resume else [])
 
 
-def _env() -> dict[str, str]:
+def env() -> dict[str, str]:
+    """The subprocess environment: ``tests/`` importable (the image env), hashing fixed."""
     return {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")]),
             "PYTHONHASHSEED": "0"}
 
 
-def _rows(path: Path) -> list[dict[str, str]]:
+def rows(path: Path) -> list[dict[str, str]]:
+    """``episodes.csv``'s rows without the wall-clock columns."""
     with open(path, newline="") as fh:
         return [{k: v for k, v in r.items() if k not in TIME_COLUMNS} for r in csv.DictReader(fh)]
 
 
-def _lines(path: Path) -> int:
+def lines(path: Path) -> int:
+    """Lines in ``path`` (0 while it does not exist)."""
     try:
         return len(path.read_text().splitlines())
     except FileNotFoundError:
@@ -58,33 +64,33 @@ def _lines(path: Path) -> int:
 
 
 def test_sigkill_then_resume_matches_uninterrupted_run(tmp_path: Path) -> None:
-    params = _params_file(tmp_path)
+    params = params_file(tmp_path)
     full, killed = tmp_path / "full", tmp_path / "killed"
-    subprocess.run(_command(full, params), env=_env(), check=True, capture_output=True, timeout=300)
+    subprocess.run(command(full, params), env=env(), check=True, capture_output=True, timeout=300)
 
-    proc = subprocess.Popen(_command(killed, params), env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(command(killed, params), env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 240
     # Kill once two checkpoints (4 episodes) are on disk, mid-way through the next ones.
-    while _lines(killed / "episodes.csv") < 5 and proc.poll() is None and time.monotonic() < deadline:
+    while lines(killed / "episodes.csv") < 5 and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
     if proc.poll() is not None:
         pytest.fail(f"the run ended before it could be killed: {proc.stderr.read().decode()[-2000:]}")
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=30)
     assert proc.returncode == -signal.SIGKILL
-    partial = _rows(killed / "episodes.csv")
+    partial = rows(killed / "episodes.csv")
     assert 4 <= len(partial) < EPISODES
 
-    done = subprocess.run(_command(killed, params, resume=True), env=_env(), capture_output=True, text=True, timeout=300)
+    done = subprocess.run(command(killed, params, resume=True), env=env(), capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
-    assert _rows(killed / "episodes.csv") == _rows(full / "episodes.csv")
-    assert len(_rows(full / "episodes.csv")) == EPISODES
+    assert rows(killed / "episodes.csv") == rows(full / "episodes.csv")
+    assert len(rows(full / "episodes.csv")) == EPISODES
 
 
 def test_cli_reports_bad_input_in_one_line(tmp_path: Path) -> None:
-    params = _params_file(tmp_path)
-    cmd = _command(tmp_path / "x", params)
+    params = params_file(tmp_path)
+    cmd = command(tmp_path / "x", params)
     cmd[cmd.index("--model") + 1] = "mlp"
-    out = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=120)
+    out = subprocess.run(cmd, env=env(), capture_output=True, text=True, timeout=120)
     assert out.returncode == 2
     assert "--model 'mlp' is unknown" in out.stderr and "Traceback" not in out.stderr

@@ -121,22 +121,14 @@ def _measure(args: argparse.Namespace, impl: str) -> dict[str, Any]:
 def _time_avlib(spec, args: argparse.Namespace) -> dict[str, Any]:
     import time
 
-    from avlib import seeding
-    from avlib.algos import create_algorithm
-    from avlib.models import create_policy
-    from avlib.train.collect import Collector
-    from avlib.train.envs import env_factory, make_vector_env, probe_spaces
+    from avlib.train.build import build_collector, build_learner
     from avlib.train.loop import resolve_device
 
     device = resolve_device(args.device)
-    seeding.seed_everything(spec.seed, spec.deterministic)
-    factory = env_factory(spec.env_id, spec.env_kwargs, spec.max_episode_steps)
-    mode = spec.algos.a2c.vector if spec.algo == "a2c" else "sync"
-    obs_space, act_space = probe_spaces(factory)
-    algo = create_algorithm(spec.algo, create_policy(spec.model, obs_space, act_space, spec.models).to(device),
-                            spec.algos, spec.lr, spec.clip_grad)
-    envs = make_vector_env(factory, algo.num_envs, mode)
-    collector = Collector(envs, algo, spec.seed, device)
+    factory, algo = build_learner(spec, device)
+    collector = build_collector(spec, factory, algo, device)
+    envs = collector.envs
+    obs_space = envs.single_observation_space
     steps, seconds, episode = 0, 0.0, 0
     continuous = args.schedule == "steps"
     cpu0 = time.process_time()

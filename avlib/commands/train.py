@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
+import sys
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -56,9 +58,18 @@ def _run(args: argparse.Namespace) -> int:
 
         torch.set_num_threads(args.threads)
     from avlib.train import run_spec, train
+    from avlib.train.loop import TrainingInterrupted
 
     spec = run_spec(params, args.env, args.algo, args.model, args.seed, episodes=args.episodes, traces=args.trace,
                     lr=args.lr, env_kwargs=parse_env_kwargs(args.env_kwargs))
-    csv_path = train(spec, args.out, device=args.device, resume=args.resume, progress=not args.no_progress)
+    try:
+        csv_path = train(spec, args.out, device=args.device, resume=args.resume, progress=not args.no_progress)
+    except TrainingInterrupted as exc:
+        raise TrainingInterrupted(f"{exc}; resume with: {resume_command(sys.argv[1:])}") from None
     print(f"wrote {csv_path}")
     return 0
+
+
+def resume_command(argv: list[str]) -> str:
+    """The shell command that continues the run ``avlib <argv>`` started (``argv`` with ``--resume``)."""
+    return shlex.join(["avlib", *argv, *([] if "--resume" in argv else ["--resume"])])

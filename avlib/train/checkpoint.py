@@ -2,7 +2,8 @@
 
 The checkpoint also carries the CSV rows, so it is the single source of truth: a resume rewrites
 ``episodes.csv`` from it, and a kill between the two atomic renames can never leave them disagreeing.
-Loaded with ``torch.load(weights_only=True)`` (tensors and plain data only; no pickle of code).
+Loaded with ``torch.load(weights_only=True)`` (tensors and plain data only; no pickle of code), and every
+key checked before use, so a damaged or hand-edited file gives one line naming it instead of a traceback.
 """
 
 from __future__ import annotations
@@ -15,24 +16,82 @@ import torch
 from avlib import io as avio
 
 FORMAT = 1
+KEYS: dict[str, type | tuple[type, ...]] = {
+    "spec": dict, "episode": int, "env_steps": int, "updates": int, "elapsed": (int, float), "rows": list,
+    "policy": dict, "optimizer": dict, "rng": dict}
+"""The keys of a format-1 checkpoint and their types."""
+OPTIONAL: dict[str, type] = {"rollout": dict}
+"""Keys that checkpoints written before PPO carried rollouts across episodes lack."""
+DAMAGED = "the file is damaged or was edited; move the run folder aside and train the run again"
 
 
 def save(path: Path, state: dict[str, Any]) -> None:
-    """Write ``state`` to ``path`` atomically."""
+    """Write ``state`` to ``path`` atomically.
+
+    Raises:
+        OutputError: the folder is read-only or the disk is full (the previous checkpoint is intact).
+    """
     with avio.atomic_open(path, "wb") as fh:
-        torch.save({"format": FORMAT, **state}, fh)
+        try:
+            torch.save({"format": FORMAT, **state}, fh)
+        except RuntimeError as exc:
+            # torch reports a failed write as "enforce fail at inline_container.cc"; the OSError behind it says why.
+            if isinstance(exc.__context__, OSError):
+                raise exc.__context__ from None
+            raise
 
 
 def load(path: Path, device: torch.device) -> dict[str, Any]:
-    """Read a checkpoint written by :func:`save`.
+    """Read and check a checkpoint written by :func:`save`.
 
     Raises:
-        ValueError: the file is not an avlib checkpoint of this format.
+        ValueError: the file is not an avlib checkpoint of this format, or a key is missing or malformed
+            (one line naming the file and the key).
     """
     try:
         state = torch.load(path, map_location=device, weights_only=True)
     except Exception as exc:  # torch raises many types for a broken file; report one clear line.
-        raise ValueError(f"{path}: is not a readable checkpoint ({type(exc).__name__}); delete it to start over") from None
+        raise ValueError(f"{path}: is not a readable checkpoint ({type(exc).__name__}); {DAMAGED}") from None
     if not isinstance(state, dict) or state.get("format") != FORMAT:
-        raise ValueError(f"{path}: is not an avlib checkpoint of format {FORMAT}")
+        raise ValueError(f"{path}: is not an avlib checkpoint of format {FORMAT}; {DAMAGED}")
+    problem = _problem(state)
+    if problem:
+        raise ValueError(f"{path}: {problem}; {DAMAGED}")
     return state
+
+
+def load_into(target: Any, weights: dict[str, Any]) -> None:
+    """``target.load_state_dict(weights)`` (a module or an optimizer).
+
+    Raises:
+        ValueError: a wrong tensor shape or a missing or unknown key, as one line (the caller adds the file).
+    """
+    try:
+        target.load_state_dict(weights)
+    except (RuntimeError, ValueError, KeyError, TypeError) as exc:
+        lines = [line.strip() for line in str(exc).strip().splitlines() if line.strip()]
+        detail = lines[1] if len(lines) > 1 else (lines[0] if lines else type(exc).__name__)  # past torch's preamble
+        raise ValueError(f"its weights do not fit the network its spec describes ({detail.rstrip('.')}); {DAMAGED}") from None
+
+
+def _problem(state: dict[str, Any]) -> str | None:
+    """What is wrong with a loaded checkpoint's keys, or ``None``."""
+    from avlib.train.spec import RunSpec
+
+    for key, kind in {**KEYS, **OPTIONAL}.items():
+        value = state.get(key)
+        if key not in state:
+            if key in OPTIONAL:
+                continue
+            return f"key {key!r} is missing"
+        if isinstance(value, bool) or not isinstance(value, kind):
+            return f"key {key!r} has the wrong type ({type(value).__name__})"
+    try:
+        spec = RunSpec.from_data(state["spec"])
+    except ValueError as exc:
+        return str(exc)
+    if not 0 <= state["episode"] <= spec.episodes or len(state["rows"]) != state["episode"]:
+        return f"'episode' {state['episode']} does not match its {len(state['rows'])} rows and {spec.episodes} episodes"
+    if not all(isinstance(v, torch.Tensor) for v in state["policy"].values()):
+        return "'policy' holds values that are not tensors"
+    return None

@@ -46,8 +46,32 @@ def env_kwargs(env_id: str, model: str, params: Params, traces: list[str | Path]
     task = {k: v for k, v in to_data(getattr(params.envs, suite)).items() if k != "id"}
     if suite == "vista":
         folders = traces or [paths.SYNTHETIC_TRACES / params.traces.hard_trace]
-        return {"trace_paths": [str(Path(t)) for t in folders], "obs": "vit" if model == "vit" else "cnn", **task}
+        return {"trace_paths": [paths.portable(t) for t in folders], "obs": "vit" if model == "vit" else "cnn", **task}
     return task  # includes image_size, the camera resolution the ResNet50 sees
+
+
+def portable_env_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``kwargs`` as a run stores them: ``trace_paths`` relative to the project root when under it (see
+    :func:`avlib.paths.portable`), so a checkpoint works from any folder and in any checkout."""
+    from avlib import paths
+
+    if not isinstance(kwargs.get("trace_paths"), list | tuple):
+        return dict(kwargs)
+    return {**kwargs, "trace_paths": [paths.portable(t) for t in kwargs["trace_paths"]]}
+
+
+def resolved_env_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The constructor arguments of stored ``kwargs``: relative ``trace_paths`` resolved under the project root."""
+    from avlib import paths
+
+    if not isinstance(kwargs.get("trace_paths"), list | tuple):
+        return dict(kwargs)
+    return {**kwargs, "trace_paths": [str(paths.resolve(t)) for t in kwargs["trace_paths"]]}
+
+
+def missing_traces(kwargs: dict[str, Any]) -> list[str]:
+    """The resolved ``trace_paths`` of stored ``kwargs`` that do not exist."""
+    return [t for t in resolved_env_kwargs(kwargs).get("trace_paths", []) if not Path(t).exists()]
 
 
 def max_episode_steps(env_id: str, params: Params) -> int | None:
@@ -97,7 +121,7 @@ def make_env(env_id: str, kwargs: dict[str, Any], max_steps: int | None, **make_
             importlib.import_module(module)
         spec = gymnasium.spec(name)
         limit = spec.max_episode_steps if max_steps is None else max_steps
-        spec = dataclasses.replace(spec, kwargs={**spec.kwargs, **kwargs}, max_episode_steps=limit)
+        spec = dataclasses.replace(spec, kwargs={**spec.kwargs, **resolved_env_kwargs(kwargs)}, max_episode_steps=limit)
         return gymnasium.make(spec, **make_kwargs)
     except (gymnasium.error.Error, TypeError, ImportError) as exc:
         raise ValueError(f"cannot make environment {env_id!r} with {kwargs}: {exc}") from None
@@ -124,8 +148,23 @@ def make_vector_env(factory: Callable[[], gymnasium.Env], num_envs: int, mode: s
 
     if mode not in ("async", "sync"):
         raise ValueError(f"vector mode {mode!r} is not allowed; choose async or sync")
-    cls = AsyncVectorEnv if mode == "async" and num_envs > 1 else SyncVectorEnv
-    return cls([factory] * num_envs, autoreset_mode=AutoresetMode.SAME_STEP)
+    if mode == "async" and num_envs > 1:
+        return AsyncVectorEnv([factory] * num_envs, autoreset_mode=AutoresetMode.SAME_STEP, worker=_quiet_worker)
+    return SyncVectorEnv([factory] * num_envs, autoreset_mode=AutoresetMode.SAME_STEP)
+
+
+def _quiet_worker(*args: Any) -> None:
+    """Gymnasium's async worker, deaf to SIGINT.
+
+    Ctrl-C reaches the whole process group; the trainer (the parent) handles it and closes the workers, which
+    would otherwise die mid-step with a KeyboardInterrupt and BrokenPipeError traceback each.
+    """
+    import signal
+
+    from gymnasium.vector.async_vector_env import _async_worker
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _async_worker(*args)
 
 
 class ActionScaler:

@@ -44,6 +44,15 @@ def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
     avio.write_text(path, csv_text(rows))
 
 
+def count_rows(path: Path) -> int:
+    """How many episode rows ``episodes.csv`` holds (0 when it is missing; every line after the header counts)."""
+    try:
+        with open(path, "rb") as fh:
+            return max(0, sum(1 for line in fh if line.strip()) - 1)
+    except FileNotFoundError:
+        return 0
+
+
 def environment_info() -> dict[str, Any]:
     """Package versions, platform and git commit, for ``run.json``."""
     import gymnasium

@@ -8,10 +8,29 @@ from typing import TYPE_CHECKING, Any
 
 from avlib.algos.config import AlgosConfig
 from avlib.models.config import ModelsConfig
-from avlib.schema import to_data
+from avlib.schema import from_data, to_data
 
 if TYPE_CHECKING:
     from avlib.config import Params, Protocol
+
+
+@dataclass
+class StoredSpec:
+    """The types of :meth:`RunSpec.to_data`'s keys, to validate a spec read back from a file."""
+
+    env_id: str
+    algo: str
+    model: str
+    seed: int
+    episodes: int
+    lr: float
+    env_kwargs: dict[str, Any]
+    max_episode_steps: int | None
+    algo_config: dict[str, Any]
+    model_config: dict[str, Any]
+    policy_head: dict[str, Any]
+    protocol: dict[str, Any]
+    deterministic: bool
 
 
 @dataclass
@@ -63,6 +82,23 @@ class RunSpec:
                                 "precision": self.models.precision, "clip_grad": list(self.models.clip_grad)},
                 "protocol": to_data(self.protocol), "deterministic": self.deterministic}
 
+    @classmethod
+    def from_data(cls, data: Any, where: str = "spec") -> RunSpec:
+        """The spec :meth:`to_data` wrote, every key and value checked.
+
+        Raises:
+            ValueError: a missing or unknown key, or a value of the wrong type or out of range (naming ``where.key``).
+        """
+        from avlib.config import Protocol
+
+        stored = from_data(StoredSpec, data, where)
+        algos = from_data(AlgosConfig, {stored.algo: stored.algo_config}, f"{where}.algo_config")
+        models = from_data(ModelsConfig, {stored.model: stored.model_config, **stored.policy_head}, f"{where}.model_config")
+        protocol = from_data(Protocol, stored.protocol, f"{where}.protocol")
+        return cls(env_id=stored.env_id, algo=stored.algo, model=stored.model, seed=stored.seed, episodes=stored.episodes,
+                   lr=stored.lr, env_kwargs=stored.env_kwargs, max_episode_steps=stored.max_episode_steps, algos=algos,
+                   models=models, protocol=protocol, deterministic=stored.deterministic)
+
 
 def experiment_lr(params: Params, env_id: str, algo: str, model: str) -> float:
     """Learning rate of (algo, model) from ``params.experiments`` (Table 1): the env's suite first, then any suite."""
@@ -97,14 +133,14 @@ def run_spec(params: Params, env_id: str, algo: str, model: str, seed: int, epis
     """
     from avlib.envs import suite_of
     from avlib.train.envs import env_kwargs as model_env_kwargs
-    from avlib.train.envs import max_episode_steps
+    from avlib.train.envs import max_episode_steps, portable_env_kwargs
 
     if episodes is None:
         try:
             episodes = params.budget.episodes(suite_of(env_id))  # type: ignore[arg-type]
         except ValueError:
             raise ValueError(f"--episodes is required for the non-avlib environment {env_id!r}") from None
-    kwargs = {**model_env_kwargs(env_id, model, params, traces), **(env_kwargs or {})}
+    kwargs = portable_env_kwargs({**model_env_kwargs(env_id, model, params, traces), **(env_kwargs or {})})
     return RunSpec(env_id=env_id, algo=algo, model=model, seed=seed, episodes=episodes,
                    lr=lr if lr is not None else experiment_lr(params, env_id, algo, model), env_kwargs=kwargs,
                    max_episode_steps=max_episode_steps(env_id, params), algos=params.algos, models=params.models,
