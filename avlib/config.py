@@ -25,10 +25,7 @@ from avlib.analysis.config import AnalysisConfig
 from avlib.envs.racecar.config import RacecarEnvConfig
 from avlib.envs.vista.config import TracesConfig, VistaEnvConfig
 from avlib.models.config import ModelsConfig
-from avlib.schema import ParamsError, bounded, from_data, to_data
-
-ALGOS = ("reinforce", "a2c", "ppo")
-MODELS = ("cnn", "vit", "resnet50")
+from avlib.schema import ParamsError, bounded, compose_yaml, from_data, quote, read_yaml, to_data
 
 
 @dataclass
@@ -45,7 +42,7 @@ class Profile:
         if not self.seeds:
             raise ParamsError("seeds: [] must list at least one seed")
         if len(set(self.seeds)) != len(self.seeds):
-            raise ParamsError(f"seeds: {self.seeds} lists a seed twice")
+            raise ParamsError(f"seeds: {quote(self.seeds)} lists a seed twice")
 
     def episodes(self, suite: Literal["vista", "racecar"]) -> int:
         """Training episodes per run of ``suite``."""
@@ -97,7 +94,7 @@ class Experiments:
             names = [exp.name for exp in getattr(self, suite)]
             twice = sorted({n for n in names if names.count(n) > 1})
             if twice:
-                raise ParamsError(f"{suite}: configuration {twice[0]!r} is listed twice")
+                raise ParamsError(f"{suite}: configuration {quote(twice[0])} is listed twice")
 
 
 @dataclass
@@ -137,14 +134,16 @@ class Params:
 
     def __post_init__(self) -> None:
         if self.profile not in self.profiles:
-            raise ParamsError(f"profile: {self.profile!r} is not defined; choose one of {', '.join(self.profiles)}")
+            choices = quote(", ".join(self.profiles))[1:-1]
+            raise ParamsError(f"profile: {quote(self.profile)} is not defined; choose one of {choices}")
         for name, prof in self.profiles.items():
             if len(prof.seeds) > len(self.protocol.trials):
-                raise ParamsError(f"profiles.{name}.seeds: {prof.seeds} has more seeds than protocol.trials "
+                raise ParamsError(f"profiles.{name}.seeds: {quote(prof.seeds)} has more seeds than protocol.trials "
                                   f"({len(self.protocol.trials)} slots); add slots or drop seeds")
         names = [r.name for r in self.traces.recordings]
         if self.traces.hard_trace not in names:
-            raise ParamsError(f"traces.hard_trace: {self.traces.hard_trace!r} is not one of the recordings {names}")
+            raise ParamsError(f"traces.hard_trace: {quote(self.traces.hard_trace)} is not one of the recordings "
+                              f"{quote(names)}")
 
     @property
     def budget(self) -> Profile:
@@ -160,7 +159,7 @@ class Params:
         """The configuration ``name`` (e.g. ``"ppo-cnn"``) of ``suite``; a clear error if it is not defined."""
         table = {exp.name: exp for exp in getattr(self.experiments, suite)}
         if name not in table:
-            raise ParamsError(f"experiments.{suite}: {name!r} is not defined; choose one of {', '.join(table)}")
+            raise ParamsError(f"experiments.{suite}: {quote(name)} is not defined; choose one of {', '.join(table)}")
         return table[name]
 
 
@@ -183,17 +182,16 @@ def load(path: str | Path | None = None, profile: str | None = None) -> Params:
         ParamsError: one line naming the file, the key path, the bad value and what is allowed.
     """
     path = Path(path) if path is not None else paths.PARAMS
+    source = str(path.name if path == paths.PARAMS else path)
     try:
         text = path.read_text()
-    except OSError as exc:
-        raise ParamsError(f"{path}: cannot be read ({exc.strerror}); pass an existing params file") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ParamsError(f"{path}: is not valid YAML: {str(exc).splitlines()[0]}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = getattr(exc, "strerror", None) or "not UTF-8 text"
+        raise ParamsError(f"{path}: cannot be read ({reason}); pass an existing params file") from None
+    data = read_yaml(text, source)
     if profile is not None:
-        data = dict(data or {}, profile=profile)
-    return parse(data, str(path.name if path == paths.PARAMS else path))
+        data = dict(data if isinstance(data, dict) else {}, profile=profile)
+    return parse(data, source)
 
 
 DELIBERATE = "code default"
@@ -208,7 +206,7 @@ def undocumented_differences(text: str) -> list[str]:
     ``init_sigma: 0.05  # differs from the code default 0.03: ...``. Keys the file leaves out are not compared.
     """
     lines = text.splitlines()
-    root = yaml.compose(text)
+    root = compose_yaml(text, "params file")
     found: list[str] = []
 
     def walk(node: yaml.Node, default: object, path: tuple[str, ...]) -> None:
@@ -218,7 +216,7 @@ def undocumented_differences(text: str) -> list[str]:
                 if key in default:
                     walk(value_node, default[key], (*path, key))
             return
-        value = yaml.safe_load(yaml.serialize(node))
+        value = read_yaml(yaml.serialize(node), "params file")
         if value != default:
             line = lines[node.start_mark.line] if node.start_mark.line < len(lines) else ""
             if DELIBERATE not in line.partition("#")[2]:

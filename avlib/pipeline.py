@@ -21,11 +21,11 @@ if TYPE_CHECKING:
 
 # --- trace_prep -------------------------------------------------------------------------------------------------
 
-def prepare_traces(params: Params, out_dir: str | Path) -> list[Path]:
+def trace_prep(params: Params, out_dir: str | Path) -> list[Path]:
     """Stage ``trace_prep``: record the paper's traces into ``out_dir`` and validate real ones in ``data/traces/raw``."""
-    from avlib.envs.vista.recorder import prepare_traces as record_all
+    from avlib.envs.vista.recorder import prepare_traces
 
-    return record_all(params, Path(out_dir))
+    return prepare_traces(params, Path(out_dir))
 
 
 def trace_table(traces: list[Path]) -> pd.DataFrame:

@@ -17,10 +17,10 @@ from pathlib import Path
 import pandas as pd
 
 from avlib.io import atomic_open
+from avlib.spread import SPREAD_TEXT
 
 ALGO_COLORS = {"ppo": "#1f77b4", "a2c": "#d62728", "reinforce": "#2ca02c"}
 """One colour per algorithm, the same in every figure."""
-SPREAD_TEXT = {"minmax": "min-max range over trials", "std": "mean ± 1 std over trials"}
 BASELINE_STYLES = {"zero": {"color": "0.55", "linestyle": ":"}, "scripted": {"color": "black", "linestyle": "-."},
                    "avoider": {"color": "#9467bd", "linestyle": (0, (5, 2, 1, 2, 1, 2))}}
 """Line style of each baseline's reference line; another baseline gets :data:`OTHER_BASELINE_STYLE`."""

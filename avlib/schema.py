@@ -14,9 +14,83 @@ import types
 import typing
 from typing import Any, Literal, get_args, get_origin
 
+import yaml
+
 
 class ParamsError(ValueError):
     """A parameter file or override is invalid; the message names the key path and what is allowed."""
+
+
+QUOTE_LIMIT = 80
+"""Characters of a user's value quoted in an error message; a longer value is cut with an ellipsis."""
+
+
+def quote(value: Any, limit: int = QUOTE_LIMIT) -> str:
+    """``repr(value)`` cut to ``limit`` characters, so a message never quotes a huge value in full."""
+    big = isinstance(value, int) and value.bit_length() > 200  # str() of a huge int is slow, or refused
+    text = f"<an integer of {value.bit_length()} bits>" if big else repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+MAX_INT_DIGITS = 19
+"""Digits an integer in a parameter file may have (64-bit range); a longer one is refused before it is built."""
+
+
+class _ParamsLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, stricter for parameter files: no aliases (``*name``; params files use none, and
+    they allow "billion laughs" bombs), no duplicate keys (PyYAML silently keeps the last) and no integer
+    beyond 64 bits."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise ParamsError(f"line {event.start_mark.line + 1}: YAML alias *{event.anchor[:40]} is not "
+                              "allowed in a params file; write the value out in full")
+        return super().compose_node(parent, index)
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            line = key_node.start_mark.line + 1
+            if isinstance(key, typing.Hashable) and key in seen:
+                raise ParamsError(f"line {line}: key {quote(key)} is given twice (first on line {seen[key]}); "
+                                  "keep one of them")
+            if isinstance(key, typing.Hashable):
+                seen[key] = line
+        return super().construct_mapping(node, deep)
+
+    def construct_yaml_int(self, node: Any) -> int:
+        digits = sum(c.isdigit() for c in str(node.value))
+        if digits > MAX_INT_DIGITS:
+            raise ParamsError(f"line {node.start_mark.line + 1}: the integer {str(node.value)[:40]}... has {digits} "
+                              f"digits, more than {MAX_INT_DIGITS}; use a value within 64 bits")
+        return super().construct_yaml_int(node)
+
+
+_ParamsLoader.add_constructor("tag:yaml.org,2002:int", _ParamsLoader.construct_yaml_int)
+
+
+def read_yaml(text: str, source: str) -> Any:
+    """Parse a parameter file's text with the strict loader; one-line :class:`ParamsError` naming ``source``."""
+    return _yaml(yaml.load, text, source)
+
+
+def compose_yaml(text: str, source: str) -> yaml.Node | None:
+    """The node tree of a parameter file (for line numbers), with the same checks as :func:`read_yaml`."""
+    return _yaml(yaml.compose, text, source)
+
+
+def _yaml(fn: Any, text: str, source: str) -> Any:
+    try:
+        return fn(text, Loader=_ParamsLoader)
+    except ParamsError as exc:
+        raise ParamsError(f"{source} {exc}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ParamsError(f"{source}{where}: not valid YAML ({problem[:QUOTE_LIMIT]})") from None
 
 
 def bounded(default: Any, lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
@@ -44,11 +118,11 @@ def _range_text(rng: tuple) -> str:
 
 def _check_range(value: float, rng: tuple, where: str) -> None:
     lo, hi, lo_open, hi_open = rng
-    bad = (not math.isfinite(value)
+    bad = ((isinstance(value, float) and not math.isfinite(value))
            or (lo is not None and (value < lo or (lo_open and value == lo)))
            or (hi is not None and (value > hi or (hi_open and value == hi))))
     if bad:
-        raise ParamsError(f"{where}: {value!r} is out of range {_range_text(rng)}")
+        raise ParamsError(f"{where}: {quote(value)} is out of range {_range_text(rng)}")
 
 
 def _type_name(tp: Any) -> str:
@@ -72,17 +146,17 @@ def _convert(tp: Any, value: Any, where: str, rng: tuple | None = None) -> Any:
         raise ParamsError(errors[0])
     if origin is Literal:
         if value not in get_args(tp):
-            raise ParamsError(f"{where}: {value!r} is not allowed; choose {_type_name(tp)}")
+            raise ParamsError(f"{where}: {quote(value)} is not allowed; choose {_type_name(tp)}")
         return value
     if dataclasses.is_dataclass(tp):
         return from_data(tp, value, where)
     if origin in (list, tuple):
         args = get_args(tp)
         if not isinstance(value, list | tuple):
-            raise ParamsError(f"{where}: {value!r} has the wrong type; expected a list")
+            raise ParamsError(f"{where}: {quote(value)} has the wrong type; expected a list")
         if origin is tuple and args and args[-1] is not Ellipsis:
             if len(value) != len(args):
-                raise ParamsError(f"{where}: {value!r} must have exactly {len(args)} items")
+                raise ParamsError(f"{where}: {quote(value)} must have exactly {len(args)} items")
             items = [_convert(a, v, f"{where}[{i}]", rng) for i, (a, v) in enumerate(zip(args, value, strict=True))]
             return tuple(items)
         item_tp = args[0] if args else Any
@@ -91,36 +165,40 @@ def _convert(tp: Any, value: Any, where: str, rng: tuple | None = None) -> Any:
     if origin is dict:
         key_tp, val_tp = get_args(tp)
         if not isinstance(value, dict):
-            raise ParamsError(f"{where}: {value!r} has the wrong type; expected a mapping")
+            raise ParamsError(f"{where}: {quote(value)} has the wrong type; expected a mapping")
         return {_convert(key_tp, k, where, None): _convert(val_tp, v, _join(where, k), rng) for k, v in value.items()}
     if tp is Any:
         return value
     if tp is bool:
         if not isinstance(value, bool):
-            raise ParamsError(f"{where}: {value!r} has the wrong type; expected true or false")
+            raise ParamsError(f"{where}: {quote(value)} has the wrong type; expected true or false")
         return value
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ParamsError(f"{where}: {value!r} has the wrong type; expected an integer")
+            raise ParamsError(f"{where}: {quote(value)} has the wrong type; expected an integer")
         if rng:
             _check_range(value, rng, where)
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ParamsError(f"{where}: {value!r} has the wrong type; expected a number")
-        value = float(value)
+            raise ParamsError(f"{where}: {quote(value)} has the wrong type; expected a number")
+        try:
+            value = float(value)
+        except OverflowError:
+            raise ParamsError(f"{where}: {quote(value)} is out of range {_range_text(rng or (None,) * 4)}") from None
         if rng:
             _check_range(value, rng, where)
         return value
     if tp is str:
         if not isinstance(value, str):
-            raise ParamsError(f"{where}: {value!r} has the wrong type; expected a string")
+            raise ParamsError(f"{where}: {quote(value)} has the wrong type; expected a string")
         return value
     raise TypeError(f"schema type {tp!r} at {where} is not supported")
 
 
 def _join(where: str, key: object) -> str:
-    return f"{where}.{key}" if where else str(key)
+    key = str(key) if len(str(key)) <= QUOTE_LIMIT else str(key)[:QUOTE_LIMIT - 3] + "..."
+    return f"{where}.{key}" if where else key
 
 
 def from_data(cls: type, data: Any, where: str = "") -> Any:
@@ -132,7 +210,7 @@ def from_data(cls: type, data: Any, where: str = "") -> Any:
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise ParamsError(f"{where or 'top level'}: {data!r} has the wrong type; expected a mapping")
+        raise ParamsError(f"{where or 'top level'}: {quote(data)} has the wrong type; expected a mapping")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))

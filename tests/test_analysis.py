@@ -590,3 +590,43 @@ def test_analyze_command_takes_baselines_incomplete_and_suite_bars(runs_root: Pa
     assert (tmp_path / "out" / "tables" / "baselines.md").exists()
     with pytest.raises(SystemExit):
         parser.parse_args([str(runs_root), "--out", "x", "--bar", "20"])
+
+
+# --- all-or-nothing outputs ------------------------------------------------------------------------------------
+
+
+def test_analysis_leaves_no_stale_output_of_an_earlier_one(runs_root: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    analyze(runs_root, out, FAST)  # with figures and a racecar suite
+    assert (out / "tables" / "curves_racecar.csv").exists() and (out / "figures").is_dir()
+    (out / "notes.txt").write_text("mine")
+    vista_only = tmp_path / "vista_runs"
+    write_synthetic_runs(vista_only, episodes=40, seeds=(0, 1), configs={("vista", "ppo-cnn"): (5e-5, 100.0, 150.0)}, seed=1)
+    result = analyze(vista_only, out, FAST, figures=False)
+    assert not (out / "tables" / "curves_racecar.csv").exists() and not (out / "figures").exists()
+    assert (out / "tables" / "curves_vista.csv").exists() and (out / "notes.txt").read_text() == "mine"
+    assert sorted(p.name for p in out.iterdir()) == ["curves.csv", "metrics.json", "notes.txt", "tables"]
+    assert list(result.table1["config"]) == ["ppo-cnn"]
+
+
+@pytest.mark.parametrize(("code", "words"), [(28, "No space left on device"), (30, "Read-only file system")])
+def test_a_failed_analysis_keeps_the_previous_outputs(runs_root: Path, tmp_path: Path, monkeypatch, capsys,
+                                                      code: int, words: str) -> None:
+    import os
+
+    from avlib import cli
+
+    out = tmp_path / "out"
+    analyze(runs_root, out, FAST, figures=False)
+    before = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+
+    def fail(*args, **kwargs):
+        raise OSError(code, words)
+
+    monkeypatch.setattr(os, "replace", fail)  # every atomic write and every swap fails
+    assert cli.main(["analyze", str(runs_root), "--out", str(out), "--no-figures", "--reps", "300"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0] and str(out) in err[0] and ".tmp" not in err[0], err
+    monkeypatch.undo()
+    assert {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []

@@ -117,7 +117,7 @@ def test_unreadable_and_non_yaml_files(tmp_path: Path) -> None:
         config.load(tmp_path / "missing.yaml")
     broken = tmp_path / "broken.yaml"
     broken.write_text("profile: [paper\n")
-    with pytest.raises(ParamsError, match="broken.yaml: is not valid YAML"):
+    with pytest.raises(ParamsError, match=r"broken.yaml line 2: not valid YAML \(expected"):
         config.load(broken)
 
 

@@ -217,3 +217,14 @@ def test_starts_leave_room_for_the_obstacle(trace):
     assert not StartSampler(env.routes, 1e6)
     w = _frame_weights(np.array([0.0] * 90 + [0.05] * 10))
     assert w[-1] > 50 * w[0]  # VISTA's default mode favours the rare curvature
+
+
+def test_step_after_termination_raises_until_reset(trace):
+    env = make(VISTA_LANE, trace).unwrapped
+    env.reset(seed=0)
+    _, _, term, _, info = env.step(np.array([0.06], np.float32))  # over the steering-wheel limit
+    assert term and info["terminal"] == "max_rotation"
+    with pytest.raises(RuntimeError, match=r"^the episode has ended \(max_rotation\); call reset\(\)$"):
+        env.step(np.zeros(1, np.float32))
+    env.reset(seed=1)
+    assert env.step(np.zeros(1, np.float32))[2] is False

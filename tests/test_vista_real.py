@@ -154,6 +154,9 @@ def test_episode_rewards_and_terminations(env) -> None:
     env.reset(seed=0)
     _, r, term, _, info = env.step(np.array([0.1], np.float32))
     assert term and info["terminal"] == "max_rotation" and r == 0.0
+    with pytest.raises(RuntimeError, match="episode has ended"):
+        env.step(np.array([0.0], np.float32))
+    env.reset(seed=0)
     with pytest.raises(ValueError, match="finite"):
         env.step(np.array([np.nan], np.float32))
 

@@ -11,11 +11,16 @@ Layout of the output folder (``data/analysis`` in the pipeline)::
     metrics.json  headline numbers per configuration (``dvc metrics show``)
     curves.csv    trial-mean eval return per (suite, config, episode) (``dvc plots show``, y = eval_return_mean)
     figures/      figure2, figure1_left, figure3 (.png + .pdf), unless ``figures=False``
+
+The outputs are written all or nothing: everything is built in a hidden temporary folder inside the output
+folder and then swapped in (:data:`OUTPUTS`), so a failure (disk full, an error in a table) leaves the previous
+analysis intact, and no file of an earlier analysis survives a new one. Other files in the folder are left alone.
 """
 
 from __future__ import annotations
 
 import math
+import shutil
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -24,7 +29,8 @@ import pandas as pd
 
 from avlib.analysis import baselines, basis, load, summary, tables
 from avlib.analysis.config import AnalysisConfig
-from avlib.io import atomic_open, write_json, write_text
+from avlib.folders import make_temporary, swap_in
+from avlib.io import OutputError, atomic_open, output_error, write_json, write_text
 
 TABLES = {
     "table1": ("Table 1", "Pearson r of episode vs trial-averaged eval reward (the paper's statistic)"),
@@ -37,6 +43,8 @@ TABLES = {
                                       "(mean return with bootstrap CIs, steps, completion, terminal causes)"),
 }
 """Each table: where it sits relative to the paper, and what it holds (``baselines`` only when given)."""
+OUTPUTS = ("tables", "figures", "metrics.json", "curves.csv")
+"""The entries of the output folder an analysis owns: all replaced together by each analysis."""
 
 
 @dataclass
@@ -192,7 +200,7 @@ def analyze(runs_root: str | Path, out_dir: str | Path, cfg: AnalysisConfig | No
 
     Args:
         runs_root: folder of ``<suite>/<algo>-<model>/seed<k>/episodes.csv`` runs.
-        out_dir: output folder (created); each file is written atomically.
+        out_dir: output folder (created); the outputs of an earlier analysis in it are replaced all together.
         cfg: analysis settings (defaults: last 20 episodes, window 20, bars VISTA 100 and Racecar 39.4, incomplete
             runs analysed on common episodes, 5000 resamples, seed 0).
         lrs: learning rate per ``(suite, config)`` for runs whose ``run.json`` lacks one.
@@ -203,32 +211,57 @@ def analyze(runs_root: str | Path, out_dir: str | Path, cfg: AnalysisConfig | No
     Returns:
         The computed tables, curves and metrics.
     """
-    from avlib import plots
-
     cfg = cfg or AnalysisConfig()
     out = Path(out_dir)
     loaded = load.load_runs(runs_root, lrs)
     analysed = basis.analysed_runs(loaded.episodes, loaded.runs, cfg.incomplete)
     baseline_episodes = baselines.read_baselines(baselines_dir) if baselines_dir is not None else None
     curve, final, tabs = compute(analysed.episodes, cfg, analysed.table, baseline_episodes)
+    result = Analysis(analysed.episodes, curve, tabs, final, metrics(tabs), [], loaded.notes + analysed.notes,
+                      analysed.table, baseline_episodes)
+    try:
+        _publish(result, cfg, out, figures, int(len(loaded.runs)))
+    except OSError as exc:  # creating the temporary folder or swapping it in (the files raise OutputError)
+        raise output_error(out / OUTPUTS[0], exc) from None
+    return result
+
+
+def _publish(result: Analysis, cfg: AnalysisConfig, out: Path, figures: bool, runs_loaded: int) -> None:
+    """Write every output into a temporary folder inside ``out``, then swap the :data:`OUTPUTS` in together."""
+    tmp = make_temporary(out, "analysis")
+    try:
+        _write_outputs(result, cfg, tmp, figures, runs_loaded)
+        swap_in(tmp, out, OUTPUTS)
+    except OutputError as exc:  # name the output, not its temporary stand-in
+        raise OutputError(str(exc).replace(str(tmp), str(out))) from None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    for fig in result.figures:
+        fig.files = [out / f.relative_to(tmp) for f in fig.files]
+
+
+def _write_outputs(result: Analysis, cfg: AnalysisConfig, out: Path, figures: bool, runs_loaded: int) -> None:
+    """Every output file of ``result`` into ``out`` (a fresh folder); adds the figures and their notes to it."""
+    from avlib import plots
+
+    tabs = result.tables
     files = write_tables(tabs, out / "tables")
-    _write_csv(final, out / "tables" / "final_scores.csv")
-    curve_files = write_curves(curve, out)
-    met = metrics(tabs)
-    write_json(out / "metrics.json", met)
-    figs = plots.plot_paper_figures(curve, out / "figures", window=cfg.rolling_window, bars=cfg.convergence_bar,
-                                    spread=cfg.spread, baselines=tabs.get("baselines")) if figures else []
-    missing = sorted({c for f in figs for c in f.missing})
-    notes = loaded.notes + analysed.notes + ([f"figures: no runs for {', '.join(missing)} (skipped)"] if missing else [])
+    _write_csv(result.final, out / "tables" / "final_scores.csv")
+    curve_files = write_curves(result.curves, out)
+    write_json(out / "metrics.json", result.metrics)
+    result.figures = plots.plot_paper_figures(result.curves, out / "figures", window=cfg.rolling_window,
+                                              bars=cfg.convergence_bar, spread=cfg.spread,
+                                              baselines=tabs.get("baselines")) if figures else []
+    missing = sorted({c for f in result.figures for c in f.missing})
+    result.notes += [f"figures: no runs for {', '.join(missing)} (skipped)"] if missing else []
     manifest = {
         "settings": asdict(cfg),
         "tables": [{"name": n, "paper_ref": TABLES[n][0], "title": TABLES[n][1], "files": files[n]} for n in TABLES
                    if n in tabs],
         "data": {"final_scores": ["tables/final_scores.csv"], "curves": curve_files, "metrics": ["metrics.json"]},
         "configs": [f"{s}/{c}" for s, c in tabs["table1"][["suite", "config"]].itertuples(index=False)],
-        "runs": int(analysed.episodes.groupby(["suite", "config", "seed"]).ngroups),
-        "runs_loaded": int(len(loaded.runs)),
-        "notes": notes,
+        "runs": int(result.runs.groupby(["suite", "config", "seed"]).ngroups),
+        "runs_loaded": runs_loaded,
+        "notes": result.notes,
     }
     write_json(out / "tables" / "manifest.json", manifest)
-    return Analysis(analysed.episodes, curve, tabs, final, met, figs, notes, analysed.table, baseline_episodes)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from avlib.analysis.config import bars_text
-from avlib.plots import SPREAD_TEXT
+from avlib.spread import SPREAD_TEXT
 
 INCOMPLETE_TEXT = {
     "common": "every run counts, and all runs of a configuration are analysed on the episodes they all have",

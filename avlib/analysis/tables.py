@@ -114,11 +114,6 @@ TABLE1_CAPTION = ("Algorithms, networks and learning rates of the benchmark, wit
                   "between episode number and the evaluation reward averaged over the trials, and its p-value.")
 
 
-def table1_markdown(df: pd.DataFrame) -> str:
-    """Table 1 as Markdown."""
-    return markdown(df, TABLE1_COLUMNS)
-
-
 def table1_latex(df: pd.DataFrame) -> str:
     """Table 1 as LaTeX."""
     spec = "l" * 3 + "r" * (len(TABLE1_COLUMNS) - 4) + "l"  # the basis is text

@@ -21,6 +21,7 @@ import math
 from pathlib import Path
 
 from avlib import paths
+from avlib.envs.vista_real.metrics import psnr
 
 METRICS = ["psnr_roi_db", "psnr_roi_lowpass_db", "psnr_full_db", "black_roi_pct"]
 """Per-offset metrics, for the ``exact`` convention; the ``vista`` convention's carry a ``_vista`` suffix."""
@@ -42,14 +43,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="compare both synthesis conventions (exact, vista) with the true rendered view (default) "
                              "or with the real VISTA 2.0.6 (make vista; writes fidelity_<trace>_vista.csv and "
                              "vista_*_<trace>.*)")
-
-
-def psnr(a, b) -> float:
-    """Peak signal-to-noise ratio in dB of two uint8 images of the same shape."""
-    import numpy as np
-
-    mse = float(np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2))
-    return float("inf") if mse == 0.0 else 10.0 * math.log10(255.0 ** 2 / mse)
 
 
 def offsets(lateral_steps: int, yaw_steps: int) -> list[tuple[str, float, float]]:

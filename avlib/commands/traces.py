@@ -44,16 +44,12 @@ def _size(text: str) -> tuple[int, int]:
 
 def _check(args: argparse.Namespace) -> int:
     from avlib import paths
+    from avlib.envs.vista.routes import trace_folders
     from avlib.envs.vista.trace import Trace
 
-    dirs = args.dirs
+    dirs = args.dirs or trace_folders(paths.TRACES)
     if not dirs:
-        synthetic = getattr(paths, "SYNTHETIC_TRACES", paths.TRACES / "synthetic")
-        containers = {synthetic, paths.RAW_TRACES}
-        dirs = [d for root in (paths.TRACES, synthetic, paths.RAW_TRACES) if root.is_dir()
-                for d in sorted(root.iterdir()) if d.is_dir() and d not in containers]
-        if not dirs:
-            raise FileNotFoundError(f"no trace folders under {paths.TRACES}; record them with `dvc repro trace_prep`")
+        raise FileNotFoundError(f"no trace folders under {paths.TRACES}; record them with `dvc repro trace_prep`")
     for folder in dirs:
         s = Trace.load(folder).summary()
         print(f"{s['path']}: ok — {s['frames']} frames at {s['size']}, {s['duration_s']:.2f} s, "

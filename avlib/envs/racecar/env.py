@@ -9,6 +9,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from avlib.envs.episode import ends_episodes
 from avlib.envs.racecar.config import RacecarEnvConfig
 from avlib.envs.racecar.progress import LapCounter
 
@@ -54,7 +55,8 @@ class RacecarLaneEnv(gymnasium.Env):
 
     ## Starting State
     ``reset(options={"mode": "grid"})``: on the centre line at the track's start, heading along it, rolling at the
-    target speed (the same pose every episode, whatever the seed). ``"grid_jitter"`` (the default ``start``): the
+    target speed (the same pose every episode, whatever the seed); a scene folder with a ``starting_grid`` gives
+    this pose as its car 0. ``"grid_jitter"`` (the default ``start``): the
     grid pose moved by seeded draws of U[0, 1] m along the line, U[-0.2, 0.2] w sideways and U[-0.1, 0.1] rad of
     heading, so evaluation seeds give different episodes while every start stays on the start line. ``"random"``:
     a uniform point of the track, +-0.3 w lateral, +-0.2 rad heading.
@@ -105,12 +107,12 @@ class RacecarLaneEnv(gymnasium.Env):
         if mode not in START_MODES:
             raise ValueError(f"reset option mode={mode!r} is not supported; use one of {', '.join(START_MODES)}")
         line = self.track
-        s0, lateral, dyaw = 0.0, 0.0, 0.0
+        s0, lateral, dyaw = self._world.scene.grid_start
         if mode == "grid_jitter":
-            w = float(line.half_width[line.nearest_index(line.pose_at(0.0)[0])])
-            s0 = float(self.np_random.uniform(0.0, 1.0))
-            lateral = float(self.np_random.uniform(-0.2, 0.2)) * w
-            dyaw = float(self.np_random.uniform(-0.1, 0.1))
+            w = float(line.half_width[line.nearest_index(line.pose_at(s0)[0])])
+            s0 += float(self.np_random.uniform(0.0, 1.0))
+            lateral += float(self.np_random.uniform(-0.2, 0.2)) * w
+            dyaw += float(self.np_random.uniform(-0.1, 0.1))
         elif mode == "random":
             s0 = float(self.np_random.uniform(0.0, line.length))
             w = float(line.half_width[line.nearest_index(line.pose_at(s0)[0])])
@@ -126,6 +128,7 @@ class RacecarLaneEnv(gymnasium.Env):
         obs = self._world.observe()
         return obs, self._info(terminal=None, collision=False, speed=speed)
 
+    @ends_episodes
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         if self._laps is None:
             raise RuntimeError("call reset() before step()")

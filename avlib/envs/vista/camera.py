@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from avlib.io import write_text
+from avlib.schema import quote
 
 CAMERA_NAME = "camera_front"
 """VISTA's master sensor; the only camera avlib records."""
@@ -23,6 +24,15 @@ CAMERA_NAME = "camera_front"
 RIG = {"width": 960, "height": 600, "fx": 262.242074, "fy": 261.700119, "cx": 498.437823, "cy": 285.741420,
        "position": (0.0, 1.7653, 0.0), "quaternion": (0.0, 0.0, -0.0436194, 0.9990482), "roi": (270, 264, 405, 729)}
 """The calibration of VISTA's example rig (vista-6s191 ``RIG.xml``), at its native 600x960."""
+
+SIDE_PX = (16, 16384)
+"""Allowed image width and height in pixels."""
+FOCAL_PER_SIDE = (0.05, 100.0)
+"""Allowed ``fx / width`` and ``fy / height``: a field of view between about 0.6 and 169 degrees (the RIG: 0.27, 0.44)."""
+HEIGHT_M = (0.1, 20.0)
+"""Allowed camera height above the road in metres (``position[1]``; the RIG: 1.7653)."""
+POSITION_M = 100.0
+"""Largest allowed |component| of ``position`` in metres."""
 
 
 class CameraParamsError(ValueError):
@@ -154,21 +164,44 @@ class CameraParams:
                    name=name)
 
     def validate(self, source: str = "params.xml") -> None:
-        """Raise :class:`CameraParamsError` if the calibration cannot describe a real camera."""
-        problems = []
-        if self.width < 2 or self.height < 2:
-            problems.append(f"size {self.height}x{self.width} is too small")
-        if not (self.fx > 0 and self.fy > 0):
-            problems.append(f"focal lengths fx={self.fx}, fy={self.fy} must be > 0")
-        if not all(math.isfinite(v) for v in (self.cx, self.cy, *self.position, *self.quaternion)):
-            problems.append("cx, cy, position and quaternion must be finite")
-        if not 0.5 < float(np.linalg.norm(self.quaternion)) < 1.5:
-            problems.append(f"quaternion {self.quaternion} is not a unit quaternion")
+        """Raise :class:`CameraParamsError` if the calibration cannot describe a real camera.
+
+        Bounds: :data:`SIDE_PX`, :data:`FOCAL_PER_SIDE`, the principal point inside the image, :data:`HEIGHT_M`,
+        :data:`POSITION_M`, a unit quaternion, finite distortion and the ROI inside the image.
+        """
+        problems = [p for p in (self._size_problem(), self._intrinsics_problem(), self._pose_problem()) if p]
         i1, j1, i2, j2 = self.roi
         if not (0 <= i1 < i2 <= self.height and 0 <= j1 < j2 <= self.width):
             problems.append(f"roi {self.roi} is not inside the {self.height}x{self.width} image")
         if problems:
-            raise CameraParamsError(f"{source}: " + "; ".join(problems))
+            raise CameraParamsError(f"{source}: " + "; ".join(problems) + "; fix the calibration")
+
+    def _size_problem(self) -> str | None:
+        lo, hi = SIDE_PX
+        if not (lo <= self.width <= hi and lo <= self.height <= hi):
+            return f"size {self.height}x{self.width} is outside {lo}..{hi} pixels a side"
+        return None
+
+    def _intrinsics_problem(self) -> str | None:
+        lo, hi = FOCAL_PER_SIDE
+        if not all(math.isfinite(v) for v in (self.fx, self.fy, self.cx, self.cy)):
+            return f"fx, fy, cx, cy ({self.fx}, {self.fy}, {self.cx}, {self.cy}) must be finite"
+        if not (lo <= self.fx / self.width <= hi and lo <= self.fy / self.height <= hi):
+            return (f"focal lengths fx={self.fx:.6g}, fy={self.fy:.6g} must lie within {lo}..{hi} times the width "
+                    f"and height ({self.width}x{self.height} pixels)")
+        if not (0 <= self.cx <= self.width and 0 <= self.cy <= self.height):
+            return f"principal point cx={self.cx:.6g}, cy={self.cy:.6g} is not inside the {self.width}x{self.height} image"
+        return None
+
+    def _pose_problem(self) -> str | None:
+        if not all(math.isfinite(v) for v in (*self.position, *self.quaternion, *self.distortion)):
+            return "position, quaternion and distortion must be finite"
+        if max(abs(v) for v in self.position) > POSITION_M or not HEIGHT_M[0] <= self.position[1] <= HEIGHT_M[1]:
+            return (f"position {self.position} must be within {POSITION_M:g} m, with a height (2nd value) of "
+                    f"{HEIGHT_M[0]}..{HEIGHT_M[1]} m")
+        if not 0.5 < float(np.linalg.norm(self.quaternion)) < 1.5:
+            return f"quaternion {self.quaternion} is not a unit quaternion"
+        return None
 
 
 def _vector(props: dict[str, str | None], key: str, path: Path, n: int | None, kind: type = float) -> list:
@@ -176,11 +209,26 @@ def _vector(props: dict[str, str | None], key: str, path: Path, n: int | None, k
         raise CameraParamsError(f"{path}: camera property {key!r} is missing")
     text = str(props[key]).strip()
     if n != 1 and "," not in text and len(text.split()) > 1:
-        raise CameraParamsError(f"{path}: {key}={text!r} must be comma-separated (VISTA cannot read spaces)")
+        raise CameraParamsError(f"{path}: {key}={quote(text)} must be comma-separated (VISTA cannot read spaces)")
     try:
-        values = [kind(float(v)) if kind is int else kind(v) for v in text.split(",")]
-    except ValueError:
-        raise CameraParamsError(f"{path}: {key}={text!r} is not a number list") from None
+        values = [_number(v, kind) for v in text.split(",")]
+    except ValueError as exc:
+        raise CameraParamsError(f"{path}: {key}={quote(text)}: each value must be {exc}") from None
     if n is not None and len(values) != n:
-        raise CameraParamsError(f"{path}: {key}={text!r} has {len(values)} values, expected {n}")
+        raise CameraParamsError(f"{path}: {key}={quote(text)} has {len(values)} values, expected {n}")
     return values
+
+
+def _number(text: str, kind: type) -> float | int:
+    """One value of a property: a finite float, or for ``int`` an integral one (``"1e400"`` is refused)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError("a number") from None
+    if not math.isfinite(value):
+        raise ValueError("a finite number")
+    if kind is int:
+        if value != int(value) or abs(value) > 1e9:
+            raise ValueError("an integer")
+        return int(value)
+    return value

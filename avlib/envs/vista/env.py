@@ -15,6 +15,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from avlib.envs.episode import ends_episodes
 from avlib.envs.vista.config import VistaEnvConfig
 from avlib.envs.vista.dynamics import CarGeometry, Localization, RecordedPath, arc_step, compose
 from avlib.envs.vista.obstacle import PAINTS, ObstacleCar
@@ -224,6 +225,7 @@ class VistaLaneEnv(gym.Env):
         part = on_road_part(self._obstacle.footprint, road)
         return [] if part is None else [part]
 
+    @ends_episodes
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Steer by curvature for ``1/30`` s; see the class docstring for rewards and termination."""
         if self._loc is None:

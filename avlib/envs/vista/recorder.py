@@ -24,6 +24,7 @@ from avlib.envs.vista.driver import Drive, drive_lane
 from avlib.envs.vista.roads import LANE_WIDTH, ROAD_LENGTH, ROADS, place_objects, road_centerline
 from avlib.envs.vista.trace import Trace, TraceError, write_trace
 from avlib.envs.vista.world import WORLD_FILE, RoadWorld
+from avlib.folders import is_hidden
 
 START_S = 40.0
 """m along the lane where every drive starts (road behind it keeps re-localization well defined)."""
@@ -154,7 +155,7 @@ def prepare_traces(params, out_dir: str | Path, progress: bool = True, workers: 
 
         raw_dir = out / "raw" if (out / "raw").is_dir() else paths.RAW_TRACES
     raw = Path(raw_dir)
-    real = [Trace.load(d).path for d in sorted(raw.iterdir()) if d.is_dir()] if raw.is_dir() else []
+    real = [Trace.load(d).path for d in sorted(raw.iterdir()) if d.is_dir() and not is_hidden(d)] if raw.is_dir() else []
     from avlib.envs.vista.contact import contact_sheet
 
     contact_sheet(folders + real, out / "contact_sheet.png")

@@ -19,13 +19,17 @@ ROAD_LENGTH = 1500.0
 """m; long enough for a 100 s drive at 12 m/s with the view ahead; longer drives extend it."""
 
 
-class Centerline:
-    """A polyline with arc length and heading; :meth:`project` maps points to (s, lateral, heading)."""
+class RoadPolyline:
+    """An open road polyline (a centre line, or a lane or edge line by :meth:`offset`) with arc length and
+    heading; :meth:`project` maps points to (s, lateral, heading).
+
+    Not the Racecar track's closed, evenly resampled centre line (:mod:`avlib.envs.racecar.track`).
+    """
 
     def __init__(self, points: np.ndarray) -> None:
         self.points = np.asarray(points, dtype=np.float64)
         if self.points.ndim != 2 or self.points.shape[1] != 2 or len(self.points) < 2:
-            raise ValueError(f"Centerline: need an (n>=2, 2) array of points, got {self.points.shape}")
+            raise ValueError(f"RoadPolyline: need an (n>=2, 2) array of points, got {self.points.shape}")
         seg = np.diff(self.points, axis=0)
         self._seg_len = np.hypot(seg[:, 0], seg[:, 1])
         self.s = np.concatenate([[0.0], np.cumsum(self._seg_len)])
@@ -72,14 +76,14 @@ class Centerline:
             return out_s[0], out_lat[0], out_h[0]
         return out_s, out_lat, out_h
 
-    def offset(self, lateral: float) -> Centerline:
+    def offset(self, lateral: float) -> RoadPolyline:
         """The parallel line ``lateral`` m to the left (negative = right)."""
         normal = np.stack([-np.sin(self.heading), np.cos(self.heading)], -1)
-        return Centerline(self.points + lateral * normal)
+        return RoadPolyline(self.points + lateral * normal)
 
-    def reversed(self) -> Centerline:
+    def reversed(self) -> RoadPolyline:
         """The same line traversed the other way."""
-        return Centerline(self.points[::-1].copy())
+        return RoadPolyline(self.points[::-1].copy())
 
 
 def curvature_profile(road: str, s: np.ndarray) -> np.ndarray:
@@ -96,7 +100,7 @@ def curvature_profile(road: str, s: np.ndarray) -> np.ndarray:
     raise ValueError(f"unknown road {road!r}; choose one of {', '.join(ROADS)}")
 
 
-def road_centerline(road: str, length: float = ROAD_LENGTH, ds: float = 1.0) -> Centerline:
+def road_centerline(road: str, length: float = ROAD_LENGTH, ds: float = 1.0) -> RoadPolyline:
     """Integrate the road's curvature profile from the origin heading +x, sampled every ``ds`` m."""
     n = int(math.ceil(length / ds)) + 1
     s = np.arange(n) * ds
@@ -106,10 +110,10 @@ def road_centerline(road: str, length: float = ROAD_LENGTH, ds: float = 1.0) -> 
     xy = np.zeros((n, 2))
     xy[1:, 0] = np.cumsum(np.cos(mid) * ds)
     xy[1:, 1] = np.cumsum(np.sin(mid) * ds)
-    return Centerline(xy)
+    return RoadPolyline(xy)
 
 
-def place_objects(line: Centerline, road: str) -> list[dict]:
+def place_objects(line: RoadPolyline, road: str) -> list[dict]:
     """Roadside objects beside ``line``: reflector posts, lamp poles, trees and buildings, seeded by the road.
 
     Each object is a dict ``{"kind", "x", "y", "yaw", "size": [sx, sy, sz], "variant"}`` (metres; ``size`` is
@@ -139,7 +143,7 @@ def place_objects(line: Centerline, road: str) -> list[dict]:
     return _clear_of_road(objs, line, edge)
 
 
-def _clear_of_road(objs: list[dict], line: Centerline, edge: float) -> list[dict]:
+def _clear_of_road(objs: list[dict], line: RoadPolyline, edge: float) -> list[dict]:
     if not objs:
         return objs
     xy = np.array([[o["x"], o["y"]] for o in objs])
@@ -147,3 +151,7 @@ def _clear_of_road(objs: list[dict], line: Centerline, edge: float) -> list[dict
     radius = np.array([0.5 * math.hypot(o["size"][0], o["size"][1]) for o in objs])
     keep = np.abs(lateral) - radius > edge + 0.4
     return [o for o, k in zip(objs, keep, strict=True) if k]
+
+
+Centerline = RoadPolyline
+"""The former name, kept only until ``world``, ``driver``, ``meshes`` and ``scene`` import :class:`RoadPolyline`."""

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from avlib.envs.vista.camera import CameraParams
+from avlib.envs.vista.camera import CAMERA_NAME, CameraParams
 from avlib.envs.vista.dynamics import RecordedPath
 
 SIM_SIZE = (400, 640)
@@ -26,11 +26,13 @@ class NoTracesError(FileNotFoundError):
     """No trace folder was given or found."""
 
 
+TRACE_CONTAINERS = ("raw", "synthetic")
+"""Sub-folders of ``data/traces`` that hold traces rather than being one: real traces a user dropped in, and
+the ones the ``trace_prep`` stage records."""
+
+
 def find_traces(trace_paths: list[str | Path] | None = None) -> list[Path]:
     """The trace folders to use: ``trace_paths`` if given, else every trace under ``data/traces/``.
-
-    ``data/traces/raw/`` holds real traces a user dropped in; its sub-folders with a ``camera_front.avi`` are
-    used too.
 
     Raises:
         NoTracesError: nothing to drive on; the message says how to make traces.
@@ -42,18 +44,36 @@ def find_traces(trace_paths: list[str | Path] | None = None) -> list[Path]:
         if not found:
             raise NoTracesError("trace_paths is empty; give at least one trace folder")
         return found
-    root = Path(paths.TRACES)
-    found = []
-    if root.is_dir():
-        for child in sorted(p for p in root.iterdir() if p.is_dir()):
-            if child.name == "raw":
-                found += sorted(p for p in child.iterdir() if (p / "camera_front.avi").is_file())
-            elif (child / "camera_front.avi").is_file() or (child / "params.xml").is_file():
-                found.append(child)
+    found = trace_folders(Path(paths.TRACES))
     if not found:
-        raise NoTracesError(f"no traces under {root}; record them with `dvc repro trace_prep` "
+        raise NoTracesError(f"no traces under {paths.TRACES}; record them with `dvc repro trace_prep` "
                             "(or pass trace_paths=[...] to the environment)")
     return found
+
+
+def trace_folders(root: Path) -> list[Path]:
+    """The trace folders under ``root``: its sub-folders and those of its :data:`TRACE_CONTAINERS`.
+
+    A trace folder holds ``camera_front.avi`` or ``params.xml``; hidden and temporary folders (such as a killed
+    recording's ``.<name>.*.tmp``) are skipped. Sorted by name at each level.
+    """
+    found: list[Path] = []
+    for child in _visible_dirs(root):
+        if child.name in TRACE_CONTAINERS:
+            found += [p for p in _visible_dirs(child) if _holds_trace(p)]
+        elif _holds_trace(child):
+            found.append(child)
+    return found
+
+
+def _visible_dirs(folder: Path) -> list[Path]:
+    from avlib.folders import is_hidden
+
+    return sorted(p for p in folder.iterdir() if p.is_dir() and not is_hidden(p)) if folder.is_dir() else []
+
+
+def _holds_trace(folder: Path) -> bool:
+    return (folder / f"{CAMERA_NAME}.avi").is_file() or (folder / "params.xml").is_file()
 
 
 @dataclass

@@ -21,7 +21,8 @@ import numpy as np
 from avlib.envs.vista.camera import CAMERA_NAME, CameraParams, CameraParamsError
 from avlib.envs.vista.tracefiles import TraceError, frame_cache, read_table, video_info, write_trace
 
-__all__ = ["CameraParams", "Trace", "TraceError", "write_trace", "MIN_SPEED", "MAX_CURVATURE", "MAX_GAP_S"]
+__all__ = ["CameraParams", "Trace", "TraceError", "write_trace", "MIN_SPEED", "MAX_CURVATURE", "MAX_GAP_S",
+           "MAX_SPEED", "MAX_YAW_RATE"]
 
 MIN_SPEED = 2.5
 """m/s; slower frames are not good (VISTA ``min_speed``)."""
@@ -29,6 +30,10 @@ MAX_CURVATURE = 1.0 / 3.0
 """1/m; IMU samples with larger |curvature| are dropped before interpolation."""
 MAX_GAP_S = 0.2
 """Good frames further apart than this start a new segment (``max_timestamp_diff_across_frames``)."""
+MAX_SPEED = 100.0
+"""m/s (360 km/h); a larger |speed| in ``speed.csv`` is a unit or logging error, refused by :meth:`Trace.load`."""
+MAX_YAW_RATE = 10.0
+"""rad/s; a larger |yaw rate| in ``imu.csv`` column 6 cannot come from a car (the curvature filter keeps < 1/3 1/m)."""
 DEFAULT_LABELS = ("day|night", "dry|rain|snow", "local|residential|highway|unpaved|indoor", "stable", ".*", ".*")
 """VISTA's label filter: one regular expression per field of ``video_labels.csv`` after the timestamp."""
 
@@ -72,6 +77,8 @@ class Trace:
             camera = camera.resized(height, width)
         speed = read_table(path / "speed.csv", min_cols=2)
         imu = read_table(path / "imu.csv", min_cols=7)
+        _check_physical(path / "speed.csv", speed[:, 1], "speed", MAX_SPEED, "m/s")
+        _check_physical(path / "imu.csv", imu[:, 6], "yaw rate (column 6)", MAX_YAW_RATE, "rad/s")
         speed, imu = (_increasing(path / name, table) for name, table in (("speed.csv", speed), ("imu.csv", imu)))
         times = frames[:, 1].astype(np.float64)
         return cls(path, camera, times, speed, imu[:, 0], imu[:, 6], _label_mask(path, times))
@@ -121,6 +128,14 @@ def _load_camera(path: Path) -> CameraParams:
     except CameraParamsError as exc:
         raise TraceError(str(exc)) from None
     return camera
+
+
+def _check_physical(path: Path, values: np.ndarray, name: str, limit: float, unit: str) -> None:
+    """Refuse a column whose magnitude exceeds what a car can do (``values`` come from the data rows)."""
+    bad = np.flatnonzero(np.abs(values) > limit)
+    if bad.size:
+        raise TraceError(f"{path} data row {int(bad[0]) + 1}: {name} {values[bad[0]]:.6g} {unit} is outside "
+                         f"+-{limit:g} {unit}; check the units of the file")
 
 
 def _increasing(path: Path, table: np.ndarray) -> np.ndarray:

@@ -6,7 +6,6 @@ import contextlib
 import hashlib
 import os
 import shutil
-import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -14,7 +13,9 @@ import numpy as np
 
 from avlib import paths
 from avlib.envs.vista.camera import CAMERA_NAME, CameraParams
-from avlib.io import atomic_open, write_text
+from avlib.folders import TMP_SUFFIX, make_temporary
+from avlib.io import atomic_open, output_error, write_text
+from avlib.schema import quote
 
 
 class TraceError(ValueError):
@@ -37,7 +38,7 @@ def read_table(path: Path, min_cols: int, header_line: bool = False) -> np.ndarr
         if not lines:
             raise TraceError(f"{path}: empty")
         if _is_numeric(lines[0]):
-            raise TraceError(f"{path} line 1: {lines[0]!r} is data, but VISTA skips the first line as a header; "
+            raise TraceError(f"{path} line 1: {quote(lines[0])} is data, but VISTA skips the first line as a header; "
                              "add a header line such as '#frame_num,ros_time'")
         start = 1
     rows = []
@@ -51,10 +52,11 @@ def read_table(path: Path, min_cols: int, header_line: bool = False) -> np.ndarr
             # Only the columns avlib (and VISTA) use must be numbers; real logs carry extra ones.
             values = [float(f) for f in fields[:min_cols]]
         except ValueError:
-            raise TraceError(f"{path} line {lineno}: {line.strip()!r} is not numeric "
+            raise TraceError(f"{path} line {lineno}: {quote(line.strip())} is not numeric "
                              "(VISTA reads it as a NaN row; a header line must start with '#')") from None
         if not np.all(np.isfinite(values)):
-            raise TraceError(f"{path} line {lineno}: NaN or infinite value in {line.strip()!r}")
+            raise TraceError(f"{path} line {lineno}: NaN or infinite value in {quote(line.strip())}; "
+                             "every value must be a finite number")
         rows.append(values)
     if len(rows) < 2:
         raise TraceError(f"{path}: {len(rows)} data rows; a trace needs at least 2")
@@ -70,25 +72,40 @@ def _is_numeric(line: str) -> bool:
 
 
 def video_info(path: Path) -> tuple[int, int, int]:
-    """(frames, width, height) of the video, after checking its first frame decodes."""
+    """(frames, width, height) of the video, after checking that every frame decodes.
+
+    Frames are decoded without being kept (``grab``), so the check costs about a millisecond per frame.
+    """
     import cv2
 
     if not path.is_file():
         raise TraceError(f"{path}: missing")
     if path.stat().st_size == 0:
         raise TraceError(f"{path}: empty file")
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # a broken frame is reported below, not by FFmpeg's log
     cap = cv2.VideoCapture(str(path))
     try:
         if not cap.isOpened():
             raise TraceError(f"{path}: not a readable video (OpenCV cannot open it)")
         count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
         width, height = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
-        ok, frame = cap.read()
+        decoded = _decodable_frames(cap, count)
     finally:
         cap.release()
-    if not ok or frame is None or count <= 0:
+    if decoded == 0 or count <= 0:
         raise TraceError(f"{path}: holds no decodable frame")
+    if decoded != count:
+        raise TraceError(f"{path}: only {decoded} of its {count} frames decode (truncated or corrupt video); "
+                         "re-record or re-export the video")
     return count, width, height
+
+
+def _decodable_frames(cap, count: int) -> int:
+    """Frames that decode in order, reading at most one beyond ``count`` (the header's frame count)."""
+    decoded = 0
+    while decoded <= count and cap.grab():
+        decoded += 1
+    return decoded
 
 
 def _cache_file(video: Path, size: tuple[int, int]) -> Path:
@@ -103,7 +120,7 @@ def frame_cache(video: Path, count: int, size: tuple[int, int]) -> np.ndarray:
     """Decoded RGB frames of ``video`` at ``size`` (h, w), cached as ``.npy`` and returned memory-mapped."""
     cache = _cache_file(video, size)
     if not cache.exists():
-        _decode_to(video, count, size, cache)
+        _decode_to(video, count, size, cache)  # an unwritable cache folder: OutputError naming it
         # A re-recorded trace leaves its old decoded copy behind (gigabytes at 400x640): drop it.
         stem = cache.name.rsplit("-", 1)[0]
         for old in cache.parent.glob(f"{stem}-*.npy"):
@@ -157,8 +174,10 @@ def write_trace(out_dir: str | Path, frames_rgb_iter: Iterable[np.ndarray], time
     if not (times.shape == speeds.shape == yaw_rates.shape and times.ndim == 1 and times.size >= 2):
         raise ValueError(f"write_trace: times, speeds and yaw_rates must be equal 1-D arrays of >= 2 samples, got "
                          f"{times.shape}, {speeds.shape}, {yaw_rates.shape}")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
+    try:
+        tmp = make_temporary(out.parent, out.name)
+    except OSError as exc:
+        raise output_error(out, exc) from None
     try:
         fps = float(np.clip(1.0 / np.median(np.diff(times)), 1.0, 1000.0))
         n = _write_video(tmp / f"{CAMERA_NAME}.avi", frames_rgb_iter, camera, quality, fps)
@@ -170,6 +189,11 @@ def write_trace(out_dir: str | Path, frames_rgb_iter: Iterable[np.ndarray], time
             write_text(tmp / name, text)
         _share(tmp)
         _replace_dir(tmp, out)
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if exc.errno is None:
+            raise
+        raise output_error(out, exc) from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -227,7 +251,7 @@ def _share(folder: Path) -> None:
 def _replace_dir(tmp: Path, out: Path) -> None:
     """Move the finished folder into place, swapping out an old one only after the new one is complete."""
     if out.exists():
-        old = out.with_name(f".{out.name}.old-{os.getpid()}")
+        old = out.with_name(f".{out.name}.{os.getpid()}.old{TMP_SUFFIX}")
         os.replace(out, old)
         os.replace(tmp, out)
         with contextlib.suppress(OSError):

@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from avlib.envs.episode import ends_episodes
 from avlib.envs.vista.dynamics import CarGeometry
 from avlib.envs.vista.env import TIMING_KEYS, VistaLaneObstacleEnv, curvature_bound, start_sampler, task_config
 from avlib.envs.vista.reward import TaskRules
@@ -84,12 +85,11 @@ class VistaRealLaneObstacleEnv(gym.Env):
         self._frame_bgr = self.task.ego_agent.observations["camera_front"]
         return self._observe(), self._info(None)
 
+    @ends_episodes
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Steer by curvature for ``1/30`` s in VISTA; see the class docstring for rewards and termination."""
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        if self.task.ego_agent.done:
-            raise RuntimeError("the episode has ended (route_end); call reset()")
         kappa = VistaLaneObstacleEnv._curvature(self, action)  # same validation and clipping as avlib's env
         clock = time.perf_counter
         t0 = clock()
