@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import pytest
@@ -79,3 +80,25 @@ def test_learning_summary_compares_seed_means_with_the_other_spread() -> None:
     assert summary["avlib"]["no_worse"] is False  # 90 is below sb3's lowest seed (100)
     assert summary["sb3"]["no_worse"] is True
     assert summary["avlib"]["env_steps"] == {0: 40, 1: 40}
+
+
+def test_bench_learning_reuses_a_finished_run_and_reruns_a_missing_one(tmp_path, monkeypatch) -> None:
+    args = _args(learning, episodes=2, seeds=[0, 1], impl=["avlib"], jobs=1, out=str(tmp_path), name="check")
+    work = tmp_path / ".check.runs"
+    work.mkdir()
+    kept = [{"impl": "avlib", "precision": "fp32", "seed": 0, "episode": e, "train_return": 1.0, "train_steps": 5,
+             "eval_return": 7.0, "eval_steps": 5, "eval_terminal": "out_of_lane", "env_steps": 5 * e, "wall_s": 1.0}
+            for e in (1, 2)]
+    (work / "avlib-0-2.json").write_text(json.dumps(kept))
+    started = []
+
+    def fake_run(cmd, check):  # the child process: records what it would train, writes its rows
+        started.append(cmd[cmd.index("--one") + 1])
+        path = cmd[cmd.index("--one") + 1].split(":", 2)[2]
+        Path(path).write_text(json.dumps([dict(r, seed=1, eval_return=3.0) for r in kept]))
+
+    monkeypatch.setattr(learning.subprocess, "run", fake_run)
+    assert learning.run(args) == 0
+    assert [s.split(":")[:2] for s in started] == [["avlib", "1"]]  # seed 0 came from its finished run
+    assert not work.exists()  # removed once the results are written
+    assert "0: 7.0, 1: 3.0" in (tmp_path / "learning_check.md").read_text()

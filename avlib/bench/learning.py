@@ -20,6 +20,7 @@ import argparse
 import csv
 import json
 import shlex
+import shutil
 import subprocess
 import tempfile
 import time
@@ -66,27 +67,37 @@ def run(args: argparse.Namespace) -> int:
     """Train every (impl, seed) run, then write and print the comparison."""
     if args.one:
         impl, seed, path = args.one.split(":", 2)
+        from avlib import io as avio
+
         rows = (_run_avlib if impl == "avlib" else _run_sb3)(args, int(seed))
-        Path(path).write_text(json.dumps(rows))
+        avio.write_text(Path(path), json.dumps(rows))
         return 0
     from avlib import paths
 
     out = Path(args.out) if args.out else paths.BENCH / "learning"
+    name = args.name or f"{args.algo}-{args.model}"
+    # Finished runs are kept here until the results are written, so an interrupted check reruns only the others.
+    work = out / f".{name}.runs"
+    work.mkdir(parents=True, exist_ok=True)
     jobs = [(impl, seed) for seed in args.seeds for impl in args.impl]
-    with tempfile.TemporaryDirectory() as tmp, ThreadPoolExecutor(max(1, args.jobs)) as pool:
-        results = list(pool.map(lambda job: _child(args, *job, Path(tmp)), jobs))
+    with ThreadPoolExecutor(max(1, args.jobs)) as pool:
+        results = list(pool.map(lambda job: _child(args, *job, work), jobs))
     rows = [row for rs in results for row in rs]
     if args.baselines is not None:
         rows += baseline_rows(args, rows)
     summary = summarize(rows, args.last)
-    _write(out, args.name or f"{args.algo}-{args.model}", rows, summary, args)
+    _write(out, name, rows, summary, args)
+    shutil.rmtree(work)
     for line in _summary_lines(summary, args):
         print(line)
     return 0
 
 
-def _child(args: argparse.Namespace, impl: str, seed: int, tmp: Path) -> list[dict[str, Any]]:
-    path = tmp / f"{impl}-{seed}.json"
+def _child(args: argparse.Namespace, impl: str, seed: int, work: Path) -> list[dict[str, Any]]:
+    """One (impl, seed) run in its own process; a run finished earlier (its JSON in ``work``) is reused."""
+    path = work / f"{impl}-{seed}-{args.episodes}.json"
+    if path.is_file():
+        return json.loads(path.read_text())
     cmd = [*child_command("avlib.bench.learning"), "--env", args.env, "--algo", args.algo, "--model", args.model,
            "--episodes", str(args.episodes), "--one", f"{impl}:{seed}:{path}",
            *optional_flags((("--precision", args.precision), ("--params", args.params),
