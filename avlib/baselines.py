@@ -154,7 +154,7 @@ def evaluation_seeds(params: Params, episodes: int) -> list[tuple[int, int, int]
             for seed in params.budget.seeds for ep in range(episodes)]
 
 
-def evaluate(params: Params, suite: str, baselines: tuple[str, ...] = BASELINES, episodes: int = 10,
+def baseline_episodes(params: Params, suite: str, baselines: tuple[str, ...] = BASELINES, episodes: int = 10,
              env_overrides: dict[str, Any] | None = None, traces: list[str | Path] | None = None,
              label: str | None = None) -> list[dict[str, Any]]:
     """Rows of :data:`COLUMNS`: each baseline on the evaluation seeds of ``suite``'s task (``params.envs.<suite>``).

@@ -126,8 +126,8 @@ def record_videos(params: Params, runs_dir: Path, out_dir: Path, size: tuple[int
     """
     import cv2
 
-    from avlib.analysis.paper import write_video
     from avlib.rollout import rollout
+    from avlib.video import write_video
 
     videos = []
     for suite in ("vista", "racecar"):

@@ -16,7 +16,7 @@ from avlib.envs.racecar.env import RacecarLaneEnv
 from avlib.envs.racecar.export import write_scene_folder
 from avlib.envs.racecar.progress import LapCounter
 from avlib.envs.racecar.scene_folder import SceneFolderError
-from avlib.envs.racecar.track import MIN_RADIUS_M, SHAPES, Centerline, generate_track, self_clearance
+from avlib.envs.racecar.track import MIN_RADIUS_M, SHAPES, TrackCenterline, generate_track, self_clearance
 
 
 @pytest.mark.parametrize("shape", SHAPES)
@@ -40,7 +40,7 @@ def test_austria_mixes_fast_and_tight_corners():
 
 def test_projection_arc_length_and_signed_offset():
     theta = np.linspace(0, 2 * np.pi, 400, endpoint=False)
-    circle = Centerline.from_points(np.column_stack([5 * np.cos(theta), 5 * np.sin(theta)]), 1.0)
+    circle = TrackCenterline.from_points(np.column_stack([5 * np.cos(theta), 5 * np.sin(theta)]), 1.0)
     assert circle.length == pytest.approx(2 * np.pi * 5, rel=1e-3)
     s, d, _ = circle.project(np.array([0.0, 4.5]))  # a quarter turn on, 0.5 m towards the centre (left)
     assert s == pytest.approx(circle.length / 4, abs=0.02) and d == pytest.approx(0.5, abs=1e-3)
@@ -50,7 +50,7 @@ def test_projection_arc_length_and_signed_offset():
 
 def test_lap_counter_is_signed_and_wraps_at_the_line():
     theta = np.linspace(0, 2 * np.pi, 400, endpoint=False)
-    line = Centerline.from_points(np.column_stack([5 * np.cos(theta), 5 * np.sin(theta)]), 1.0)
+    line = TrackCenterline.from_points(np.column_stack([5 * np.cos(theta), 5 * np.sin(theta)]), 1.0)
     counter = LapCounter(line, line.xy[0])
     for a in np.linspace(0, 2.2 * np.pi, 300)[1:]:
         counter.update(np.array([5 * np.cos(a), 5 * np.sin(a)]))

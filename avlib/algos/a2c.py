@@ -15,7 +15,7 @@ class A2C(Algorithm):
 
     def update(self, batch: Batch) -> dict[str, float]:
         """One gradient step on the whole rollout."""
-        logp, entropy, value = self.evaluate(batch.obs, batch.actions)
+        logp, entropy, value = self.evaluate_actions(batch.obs, batch.actions)
         pg = -(batch.advantages * logp).mean()
         vf = F.mse_loss(value, batch.returns)
         ent = entropy.mean()

@@ -54,7 +54,7 @@ class Algorithm:
         """One update on ``batch``; returns diagnostics (``policy_loss``, ``value_loss``, ``entropy``, ...)."""
         raise NotImplementedError
 
-    def evaluate(self, obs: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def evaluate_actions(self, obs: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``(log_prob, entropy, value)`` of stored actions under the current policy."""
         mu, sigma, value = self.policy(obs)
         logp, entropy = log_prob_entropy(mu, sigma, actions)

@@ -31,7 +31,7 @@ class PPO(Algorithm):
                 adv = batch.advantages[idx]
                 if self.cfg.normalize_advantage and len(idx) > 1:
                     adv = (adv - adv.mean()) / (adv.std(correction=0) + 1e-8)
-                logp, entropy, value = self.evaluate(batch.obs[idx], batch.actions[idx])
+                logp, entropy, value = self.evaluate_actions(batch.obs[idx], batch.actions[idx])
                 log_ratio = logp - batch.logp[idx]
                 ratio = log_ratio.exp()
                 pg = torch.max(-adv * ratio, -adv * ratio.clamp(1 - clip, 1 + clip)).mean()

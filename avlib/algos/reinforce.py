@@ -36,7 +36,7 @@ class Reinforce(Algorithm):
         pg_total = ent_total = 0.0
         for start in range(0, n, self.cfg.minibatch_size):
             sl = slice(start, start + self.cfg.minibatch_size)
-            logp, entropy, _ = self.evaluate(batch.obs[sl], batch.actions[sl])
+            logp, entropy, _ = self.evaluate_actions(batch.obs[sl], batch.actions[sl])
             pg = -(batch.advantages[sl] * logp).sum() / n
             ent = entropy.sum() / n
             loss = pg - self.cfg.ent_coef * ent

@@ -12,8 +12,8 @@ def bench_spec(args: argparse.Namespace, seed: int, episodes: int):
     """The :class:`~avlib.train.RunSpec` a benchmark measures: ``params.yaml`` (or ``--params``, or the defaults
     outside a checkout) with the command's ``--precision``, ``--trace`` and ``--env-kwargs`` applied."""
     from avlib import config, paths
-    from avlib.commands.train import parse_env_kwargs
     from avlib.train import run_spec
+    from avlib.train.envs import parse_env_kwargs
 
     params = config.load(args.params) if args.params or paths.PARAMS.exists() else config.Params()
     if getattr(args, "precision", None):

@@ -31,7 +31,7 @@ def _run(args: argparse.Namespace) -> int:
     params = config.load(args.params, profile=args.profile)
     for label in args.only:
         suite, overrides = SUITES[label]
-        rows = baselines.evaluate(params, suite, episodes=args.episodes, env_overrides=overrides, traces=args.trace,
+        rows = baselines.baseline_episodes(params, suite, episodes=args.episodes, env_overrides=overrides, traces=args.trace,
                                   label=label)
         path = baselines.write_rows(rows, args.out / f"{label}.csv")
         means = {b: sum(r["return"] for r in rows if r["baseline"] == b) / max(1, sum(r["baseline"] == b for r in rows))

@@ -13,6 +13,7 @@ BENCHMARKS = {
     "env": ("avlib.bench.env_speed", "environment steps/s and the per-step time split"),
     "train": ("avlib.bench.train_speed", "training steps/s and peak memory (optionally against Stable-Baselines3)"),
     "learning": ("avlib.bench.learning", "learning curves of avlib and Stable-Baselines3 side by side, per seed"),
+    "schedule": ("avlib.bench.schedule", "PPO's updates under each update schedule (algos.ppo.episode_end)"),
     "readings": ("avlib.bench.readings", "untrained policy and baselines under each reading of the paper (VISTA task)"),
     "fidelity": ("avlib.bench.fidelity", "PSNR of both synthesis conventions against the true view (or the real VISTA) "
                  "as the offset grows"),

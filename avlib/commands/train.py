@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 import sys
 
@@ -34,19 +33,6 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(func=_run)
 
 
-def parse_env_kwargs(text: str | None) -> dict:
-    """The ``--env-kwargs`` JSON object (plain data only)."""
-    if not text:
-        return {}
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"--env-kwargs: {text!r} is not valid JSON ({exc.msg})") from None
-    if not isinstance(value, dict):
-        raise ValueError(f"--env-kwargs: {text!r} must be a JSON object")
-    return value
-
-
 def _run(args: argparse.Namespace) -> int:
     from avlib import config
 
@@ -58,6 +44,7 @@ def _run(args: argparse.Namespace) -> int:
 
         torch.set_num_threads(args.threads)
     from avlib.train import run_spec, train
+    from avlib.train.envs import parse_env_kwargs
     from avlib.train.loop import TrainingInterrupted
 
     spec = run_spec(params, args.env, args.algo, args.model, args.seed, episodes=args.episodes, traces=args.trace,

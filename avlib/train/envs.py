@@ -87,6 +87,21 @@ def max_episode_steps(env_id: str, params: Params) -> int | None:
     return limit if cap is None else min(limit, cap)
 
 
+def parse_env_kwargs(text: str | None) -> dict:
+    """The ``--env-kwargs`` JSON object (plain data only)."""
+    if not text:
+        return {}
+    import json
+
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"--env-kwargs: {text!r} is not valid JSON ({exc.msg})") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"--env-kwargs: {text!r} must be a JSON object")
+    return value
+
+
 def env_factory(env_id: str, kwargs: dict[str, Any], max_steps: int | None) -> Callable[[], gymnasium.Env]:
     """A thunk that makes one environment instance (module-level, so subprocess workers can build it)."""
     return _Factory(env_id, dict(kwargs), max_steps)

@@ -112,24 +112,11 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{args.image_size}x{args.image_size}, ground {args.ground}: {len(infos) / wall:.0f} steps/s including the "
           f"driver{' and video frames' if frames else ''}; ms per step: {split}")
     if frames:
-        _write_video(args.video, frames, fps=25)
+        from avlib.video import write_video
+
+        write_video(frames, args.video, fps=25)
         print(f"wrote {args.video}")
     env.close()
-
-
-def _write_video(path: str, frames: list, fps: int) -> None:
-    """Write RGB frames as an mp4 (written next to ``path`` and moved into place when complete)."""
-    import os
-
-    import cv2
-
-    tmp = f"{path}.part.mp4"
-    h, w = frames[0].shape[:2]
-    out = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
-    for f in frames:
-        out.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
-    out.release()
-    os.replace(tmp, path)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from avlib.envs.racecar.scene import simplify, wall_mesh
-from avlib.envs.racecar.track import Centerline
+from avlib.envs.racecar.track import TrackCenterline
 from avlib.io import atomic_open, write_text
 
 MAPS = "maps/maps.npz"
@@ -47,7 +47,7 @@ def obj_text(vertices: np.ndarray, triangles: np.ndarray) -> str:
     return "\n".join(lines) + "\n"
 
 
-def track_maps(line: Centerline, wall_distance: float, resolution: float,
+def track_maps(line: TrackCenterline, wall_distance: float, resolution: float,
                margin: float = 1.0) -> tuple[dict[str, np.ndarray], tuple[float, float]]:
     """The three Racecar-Gym grids of a track whose walls stand ``wall_distance`` from the centre line."""
     import cv2
@@ -75,7 +75,7 @@ def track_maps(line: Centerline, wall_distance: float, resolution: float,
     return maps, (float(lo[0]), float(lo[1]))
 
 
-def write_scene_folder(folder: str | Path, line: Centerline, wall_distance: float, resolution: float = 0.05,
+def write_scene_folder(folder: str | Path, line: TrackCenterline, wall_distance: float, resolution: float = 0.05,
                        wall_height: float = 1.0) -> Path:
     """Write ``line`` with walls at +-``wall_distance`` as the scene folder ``folder`` (its name is the track name).
 
@@ -114,7 +114,7 @@ def scene_yml(name: str, resolution: float, origin: tuple[float, float]) -> str:
     return yaml.safe_dump(spec, sort_keys=False, default_flow_style=None)
 
 
-def starting_grid(line: Centerline, cars: int = 4, gap_m: float = 0.7) -> np.ndarray:
+def starting_grid(line: TrackCenterline, cars: int = 4, gap_m: float = 0.7) -> np.ndarray:
     """``starts.npz``'s ``data``: one pose (x, y, z, roll, pitch, yaw) per car, in single file behind the start."""
     poses = []
     for k in range(cars):

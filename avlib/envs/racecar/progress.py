@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from avlib.envs.racecar.track import Centerline
+from avlib.envs.racecar.track import TrackCenterline
 
 WRONG_WAY_M = 1.0
 """Driving this far behind the best progress reached counts as wrong way."""
@@ -24,7 +24,7 @@ class LapCounter:
         index: nearest centre-line point (the search window's centre for the next update).
     """
 
-    def __init__(self, line: Centerline, xy: np.ndarray) -> None:
+    def __init__(self, line: TrackCenterline, xy: np.ndarray) -> None:
         self.line = line
         self.s, self.lateral, self.index = line.project(np.asarray(xy, dtype=np.float64))
         self.driven_m = 0.0

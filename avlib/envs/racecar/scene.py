@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from avlib.envs.racecar.texture import GroundTexture, draw_ground
-from avlib.envs.racecar.track import Centerline
+from avlib.envs.racecar.track import TrackCenterline
 
 WALL_RGBA = (0.82, 0.30, 0.26, 1.0)
 
@@ -37,7 +37,7 @@ class Scene:
 
     floor: int
     walls: int
-    line: Centerline
+    line: TrackCenterline
     name: str
     ground: GroundTexture
     grid_start: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -104,7 +104,7 @@ def load_texture(client: Any, image_rgb: np.ndarray) -> int:
         os.remove(path)
 
 
-def build_generated(client: Any, line: Centerline, name: str, seed: int, wall_offset: float = 0.4,
+def build_generated(client: Any, line: TrackCenterline, name: str, seed: int, wall_offset: float = 0.4,
                     wall_height: float = 0.5, texture_px: int = 2048, floor_texture: bool = True) -> Scene:
     """Create floor and walls of a generated track in ``client``.
 

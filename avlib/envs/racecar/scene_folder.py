@@ -42,7 +42,7 @@ import numpy as np
 from avlib.envs.racecar.config import RacecarEnvConfig
 from avlib.envs.racecar.scene import Scene, build_generated
 from avlib.envs.racecar.texture import draw_map_ground
-from avlib.envs.racecar.track import SHAPES, Centerline, generate_track
+from avlib.envs.racecar.track import SHAPES, TrackCenterline, generate_track
 
 MAP_KEYS = ("norm_distance_from_start", "norm_distance_to_obstacle", "drivable_area")
 RESOLUTION_RANGE = (0.005, 0.5)
@@ -314,7 +314,7 @@ def read_starting_grid(path: Path) -> np.ndarray:
     return poses
 
 
-def grid_start(line: Centerline, poses: np.ndarray, path: Path) -> tuple[float, float, float]:
+def grid_start(line: TrackCenterline, poses: np.ndarray, path: Path) -> tuple[float, float, float]:
     """Car 0's pose, which must lie in the lane facing forward, as (arc length, lateral, heading offset) on ``line``.
 
     Taken at the nearest vertex, from which the env rebuilds the pose to within half a point spacing (2.5 cm).
@@ -336,7 +336,7 @@ def grid_start(line: Centerline, poses: np.ndarray, path: Path) -> tuple[float, 
 
 
 def centerline_from_maps(maps: dict[str, np.ndarray], resolution: float, origin: tuple[float, float],
-                         bins: int = 600) -> Centerline:
+                         bins: int = 600) -> TrackCenterline:
     """The centre line of a scene: per progress band, the drivable pixel farthest from the walls (see module doc)."""
     import cv2
     from scipy.ndimage import gaussian_filter1d
@@ -360,7 +360,7 @@ def centerline_from_maps(maps: dict[str, np.ndarray], resolution: float, origin:
         raise SceneFolderError(f"the centre line is {length:,.0f} m long, over the {MAX_TRACK_M:,.0f} m limit; check "
                                "'resolution' (metres per pixel) and 'norm_distance_from_start'")
     width = gaussian_filter1d(clearance[rows[last], cols[last]], 2.0, mode="wrap")
-    return Centerline.from_points(xy, width)
+    return TrackCenterline.from_points(xy, width)
 
 
 def _mid_corridor(ridge: np.ndarray, window: int = 7, share: float = 0.9) -> np.ndarray:

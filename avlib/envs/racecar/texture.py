@@ -7,7 +7,7 @@ from functools import cached_property
 
 import numpy as np
 
-from avlib.envs.racecar.track import Centerline
+from avlib.envs.racecar.track import TrackCenterline
 
 ASPHALT = (78, 78, 82)
 VERGE = (62, 120, 58)
@@ -49,7 +49,7 @@ class GroundTexture:
         return np.array([[k, 0.0, -self.x0 * k - 0.5], [0.0, -k, self.image.shape[0] + self.y0 * k - 0.5], [0.0, 0.0, 1.0]])
 
 
-def draw_ground(line: Centerline, extent_margin: float, seed: int, max_px: int = 2048,
+def draw_ground(line: TrackCenterline, extent_margin: float, seed: int, max_px: int = 2048,
                 edge_line_m: float = 0.08, centre_line_m: float = 0.06, dash_m: float = 0.6) -> GroundTexture:
     """Draw the ground texture around ``line``: road of +-half_width, edge lines, a dashed centre line, grass.
 
@@ -99,7 +99,7 @@ def draw_ground(line: Centerline, extent_margin: float, seed: int, max_px: int =
     return GroundTexture(out, float(lo[0]), float(lo[1]), float(m_per_px))
 
 
-def draw_map_ground(drivable: np.ndarray, line: Centerline, resolution: float, origin: tuple[float, float],
+def draw_map_ground(drivable: np.ndarray, line: TrackCenterline, resolution: float, origin: tuple[float, float],
                     edge_line_m: float = 0.08, centre_line_m: float = 0.06, dash_m: float = 0.6) -> GroundTexture:
     """Ground texture of a Racecar-Gym scene: asphalt on the drivable grid, edge lines along its border, dashes.
 

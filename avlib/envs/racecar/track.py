@@ -1,6 +1,6 @@
 """Closed centre lines: arc length, projection, and procedural track shapes generated from a seed.
 
-A :class:`Centerline` is the one geometric object the environment reasons about: progress, laps, lateral offset,
+A :class:`TrackCenterline` is the one geometric object the environment reasons about: progress, laps, lateral offset,
 the lane reward and the scripted driver all come from it, for generated tracks and for Racecar-Gym scene folders.
 """
 
@@ -18,7 +18,7 @@ MIN_RADIUS_M = 2.5
 
 
 @dataclass(frozen=True)
-class Centerline:
+class TrackCenterline:
     """A closed centre line resampled at (nearly) even spacing.
 
     Attributes:
@@ -37,7 +37,7 @@ class Centerline:
     length: float
 
     @classmethod
-    def from_points(cls, points: np.ndarray, half_width: float | np.ndarray, spacing: float = 0.05) -> Centerline:
+    def from_points(cls, points: np.ndarray, half_width: float | np.ndarray, spacing: float = 0.05) -> TrackCenterline:
         """Resample a closed polyline (first point not repeated) at ``spacing`` metres."""
         points = np.asarray(points, dtype=np.float64)
         closed = np.vstack([points, points[:1]])
@@ -143,10 +143,10 @@ def _smooth_to_radius(points: np.ndarray, min_radius: float) -> np.ndarray:
     """
     from scipy.ndimage import gaussian_filter1d
 
-    coarse = Centerline.from_points(points, 1.0, spacing=0.25).xy
+    coarse = TrackCenterline.from_points(points, 1.0, spacing=0.25).xy
     for sigma in np.arange(0.0, 40.0, 1.0):
         smooth = _periodic_spline(gaussian_filter1d(coarse, sigma, axis=0, mode="wrap") if sigma > 0 else coarse)
-        if np.max(np.abs(Centerline.from_points(smooth, 1.0).curvature())) <= 1.0 / min_radius:
+        if np.max(np.abs(TrackCenterline.from_points(smooth, 1.0).curvature())) <= 1.0 / min_radius:
             break
     return smooth
 
@@ -177,7 +177,7 @@ def _start_at_origin(points: np.ndarray) -> np.ndarray:
     return (points - points[0]) @ rot.T
 
 
-def self_clearance(line: Centerline, reach: float = 6.0) -> float:
+def self_clearance(line: TrackCenterline, reach: float = 6.0) -> float:
     """Smallest distance (capped at ``reach``) between two parts of the curve that do not belong to one bend.
 
     Two points closer than ``reach`` count as separate parts when the curve between them is longer than a half
@@ -196,7 +196,7 @@ def self_clearance(line: Centerline, reach: float = 6.0) -> float:
     return float(np.min(np.linalg.norm(line.xy[far[:, 0]] - line.xy[far[:, 1]], axis=1)))
 
 
-def generate_track(name: str, seed: int, half_width: float = 1.0, clearance: float = 3.4) -> Centerline:
+def generate_track(name: str, seed: int, half_width: float = 1.0, clearance: float = 3.4) -> TrackCenterline:
     """A closed track of shape ``name`` drawn from ``seed``; the same (name, seed) always gives the same track.
 
     Draws are rejected when a corner is tighter than :data:`MIN_RADIUS_M` or when two parts of the track come
@@ -204,7 +204,7 @@ def generate_track(name: str, seed: int, half_width: float = 1.0, clearance: flo
     """
     rng = np.random.default_rng(seed)
     for _ in range(50):
-        line = Centerline.from_points(_start_at_origin(_raw_shape(name, rng)), half_width)
+        line = TrackCenterline.from_points(_start_at_origin(_raw_shape(name, rng)), half_width)
         if np.max(np.abs(line.curvature())) <= 1.0 / MIN_RADIUS_M and self_clearance(line) >= clearance:
             return line
     raise ValueError(f"track shape {name!r} with seed {seed}: no valid draw in 50 tries; try another seed")

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from avlib.envs.vista.roads import Centerline
+from avlib.envs.vista.roads import RoadPolyline
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,7 @@ def _ou(rng: np.random.Generator, n: int, dt: float, tau: float, sigma: float) -
     return out
 
 
-def drive_lane(lane: Centerline, n: int, fps: float, rng: np.random.Generator, start_s: float = 40.0,
+def drive_lane(lane: RoadPolyline, n: int, fps: float, rng: np.random.Generator, start_s: float = 40.0,
                t0: float = 1627300000.0) -> Drive:
     """Drive ``n`` frames along ``lane`` from arc length ``start_s``."""
     dt = 1.0 / fps

@@ -134,6 +134,34 @@ def curvature_bound(config: VistaEnvConfig, car: CarGeometry) -> float:
     return min(car.curvature_at_steering_wheel(config.max_rotation_deg), car.max_curvature)
 
 
+def pinned_start(routes: list[Route], options: dict, r: int, s: int, start: int) -> tuple[int, int, int]:
+    """Apply reset ``options`` keys ``trace_index``, ``segment_index``, ``start_index`` to a drawn start (checked)."""
+    unknown = set(options) - {"trace_index", "segment_index", "start_index"}
+    if unknown:
+        raise ValueError(f"reset options {sorted(unknown)} are not supported; use trace_index, segment_index, start_index")
+    r = int(options.get("trace_index", r))
+    if not 0 <= r < len(routes):
+        raise ValueError(f"reset option trace_index={r} is out of range (there are {len(routes)} traces)")
+    s = int(options.get("segment_index", s if s < len(routes[r].paths) else 0))
+    if not 0 <= s < len(routes[r].paths):
+        raise ValueError(f"reset option segment_index={s} is out of range ({len(routes[r].paths)} segments)")
+    start = int(options.get("start_index", min(start, len(routes[r].paths[s]) - 2)))
+    if not 0 <= start < len(routes[r].paths[s]) - 1:
+        raise ValueError(f"reset option start_index={start} must leave at least one recorded frame ahead")
+    return r, s, start
+
+
+def action_curvature(action: np.ndarray, bound: float) -> float:
+    """The curvature an action asks for, clipped to ``+-bound`` (float64: at the bound of the ``steering_limit`` box
+    the steering-wheel limit is reached, never exceeded); a NaN, infinite or wrongly sized action raises."""
+    a = np.asarray(action, dtype=np.float64).reshape(-1)
+    if a.size != 1:
+        raise ValueError(f"action {action!r} must hold exactly one value (curvature in 1/m)")
+    if not np.isfinite(a[0]):
+        raise ValueError(f"action {a[0]!r} is not a finite curvature; check the policy output for NaN/inf")
+    return min(max(float(a[0]), -bound), bound)
+
+
 def start_sampler(routes: list[Route], config: VistaEnvConfig, car: CarGeometry, with_obstacle: bool) -> StartSampler:
     """Episode starts that leave room for the obstacle (if any) and ``min_steps_ahead`` steps of road."""
     ahead_m = config.obstacle_distance_m[1] + car.length if with_obstacle else 2.0 * car.length
@@ -178,7 +206,7 @@ class VistaLaneEnv(gym.Env):
         super().reset(seed=seed)
         r, s, start = self._starts.sample(self.np_random)
         if options:
-            r, s, start = self._pinned_start(options, r, s, start)
+            r, s, start = pinned_start(self.routes, options, r, s, start)
         self._route_index, self._route, self._model, self._region = r, self.routes[r], self._models[r], self._regions[r]
         self._path: RecordedPath = self._route.paths[s]
         self._start = start
@@ -188,22 +216,6 @@ class VistaLaneEnv(gym.Env):
         self._obstacle = self._spawn_obstacle() if self.with_obstacle else None
         self._penalized = self._penalized_shapes()
         return self._observe(), self._info(None)
-
-    def _pinned_start(self, options: dict, r: int, s: int, start: int) -> tuple[int, int, int]:
-        """Apply ``options`` keys ``trace_index``, ``segment_index``, ``start_index`` (checked against the traces)."""
-        unknown = set(options) - {"trace_index", "segment_index", "start_index"}
-        if unknown:
-            raise ValueError(f"reset options {sorted(unknown)} are not supported; use trace_index, segment_index, start_index")
-        r = int(options.get("trace_index", r))
-        if not 0 <= r < len(self.routes):
-            raise ValueError(f"reset option trace_index={r} is out of range (there are {len(self.routes)} traces)")
-        s = int(options.get("segment_index", s if s < len(self.routes[r].paths) else 0))
-        if not 0 <= s < len(self.routes[r].paths):
-            raise ValueError(f"reset option segment_index={s} is out of range ({len(self.routes[r].paths)} segments)")
-        start = int(options.get("start_index", min(start, len(self.routes[r].paths[s]) - 2)))
-        if not 0 <= start < len(self.routes[r].paths[s]) - 1:
-            raise ValueError(f"reset option start_index={start} must leave at least one recorded frame ahead")
-        return r, s, start
 
     def _spawn_obstacle(self) -> ObstacleCar:
         """VISTA's ado-car placement: on the recorded road U[a, b] m ahead, shifted sideways by U[c, d] m."""
@@ -230,7 +242,7 @@ class VistaLaneEnv(gym.Env):
         """Steer by curvature for ``1/30`` s; see the class docstring for rewards and termination."""
         if self._loc is None:
             raise RuntimeError("call reset() before step()")
-        kappa = self._curvature(action)
+        kappa = action_curvature(action, self._max_curvature)
         clock = time.perf_counter
         t0 = clock()
         self._kappa = kappa
@@ -245,15 +257,6 @@ class VistaLaneEnv(gym.Env):
         self.step_timings["reward"] += clock() - t2
         truncated = terminal is None and self._time_limit is not None and self._steps >= self._time_limit
         return obs, reward, terminal is not None, truncated, self._info(terminal)
-
-    def _curvature(self, action: np.ndarray) -> float:
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.size != 1:
-            raise ValueError(f"action {action!r} must hold exactly one value (curvature in 1/m)")
-        if not np.isfinite(a[0]):
-            raise ValueError(f"action {a[0]!r} is not a finite curvature; check the policy output for NaN/inf")
-        k = self._max_curvature  # float64: at the bound, the steering-wheel limit is reached, never exceeded
-        return min(max(float(a[0]), -k), k)
 
     def _outcome(self, kappa: float) -> tuple[str | None, float]:
         lateral, _, yaw = self._loc.relative

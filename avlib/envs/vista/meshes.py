@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from avlib.envs.vista.roads import Centerline
+from avlib.envs.vista.roads import RoadPolyline
 
 
 class Mesh:
@@ -55,7 +55,7 @@ class Mesh:
         self._count += len(verts)
 
 
-def road_strip(line: Centerline, half_width: float, period: float, step: float = 2.0) -> Mesh:
+def road_strip(line: RoadPolyline, half_width: float, period: float, step: float = 2.0) -> Mesh:
     """The road as a flat ribbon along ``line``: u across (0 = right edge), v = arc length / ``period``."""
     s = np.arange(0.0, line.length, step)
     s = np.append(s, line.length)

@@ -153,5 +153,4 @@ def _clear_of_road(objs: list[dict], line: RoadPolyline, edge: float) -> list[di
     return [o for o, k in zip(objs, keep, strict=True) if k]
 
 
-Centerline = RoadPolyline
 """The former name, kept only until ``world``, ``driver``, ``meshes`` and ``scene`` import :class:`RoadPolyline`."""

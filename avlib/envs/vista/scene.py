@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from avlib.envs.vista import meshes
-from avlib.envs.vista.roads import LANE_WIDTH, VERGE_WIDTH, Centerline
+from avlib.envs.vista.roads import LANE_WIDTH, VERGE_WIDTH, RoadPolyline
 
 NEAR, FAR = 0.3, 1500.0
 """Clip planes in m (the nearest ground the camera sees is ~1.2 m ahead)."""
@@ -100,7 +100,7 @@ ROOFS = [(90, 60, 55), (70, 70, 75), (110, 70, 60), (60, 60, 60)]
 class Scene:
     """A PyBullet DIRECT client holding one world's meshes; :meth:`render` returns raw TinyRenderer buffers."""
 
-    def __init__(self, line: Centerline, objects: list[dict]) -> None:
+    def __init__(self, line: RoadPolyline, objects: list[dict]) -> None:
         import pybullet as p
 
         self._p = p
@@ -125,7 +125,7 @@ class Scene:
         body = p.createMultiBody(baseMass=0, baseVisualShapeIndex=shape, physicsClientId=self.client)
         p.changeVisualShape(body, -1, textureUniqueId=texture, rgbaColor=[1, 1, 1, 1], physicsClientId=self.client)
 
-    def _build(self, line: Centerline, objects: list[dict]) -> None:
+    def _build(self, line: RoadPolyline, objects: list[dict]) -> None:
         # Creation order is drawing order: the road and the objects first, so most ground-plane pixels they
         # cover fail TinyRenderer's depth test early instead of being shaded and then overdrawn.
         self._add(meshes.road_strip(line, LANE_WIDTH + VERGE_WIDTH, ROAD_TEX_PERIOD), self._texture("road", road_texture()))

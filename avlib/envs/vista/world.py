@@ -20,7 +20,7 @@ import numpy as np
 
 from avlib.envs.vista import lighting as lighting_mod
 from avlib.envs.vista.camera import CameraParams
-from avlib.envs.vista.roads import LANE_WIDTH, VERGE_WIDTH, Centerline
+from avlib.envs.vista.roads import LANE_WIDTH, VERGE_WIDTH, RoadPolyline
 from avlib.envs.vista.scene import ROAD_TEX_PERIOD
 
 WORLD_FILE = "avlib_world.json"
@@ -56,7 +56,7 @@ class RoadWorld:
                  light: lighting_mod.Lighting, sun_azimuth: float, human_poses: np.ndarray, frame_times: np.ndarray,
                  lane_offset_m: float = -LANE_WIDTH / 2, recording: dict | None = None) -> None:
         self.road, self.reverse = str(road), bool(reverse)
-        self.road_line = Centerline(road_points)
+        self.road_line = RoadPolyline(road_points)
         self.centerline = self.road_line.reversed() if self.reverse else self.road_line
         self.lane_offset_m = float(lane_offset_m)
         self.lane = self.centerline.offset(self.lane_offset_m)

@@ -21,7 +21,15 @@ from gymnasium import spaces
 
 from avlib.envs.episode import ends_episodes
 from avlib.envs.vista.dynamics import CarGeometry
-from avlib.envs.vista.env import TIMING_KEYS, VistaLaneObstacleEnv, curvature_bound, start_sampler, task_config
+from avlib.envs.vista.env import (
+    TIMING_KEYS,
+    VistaLaneObstacleEnv,
+    action_curvature,
+    curvature_bound,
+    pinned_start,
+    start_sampler,
+    task_config,
+)
 from avlib.envs.vista.reward import TaskRules
 from avlib.envs.vista.routes import SIM_SIZE, find_traces
 from avlib.envs.vista.synthesis import Region, cnn_region, vit_region
@@ -76,7 +84,7 @@ class VistaRealLaneObstacleEnv(gym.Env):
         super().reset(seed=seed)
         r, s, start = self._starts.sample(self.np_random)
         if options:  # same keys and checks as avlib's env
-            r, s, start = VistaLaneObstacleEnv._pinned_start(self, options, r, s, start)
+            r, s, start = pinned_start(self.routes, options, r, s, start)
         self._r, self._s, self._start = r, s, start
         self._path = self.routes[r].paths[s]
         vista_seed = int(self.np_random.integers(2**31 - 1))
@@ -90,7 +98,7 @@ class VistaRealLaneObstacleEnv(gym.Env):
         """Steer by curvature for ``1/30`` s in VISTA; see the class docstring for rewards and termination."""
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        kappa = VistaLaneObstacleEnv._curvature(self, action)  # same validation and clipping as avlib's env
+        kappa = action_curvature(action, self._max_curvature)  # same validation and clipping as avlib's env
         clock = time.perf_counter
         t0 = clock()
         self._kappa = kappa
