@@ -232,6 +232,17 @@ def test_incomplete_runs_are_noted(tmp_path: Path) -> None:
     assert "6 of 10 planned episodes" in load_runs(tmp_path).notes[0]
 
 
+@pytest.mark.parametrize(("key", "value", "message"), [("episodes", 4.5, "episodes=4.5 is not a whole number"),
+                                                       ("lr", {}, "lr='{}' is not a number"),
+                                                       ("episodes", "x" * 200, "episodes='x{80}' is not a whole number")])
+def test_bad_run_json_values_are_named_not_truncated(tmp_path: Path, key: str, value: object, message: str) -> None:
+    run = _one_run(tmp_path, n=6)
+    meta = json.loads((run / "run.json").read_text())
+    (run / "run.json").write_text(json.dumps(meta | {key: value}))
+    with pytest.raises(RunsError, match=rf"run.json: {message}"):
+        load_runs(tmp_path)
+
+
 # --- the analysis stage ----------------------------------------------------------------------------------------
 
 def test_table1_is_pearson_of_the_trial_mean(analysis) -> None:

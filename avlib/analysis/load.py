@@ -131,9 +131,9 @@ def run_state(run_dir: Path, rows: int) -> dict:
     A run is complete when its status is ``complete`` (or absent, for runs written before the trainer recorded
     one) and it has at least the planned number of rows (when a plan is recorded).
     """
-    meta = _read_json_object(run_dir / "run.json")
-    planned = meta.get("episodes")
-    planned = int(planned) if isinstance(planned, int | float) and not isinstance(planned, bool) else None
+    path = run_dir / "run.json"
+    meta = _read_json_object(path)
+    planned = _meta_number(meta, "episodes", path, whole=True, default=None)
     status = str(meta.get("status", COMPLETE))
     complete = status == COMPLETE and (planned is None or rows >= planned)
     return {"rows": rows, "planned": planned, "status": status, "complete": complete}
@@ -190,12 +190,29 @@ def _read_meta(run_dir: Path) -> dict:
             if key in data and str(data[key]) != str(meta[key]):
                 raise RunsError(f"{path}: {key}={data[key]!r} contradicts the folder name {run_dir}; "
                                 "move the run to the folder of its configuration")
-        meta["seed"] = int(data.get("seed", seed))
+        meta["seed"] = _meta_number(data, "seed", path, whole=True, default=seed)
         meta["env_id"] = str(data.get("env_id", suite))
-        meta["lr"] = float(data["lr"]) if data.get("lr") is not None else np.nan
+        meta["lr"] = _meta_number(data, "lr", path, whole=False, default=np.nan)
     if not sep or not algo or not model:
         raise RunsError(f"{run_dir.parent}: folder name must be <algo>-<model> (e.g. ppo-cnn)")
     return meta
+
+
+def _meta_number(data: dict, key: str, path: Path, whole: bool, default: object) -> object:
+    """``data[key]`` as a number (``whole``: an integer; 4.5 episodes is an error, not 4), or ``default`` if absent.
+
+    Raises:
+        RunsError: the value is not a (whole, finite) number; the message names the file and the key.
+    """
+    value = data.get(key)
+    if value is None:
+        return default
+    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+        raise RunsError(f"{path}: {key}={str(value)[:80]!r} is not a {'whole ' if whole else ''}number; "
+                        "fix the value or remove the run")
+    if whole and value != int(value):
+        raise RunsError(f"{path}: {key}={value!r} is not a whole number; fix the value or remove the run")
+    return int(value) if whole else float(value)
 
 
 def _read_json_object(path: Path) -> dict:
