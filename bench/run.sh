@@ -41,3 +41,12 @@ avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo ppo --mode
 if python -c "import sys; from avlib.envs.vista_real.compat import available; sys.exit(0 if available()[0] else 1)"; then
   avlib bench fidelity "$TRACE" --against vista --out bench
 fi
+
+# Readings of the paper before any learning (bench/readings/), and PPO's two update schedules (bench/ppo_schedule.*).
+avlib bench readings --trace "$TRACE" --episodes 20 --out bench/readings
+avlib bench schedule --trace "$TRACE" --episodes 40 --out bench
+
+# Learning checks on the paper's tasks with the current defaults, against the baselines (bench/learning/).
+avlib bench learning --env avlib/VistaLaneObstacle-v0 --trace "$TRACE" --algo ppo --model cnn --episodes 80 --seeds 0 1 2 --impl avlib --precision bf16 --baselines zero scripted avoider --jobs 2 --out bench/learning --name ppo-cnn_obstacle_paper-reward
+avlib bench learning --env avlib/VistaLaneObstacle-v0 --trace "$TRACE" --algo ppo --model cnn --episodes 80 --seeds 0 1 2 --impl avlib --precision bf16 --env-kwargs '{"reward": "well_posed"}' --baselines zero scripted avoider --jobs 2 --out bench/learning --name ppo-cnn_obstacle_well-posed-reward
+avlib bench learning --env avlib/RacecarLane-v0 --algo ppo --model cnn --episodes 40 --seeds 0 1 2 --impl avlib --precision bf16 --env-kwargs '{"max_episode_steps": 1000}' --baselines zero scripted --jobs 2 --out bench/learning --name ppo-cnn_racecar
