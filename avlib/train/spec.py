@@ -15,8 +15,8 @@ if TYPE_CHECKING:
 
 
 @dataclass
-class StoredSpec:
-    """The types of :meth:`RunSpec.to_data`'s keys, to validate a spec read back from a file."""
+class RunIdentity:
+    """What names a run: environment, algorithm, network, seed, budget and learning rate."""
 
     env_id: str
     algo: str
@@ -24,6 +24,12 @@ class StoredSpec:
     seed: int
     episodes: int
     lr: float
+
+
+@dataclass
+class StoredSpec(RunIdentity):
+    """The types of :meth:`RunSpec.to_data`'s keys, to validate a spec read back from a file."""
+
     env_kwargs: dict[str, Any]
     max_episode_steps: int | None
     algo_config: dict[str, Any]
@@ -34,15 +40,9 @@ class StoredSpec:
 
 
 @dataclass
-class RunSpec:
+class RunSpec(RunIdentity):
     """One (env, algorithm, model, seed, parameters) run; stored in ``run.json`` and the checkpoint."""
 
-    env_id: str
-    algo: str
-    model: str
-    seed: int
-    episodes: int
-    lr: float
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     max_episode_steps: int | None = None
     algos: AlgosConfig = field(default_factory=AlgosConfig)
