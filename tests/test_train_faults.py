@@ -102,10 +102,16 @@ def test_leftover_temporaries_are_removed_on_the_next_start(tmp_path: Path) -> N
 
 # --- Ctrl-C ---------------------------------------------------------------------------------------------------------
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _interrupt(cmd: list[str], out: Path, after_rows: int) -> subprocess.CompletedProcess:
     """Start ``cmd`` in its own process group and Ctrl-C the group once ``episodes.csv`` has ``after_rows`` rows."""
+    # As from a terminal: SIGINT at its default, even when this test itself runs where SIGINT is ignored (a
+    # background job of a non-interactive shell ignores it, and an ignored signal is inherited).
     proc = subprocess.Popen(cmd, env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_default_sigint)
     deadline = time.monotonic() + 240
     while lines(out / "episodes.csv") < after_rows + 1 and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
