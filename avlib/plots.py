@@ -61,10 +61,9 @@ class FigureResult:
 
 
 def _label(config: str) -> str:
-    from avlib.analysis.summary import ALGO_NAMES, MODEL_NAMES, display
+    from avlib.analysis.summary import config_name
 
-    algo, _, model = config.partition("-")
-    return f"{display(algo, ALGO_NAMES)}-{display(model, MODEL_NAMES)}"
+    return config_name(config)
 
 
 def _draw(ax, c: pd.DataFrame, config: str, color: str, spread: str) -> None:

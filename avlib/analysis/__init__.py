@@ -6,6 +6,8 @@
 - :mod:`avlib.analysis.stats`, :mod:`avlib.analysis.trend`: pure statistics (Pearson, IQM, stratified
   bootstrap, probability of improvement, Mann-Kendall with Hamed-Rao, convergence).
 - :mod:`avlib.analysis.summary`, :mod:`avlib.analysis.tables`: per-configuration tables and their renderings.
+- :mod:`avlib.analysis.published`: the paper's Table 1 numbers and claims, as data.
+- :mod:`avlib.analysis.claims`: each claim of the paper checked against the runs (the verdict rule).
 - :mod:`avlib.analysis.pipeline`: :func:`analyze`, the stage that writes all of it (and the figures).
 - :mod:`avlib.analysis.paper`: ``paper/README.md`` from the analysis outputs, and evaluation videos.
 

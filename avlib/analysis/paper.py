@@ -69,11 +69,11 @@ def build_paper(analysis_dir: str | Path, paper_dir: str | Path, analysis_stage:
     return readme
 
 
-def _headline(analysis_dir: Path) -> list[str]:
+def _headline(analysis_dir: Path, confidence: float) -> list[str]:
     """One line per configuration (Table 1's PC, p-value and basis, final IQM with its CI, convergence), then
     one per suite with baselines."""
     from avlib.analysis.summary import SUITE_NAMES, display
-    from avlib.analysis.tables import fmt_episode, fmt_p
+    from avlib.analysis.tables import fmt_budget, fmt_ci, fmt_converged, fmt_p
 
     keys = ["suite", "config"]
     t1 = pd.read_csv(analysis_dir / "tables" / "table1.csv")
@@ -83,26 +83,26 @@ def _headline(analysis_dir: Path) -> list[str]:
     for _, row in t1.iterrows():
         key = (row["suite"], row["config"])
         q, c = iqm.loc[key], conv.loc[key]
-        ep = fmt_episode(c["episode"])
         lines.append(f"- {display(row['suite'], SUITE_NAMES)} {row['algorithm']}-{row['network']}: "
-                     f"PC {fmt_num(row['pearson_r'])} (p {fmt_p(row['p_value'])}; {int(row['trials'])} trials x "
-                     f"{int(row['episodes'])} episodes, {row['basis']}); final IQM {fmt_num(q['iqm'], 1)} "
-                     f"(95% CI {fmt_num(q['ci_low'], 1)} to {fmt_num(q['ci_high'], 1)}, {int(q['runs'])} runs, "
-                     f"last {int(q['k'])} episodes); converged: {ep if ep == 'never' else 'from episode ' + ep} "
+                     f"PC {fmt_num(row['pearson_r'])} (p {fmt_p(row['p_value'])}; paper: PC {fmt_num(row['paper_pc'])}, "
+                     f"p {fmt_p(row['paper_p_value'])}; {fmt_budget(row['trials'], row['episodes'], row['basis'])}); "
+                     f"final IQM {fmt_num(q['iqm'], 1)} ({fmt_ci(q['ci_low'], q['ci_high'], confidence)}, "
+                     f"{int(q['runs'])} runs, last {int(q['k'])} episodes); converged: {fmt_converged(c['episode'])} "
                      f"({int(c['runs_converged'])} of {int(c['runs'])} runs on their own; bar {c['bar']:g})")
-    return lines + _baseline_headline(analysis_dir)
+    return lines + _baseline_headline(analysis_dir, confidence)
 
 
-def _baseline_headline(analysis_dir: Path) -> list[str]:
+def _baseline_headline(analysis_dir: Path, confidence: float) -> list[str]:
     """One line per suite with baselines: each baseline's mean return and its CI."""
     from avlib.analysis.baselines import read_table
+    from avlib.analysis.tables import fmt_ci
 
     table = read_table(analysis_dir)
     if table is None:
         return []
     lines = []
     for suite, b in table.groupby("suite", sort=False):
-        parts = [f"{r.baseline} {fmt_num(r.return_mean, 1)} (95% CI {fmt_num(r.ci_low, 1)} to {fmt_num(r.ci_high, 1)}, "
+        parts = [f"{r.baseline} {fmt_num(r.return_mean, 1)} ({fmt_ci(r.ci_low, r.ci_high, confidence)}, "
                  f"{int(r.episodes)} episodes)" for r in b.itertuples()]
         lines.append(f"- Baselines, {suite}: mean return {'; '.join(parts)}")
     return lines
@@ -115,4 +115,5 @@ def readme_text(analysis_dir: Path, paper_dir: Path, manifest: dict, figures: li
 
     videos = sorted(p.relative_to(paper_dir).as_posix() for p in (paper_dir / "videos").glob("*")
                     if p.suffix.lower() in VIDEO_SUFFIXES) if (paper_dir / "videos").is_dir() else []
-    return render(analysis_dir, manifest, figures, videos, _headline(analysis_dir), analysis_stage, paper_stage)
+    headline = _headline(analysis_dir, manifest["settings"]["confidence"])
+    return render(analysis_dir, manifest, figures, videos, headline, analysis_stage, paper_stage)

@@ -5,7 +5,7 @@ the files it writes ``tables/manifest.json``, the index the paper README is gene
 
 Layout of the output folder (``data/analysis`` in the pipeline)::
 
-    tables/       table1.{csv,md,tex}, final_iqm, improvement, trend, convergence, driving (.csv + .md),
+    tables/       table1.{csv,md,tex}, final_iqm, improvement, trend, convergence, driving, claims (.csv + .md),
                   baselines (.csv + .md, when a baselines folder is given),
                   final_scores.csv (per run), curves_<suite>.csv (wide), manifest.json
     metrics.json  headline numbers per configuration (``dvc metrics show``)
@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from avlib.analysis import baselines, basis, load, summary, tables
+from avlib.analysis import baselines, basis, claims, load, summary, tables
 from avlib.analysis.config import AnalysisConfig
 from avlib.folders import make_temporary, swap_in
 from avlib.io import OutputError, atomic_open, output_error, write_json, write_text
@@ -39,6 +39,7 @@ TABLES = {
     "trend": ("beyond the paper", "trend tests: Pearson (naive, effective n), Spearman, Mann-Kendall (Hamed-Rao)"),
     "convergence": ("beyond the paper", "first episode from which the rolling mean stays at or above the bar"),
     "driving": ("beyond the paper", "track completion, terminal causes and collisions per km (eval episodes)"),
+    "claims": ("claims of the paper", "each claim of the paper checked against the runs: statistic, CI, verdict"),
     "baselines": ("beyond the paper", "zero-action and scripted baseline policies on the evaluation seeds "
                                       "(mean return with bootstrap CIs, steps, completion, terminal causes)"),
 }
@@ -97,6 +98,7 @@ def compute(runs: pd.DataFrame, cfg: AnalysisConfig, run_basis: pd.DataFrame,
         "driving": summary.driving_table(runs, final),
     }
     out = {name: df if name == "improvement" else summary.ordered(df) for name, df in out.items()}
+    out["claims"] = claims.claims_table(out)
     if baseline_episodes is not None:
         out["baselines"] = baselines.baselines_table(baseline_episodes, cfg)
     return curve, final, out
@@ -151,7 +153,8 @@ def _columns(name: str, df: pd.DataFrame) -> list:
     if name == "baselines":
         return tables.baselines_columns(df)
     return {"table1": tables.TABLE1_COLUMNS, "final_iqm": tables.IQM_COLUMNS, "improvement": tables.IMPROVEMENT_COLUMNS,
-            "trend": tables.TREND_COLUMNS, "convergence": tables.CONVERGENCE_COLUMNS}.get(name) or tables.driving_columns(df)
+            "trend": tables.TREND_COLUMNS, "convergence": tables.CONVERGENCE_COLUMNS,
+            "claims": tables.CLAIMS_COLUMNS}.get(name) or tables.driving_columns(df)
 
 
 def write_tables(tabs: dict[str, pd.DataFrame], out: Path) -> dict[str, list[str]]:

@@ -4,7 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pandas as pd
+
+from avlib.analysis.claims import NOT_RUN, RULE_TEXT
 from avlib.analysis.config import bars_text
+from avlib.analysis.summary import SUITE_NAMES, config_name, display
+from avlib.analysis.tables import fmt_budget, fmt_ci, fmt_converged, fmt_count, fmt_num
 from avlib.spread import SPREAD_TEXT
 
 INCOMPLETE_TEXT = {
@@ -28,10 +33,51 @@ READING_BASELINES = (
     "in the figures, never in Table 1, the improvement table or the trend tests.")
 
 
-def _section(title: str, analysis_dir: Path, name: str, stage: str, files: list[str]) -> list[str]:
+def _made_by(name: str, stage: str, files: list[str]) -> str:
     listed = ", ".join(f"[`tables/{f}`](tables/{f})" for f in files) if files else f"`{name}`"
+    return f"Made by stage `{stage}` (`avlib analyze`); files: {listed}."
+
+
+def _section(title: str, analysis_dir: Path, name: str, stage: str, files: list[str]) -> list[str]:
     body = (analysis_dir / "tables" / f"{name}.md").read_text().rstrip()
-    return [f"### {title}", "", f"Made by stage `{stage}` (`avlib analyze`); files: {listed}.", "", body, ""]
+    return [f"### {title}", "", _made_by(name, stage, files), "", body, ""]
+
+
+def _claim_side(part: pd.Series, prefix: str, confidence: float) -> str:
+    """One side of a claim's part: final IQM with CI, the budget behind it, and its convergence."""
+    side = {col.removeprefix(prefix): value for col, value in part.items() if col.startswith(prefix)}
+    config = part["x"] if prefix == "x_" else part["y"]
+    return (f"{config_name(config)}: final IQM {fmt_num(side['iqm'], 1)} "
+            f"({fmt_ci(side['iqm_low'], side['iqm_high'], confidence)}; "
+            f"{fmt_budget(side['trials'], side['episodes'], side['basis'])}; last {fmt_count(side['k'])} episodes of "
+            f"{fmt_count(side['runs'])} runs), converged {fmt_converged(side['converged_at'])} "
+            f"({fmt_count(side['runs_converged'])} of {fmt_count(side['runs'])} runs on their own)")
+
+
+def _claim_part(part: pd.Series, confidence: float) -> str:
+    """A part of a claim: its verdict, the statistic with its CI against the reference, and both sides."""
+    head = f"{part['part']} ({display(part['suite'], SUITE_NAMES)}): **{part['verdict']}**"
+    if part["verdict"] == NOT_RUN:
+        return f"{head} ({part['note']})."
+    bar = pd.isna(part["y"])
+    digits = 1 if bar else 3
+    reference = f"the convergence bar {part['reference']:g}" if bar else f"{part['reference']:g}"
+    sides = [_claim_side(part, p, confidence) for p in (("x_",) if bar else ("x_", "y_"))]
+    note = f" Note: {part['note']}." if isinstance(part["note"], str) and part["note"] else ""
+    return (f"{head}; {part['statistic']} {fmt_num(part['value'], digits)} "
+            f"({fmt_ci(part['ci_low'], part['ci_high'], confidence, digits)}) against {reference}. "
+            + "; ".join(sides) + "." + note)
+
+
+def _claims(analysis_dir: Path, files: list[str], stage: str, confidence: float) -> list[str]:
+    """The section "Claims of the paper": the verdict rule, then each claim's verdict and its parts, from ``claims.csv``."""
+    table = pd.read_csv(analysis_dir / "tables" / "claims.csv")
+    lines = ["## Claims of the paper", "", _made_by("claims", stage, files), "", RULE_TEXT, ""]
+    for key, parts in table.groupby("claim", sort=False):
+        claim = parts.iloc[0]
+        lines.append(f"- **({key}) {claim['claim_text']}: {claim['claim_verdict']}.** The paper: \"{claim['quote']}\"")
+        lines += [f"  - {_claim_part(part, confidence)}" for _, part in parts.iterrows()]
+    return lines + [""]
 
 
 def _figures(figures: list[dict], paper_stage: str) -> list[str]:
@@ -68,9 +114,14 @@ def render(analysis_dir: Path, manifest: dict, figures: list[dict], videos: list
         f"{settings['confidence']:.0%} intervals; figure band: {SPREAD_TEXT.get(settings['spread'], settings['spread'])}.", "",
         "## Key numbers", "", *headline, "",
     ]
+    claims = next((t for t in manifest["tables"] if t["name"] == "claims"), None)
+    if claims:
+        lines += _claims(analysis_dir, claims["files"], analysis_stage, settings["confidence"])
     lines += _figures(figures, paper_stage)
     lines += ["## Tables", ""]
     for table in manifest["tables"]:
+        if table is claims:
+            continue  # its own section above
         title = f"{table['paper_ref']}: {table['title']}" if table["paper_ref"] != "beyond the paper" else \
             f"{table['title'][0].upper()}{table['title'][1:]} (beyond the paper)"
         lines += _section(title, analysis_dir, table["name"], analysis_stage, table["files"])

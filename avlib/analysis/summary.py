@@ -14,6 +14,7 @@ import pandas as pd
 
 from avlib.analysis import stats, trend
 from avlib.analysis.config import AnalysisConfig
+from avlib.analysis.published import paper_table1
 
 ALGO_NAMES = {"reinforce": "REINFORCE", "a2c": "A2C", "ppo": "PPO"}
 MODEL_NAMES = {"cnn": "CNN", "vit": "AC-ViT", "resnet50": "ResNet50"}
@@ -30,6 +31,12 @@ TRAINED = "trained"
 def display(name: str, table: dict[str, str]) -> str:
     """The paper's spelling of an algorithm, network or suite (``vit`` -> ``AC-ViT``)."""
     return table.get(name, name.upper())
+
+
+def config_name(config: str) -> str:
+    """The paper's name of a configuration (``ppo-vit`` -> ``PPO-AC-ViT``)."""
+    algo, _, model = config.partition("-")
+    return f"{display(algo, ALGO_NAMES)}-{display(model, MODEL_NAMES)}"
 
 
 def rank(values: pd.Series, order: tuple[str, ...]) -> pd.Series:
@@ -67,6 +74,8 @@ def table1(runs: pd.DataFrame, curve: pd.DataFrame, basis: pd.DataFrame) -> pd.D
 
     ``runs`` and ``curve`` are the analysed episodes (:func:`avlib.analysis.basis.analysed_runs`); each row
     also says how many trials and episodes it rests on and, from ``basis``, how incomplete runs were treated.
+    ``paper_pc`` and ``paper_p_value`` are the paper's own numbers for the row
+    (:data:`avlib.analysis.published.PAPER_TABLE1`; NaN where the paper gives none).
     """
     texts = basis.set_index(KEYS)["basis"]
     rows = []
@@ -74,10 +83,12 @@ def table1(runs: pd.DataFrame, curve: pd.DataFrame, basis: pd.DataFrame) -> pd.D
         r = runs[(runs.suite == suite) & (runs.config == config)]
         pc, p = stats.pearson_trend(c["mean"].to_numpy(), c["episode"].to_numpy())
         lrs = r["lr"].dropna().unique()
-        rows.append({"suite": suite, "config": config, "algorithm": display(r.algo.iloc[0], ALGO_NAMES),
-                     "network": display(r.model.iloc[0], MODEL_NAMES), "lr": lrs[0] if len(lrs) == 1 else np.nan,
-                     "pearson_r": pc, "p_value": p, "trials": r.seed.nunique(), "episodes": len(c),
-                     "basis": texts[(suite, config)]})
+        algo, model = r.algo.iloc[0], r.model.iloc[0]
+        paper_pc, paper_p = paper_table1(suite, algo, model)
+        rows.append({"suite": suite, "config": config, "algorithm": display(algo, ALGO_NAMES),
+                     "network": display(model, MODEL_NAMES), "lr": lrs[0] if len(lrs) == 1 else np.nan,
+                     "pearson_r": pc, "p_value": p, "paper_pc": paper_pc, "paper_p_value": paper_p,
+                     "trials": r.seed.nunique(), "episodes": len(c), "basis": texts[(suite, config)]})
     return pd.DataFrame(rows)
 
 

@@ -64,12 +64,31 @@ TABLE1_COLUMNS: list[Column] = [
     ("lr", "LR", fmt_lr),
     ("pearson_r", "PC", fmt_num),
     ("p_value", "p-value", fmt_p),
+    ("paper_pc", "PC (paper)", fmt_num),
+    ("paper_p_value", "p-value (paper)", fmt_p),
     ("trials", "Trials", _text),
     ("episodes", "Episodes", _text),
     ("basis", "Basis", _text),
 ]
-"""Table 1 of the paper (algorithm, network, learning rate, Pearson r, p-value) plus suite, size and basis
-(how incomplete runs were treated, :func:`avlib.analysis.basis.basis_text`)."""
+"""Table 1 of the paper (algorithm, network, learning rate, Pearson r, p-value), the paper's own PC and p-value
+beside avlib's, plus suite, budget (trials x episodes analysed) and basis (how incomplete runs were treated,
+:func:`avlib.analysis.basis.basis_text`)."""
+
+
+def fmt_ci(low: object, high: object, confidence: float, digits: int = 1) -> str:
+    """A confidence interval in words: ``95% CI 12.0 to 15.5``."""
+    return f"{confidence:.0%} CI {fmt_num(low, digits)} to {fmt_num(high, digits)}"
+
+
+def fmt_budget(trials: object, episodes: object, basis: object) -> str:
+    """What a configuration's numbers rest on: ``4 trials x 250 episodes, 4 complete``."""
+    return f"{fmt_count(trials)} trials x {fmt_count(episodes)} episodes, {basis}"
+
+
+def fmt_converged(episode: object) -> str:
+    """Where the rolling mean reached the bar for good: ``from episode 40``, or ``never``."""
+    ep = fmt_episode(episode)
+    return ep if ep == "never" else f"from episode {ep}"
 
 
 def cells(df: pd.DataFrame, columns: Sequence[Column]) -> tuple[list[str], list[list[str]]]:
@@ -142,6 +161,13 @@ TREND_COLUMNS: list[Column] = [
     ("mk_tau", "Kendall tau", fmt_num), ("mk_p_hamed_rao", "p (Hamed-Rao)", fmt_p),
     ("sen_slope", "Sen slope", lambda v: fmt_num(v, 4)),
 ]
+CLAIMS_COLUMNS: list[Column] = [
+    ("claim", "Claim", _text), ("part", "Part", _text), ("statistic", "Statistic", _text), ("value", "Value", fmt_num),
+    ("ci_low", "CI low", fmt_num), ("ci_high", "CI high", fmt_num), ("reference", "Reference", lambda v: fmt_num(v, 1)),
+    ("verdict", "Verdict", _text), ("x_trials", "Trials X", fmt_count), ("x_episodes", "Episodes X", fmt_count),
+    ("y_trials", "Trials Y", fmt_count), ("y_episodes", "Episodes Y", fmt_count), ("claim_verdict", "Claim verdict", _text),
+]
+"""The paper's claims, one row per part (:func:`avlib.analysis.claims.claims_table`); Y is empty for a bar."""
 CONVERGENCE_COLUMNS: list[Column] = [
     ("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)), ("config", "Configuration", _cfg),
     ("episode", "Converged at episode", fmt_episode), ("runs_converged", "Runs converged", _text), ("runs", "Runs", _text),
