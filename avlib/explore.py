@@ -1,7 +1,9 @@
 """Pictures for ``notebooks/explore.ipynb``: a trace, synthesized views at chosen offsets, the obstacle, the
 Racecar track, and a rollout of a trained policy — what a researcher looks at first.
 
-Each function returns images (uint8 RGB arrays) or a matplotlib figure, so the notebook holds no logic.
+Each function returns images (uint8 RGB arrays) or a matplotlib figure, so the notebook holds no logic. The
+notebook needs no pipeline output: :func:`trace_folder` records a short stand-in when a trace is missing, and
+:func:`policy_rollout` says in one line how to train the policy it would show.
 """
 
 from __future__ import annotations
@@ -10,6 +12,42 @@ import math
 from pathlib import Path
 
 import numpy as np
+
+from avlib import paths
+
+STAND_IN_DIR = paths.DATA / "explore"
+"""Where :func:`trace_folder` records stand-in traces (not a pipeline output)."""
+STAND_IN_SECONDS = 12.0
+"""Length of the stand-in trace: enough for the obstacle task's starts (5 s of road ahead) and frame 120."""
+STAND_IN_SIZE = (200, 320)
+"""(h, w) of the stand-in trace's frames: small, so it records in seconds."""
+
+
+def trace_folder(trace: str | Path) -> Path:
+    """The trace folder ``trace`` (relative to :data:`avlib.paths.ROOT`), or a short stand-in when it holds none.
+
+    The stand-in is a :data:`STAND_IN_SECONDS` s, :data:`STAND_IN_SIZE` recording of the same drive of
+    ``params.yaml`` (the hard trace if ``trace`` names none of them), made once under :data:`STAND_IN_DIR`.
+    """
+    from avlib import config
+    from avlib.envs.vista.recorder import record_trace
+    from avlib.envs.vista.trace import Trace, TraceError
+
+    folder = paths.ROOT / trace
+    if folder.is_dir():
+        return folder
+    traces = config.load().traces
+    recordings = {r.name: r for r in traces.recordings}
+    rec = recordings.get(folder.name, recordings[traces.hard_trace])
+    out = STAND_IN_DIR / f"{rec.name}-{STAND_IN_SECONDS:g}s"
+    try:
+        Trace.load(out)
+    except TraceError:
+        record_trace(out, rec.road, rec.reverse, rec.lighting, STAND_IN_SECONDS, STAND_IN_SIZE, rec.seed)
+    h, w = STAND_IN_SIZE
+    print(f"no trace in {trace}: using a {STAND_IN_SECONDS:g} s {h}x{w} recording of {rec.name} in "
+          f"{paths.portable(out)} (`dvc repro trace_prep` records the full traces)")
+    return out
 
 
 def trace_strip(trace_dir: str | Path, n: int = 5) -> list[tuple[str, np.ndarray]]:
@@ -54,28 +92,44 @@ def offset_views(trace_dir: str | Path, frame: int, offsets: list[tuple[float, f
     return views
 
 
-def obstacle_views(trace_dir: str | Path, seed: int = 0, steps: tuple[int, ...] = (0, 60, 120, 150)
+def obstacle_views(trace_dir: str | Path, seed: int = 0, n: int = 4, max_steps: int = 300
                    ) -> list[tuple[str, np.ndarray]]:
-    """Rendered frames of ``avlib/VistaLaneObstacle-v0`` driving straight at the obstacle, and the 70x310 input."""
+    """Rendered frames of ``avlib/VistaLaneObstacle-v0`` driving straight at the obstacle, and the 70x310 input.
+
+    The ``n`` frames are spread over the steps the drive reaches: from the start to where the episode ends (a
+    straight drive on a curved road leaves the lane) or ``max_steps``. The first label says how the drive ended.
+    """
     import gymnasium
 
     import avlib  # noqa: F401
 
     env = gymnasium.make("avlib/VistaLaneObstacle-v0", trace_paths=[str(trace_dir)], render_mode="rgb_array")
-    obs, info = env.reset(seed=seed)
-    views, step, terminated, truncated = [], 0, False, False
     try:
-        for target in steps:
-            while step < target and not (terminated or truncated):
-                obs, _, terminated, truncated, info = env.step(np.zeros(1, np.float32))
-                step += 1
-            views.append((f"step {step}: obstacle {info.get('obstacle_distance_m', float('nan')):.0f} m ahead", env.render()))
-            if terminated or truncated:
-                break
-        views.append(("observation (70x310)", obs))
+        end, cause = _straight_drive(env, seed, max_steps)
+        picks = set(np.linspace(0, end, n).round().astype(int).tolist())
+        title = f"straight drive: {cause} at step {end}" if cause else f"straight drive: {end} steps"
+        obs, info = env.reset(seed=seed)  # the same episode again, now rendering the picked steps
+        views = []
+        for step in range(end + 1):
+            if step > 0:
+                obs, _, _, _, info = env.step(np.zeros(1, np.float32))
+            if step in picks:
+                label = f"step {step}: obstacle {info.get('obstacle_distance_m', float('nan')):.0f} m ahead"
+                views.append((f"{title} | {label}" if not views else label, env.render()))
+        views.append((f"observation at step {end} (70x310)", obs))
     finally:
         env.close()
     return views
+
+
+def _straight_drive(env, seed: int, max_steps: int) -> tuple[int, str | None]:
+    """The last step of a zero-steering episode (at most ``max_steps``) and how it ended (None: still driving)."""
+    env.reset(seed=seed)
+    for step in range(1, max_steps + 1):
+        _, _, terminated, truncated, info = env.step(np.zeros(1, np.float32))
+        if terminated or truncated:
+            return step, (info["terminal"] or "time limit").replace("_", " ")
+    return max_steps, None
 
 
 def racecar_views(track: str = "austria", seed: int = 0, image_size: int = 128) -> list[tuple[str, np.ndarray]]:
@@ -92,18 +146,29 @@ def racecar_views(track: str = "austria", seed: int = 0, image_size: int = 128) 
 
 
 def policy_rollout(run_dir: str | Path, seed: int = 0, n: int = 6) -> list[tuple[str, np.ndarray]]:
-    """``n`` frames of one evaluation episode of a run's final policy, with its return and terminal cause."""
+    """``n`` frames of one evaluation episode of a run's final policy, with its return and terminal cause.
+
+    When the run has no checkpoint yet, prints one line saying how to train it and returns no frames.
+    """
     from avlib.rollout import rollout
 
-    episode = rollout(run_dir, seed=seed, frame_every=1)
+    try:
+        episode = rollout(run_dir, seed=seed, frame_every=1)
+    except FileNotFoundError:  # the run has no checkpoint (avlib.rollout.load_policy)
+        where = paths.portable(run_dir)
+        print(f"no trained policy in {where}: `make reproduce` trains every run (`avlib train ... --out {where}` this one)")
+        return []
     picks = np.linspace(0, len(episode.frames) - 1, n).round().astype(int)
     title = f"return {episode.total_reward:.1f}, {episode.steps} steps, ends: {episode.terminal}"
     return [(f"{title} | step {i}" if k == 0 else f"step {i}", episode.frames[i]) for k, i in enumerate(picks)]
 
 
 def show(views: list[tuple[str, np.ndarray]], columns: int = 3, width: float = 15.0):
-    """A grid of labelled images; returns the matplotlib figure."""
+    """A grid of labelled images; returns the matplotlib figure (None, drawing nothing, for no images)."""
     import matplotlib.pyplot as plt
+
+    if not views:
+        return None
 
     rows = math.ceil(len(views) / columns)
     fig, axes = plt.subplots(rows, columns, figsize=(width, width / columns * 0.7 * rows), squeeze=False)

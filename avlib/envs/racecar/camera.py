@@ -71,7 +71,7 @@ class PinholeCamera:
 
         With ``ground="homography"`` the floor body must be invisible in PyBullet (alpha 0) and ``tex`` given.
         """
-        import pybullet as p
+        from avlib.envs.bullet import pybullet as p
 
         if self._proj is None:
             self._proj = client.computeProjectionMatrixFOV(self.fov_deg, self.width / self.height, self.near, self.far)

@@ -52,8 +52,9 @@ class Racecar:
     """
 
     def __init__(self, client: Any, x: float, y: float, yaw: float, speed: float = 0.0) -> None:
-        import pybullet as p
         import pybullet_data
+
+        from avlib.envs.bullet import pybullet as p
 
         self.client = client
         self.body = client.loadURDF(os.path.join(pybullet_data.getDataPath(), URDF), [x, y, 0.05], quat_yaw(yaw))
@@ -86,14 +87,14 @@ class Racecar:
 
     def steer(self, a: float) -> None:
         """Racecar-Gym's steering actuator: hinge angle -a x 0.21 rad (a > 0 turns right)."""
-        import pybullet as p
+        from avlib.envs.bullet import pybullet as p
 
         target = -float(np.clip(a, -1.0, 1.0)) * MAX_STEER_RAD
         self.client.setJointMotorControlArray(self.body, STEER_JOINTS, p.POSITION_CONTROL, targetPositions=[target, target])
 
     def motor(self, a: float) -> None:
         """Racecar-Gym's motor actuator: a >= 0 drives towards 100 rad/s, a < 0 brakes, force |a| x 0.5."""
-        import pybullet as p
+        from avlib.envs.bullet import pybullet as p
 
         a = float(np.clip(a, -1.0, 1.0))
         target = MOTOR_VELOCITY if a >= 0 else 0.0
@@ -102,7 +103,7 @@ class Racecar:
 
     def speed_target(self, speed: float) -> None:
         """Racecar-Gym's speed actuator: ring velocity target speed x 25 at the full 0.5 force."""
-        import pybullet as p
+        from avlib.envs.bullet import pybullet as p
 
         self.client.setJointMotorControlArray(self.body, MOTOR_JOINTS, p.VELOCITY_CONTROL,
                                               targetVelocities=[speed * SPEED_TO_MOTOR] * 2, forces=[MOTOR_FORCE] * 2)

@@ -214,14 +214,12 @@ class _World:
     """The physics client with one track and one car, and the two cameras that look at it."""
 
     def __init__(self, cfg: RacecarEnvConfig) -> None:
-        import pybullet as p
-        from pybullet_utils import bullet_client
-
+        from avlib.envs.bullet import direct_client
         from avlib.envs.racecar.camera import PinholeCamera
         from avlib.envs.racecar.scene_folder import load_track
 
         self.cfg = cfg
-        self.client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        self.client = direct_client()
         self.client.setTimeStep(DT)
         self.client.setGravity(0.0, 0.0, -9.81)
         self.scene = load_track(self.client, cfg)

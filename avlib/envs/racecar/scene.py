@@ -117,7 +117,7 @@ def build_generated(client: Any, line: TrackCenterline, name: str, seed: int, wa
         texture_px: longest side of the ground texture.
         floor_texture: also give the texture to PyBullet's floor (only needed when PyBullet draws the floor).
     """
-    import pybullet as p
+    from avlib.envs.bullet import pybullet as p
 
     tex = draw_ground(line, extent_margin=wall_offset + 2.0, seed=seed, max_px=texture_px)
     verts, tris, uvs = _floor_grid(tex)

@@ -395,8 +395,7 @@ def load_scene_folder(client: Any, folder: str | os.PathLike) -> Scene:
 
 def _static_mesh_body(client: Any, name: str, mesh: Path) -> int:
     """A static PyBullet body of the OBJ ``mesh`` (concave collisions), coloured as the ``walls`` or the floor."""
-    import pybullet as p
-
+    from avlib.envs.bullet import pybullet as p
     from avlib.envs.racecar.scene import WALL_RGBA
 
     col = client.createCollisionShape(p.GEOM_MESH, fileName=str(mesh), flags=p.GEOM_FORCE_CONCAVE_TRIMESH)

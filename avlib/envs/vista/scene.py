@@ -101,10 +101,10 @@ class Scene:
     """A PyBullet DIRECT client holding one world's meshes; :meth:`render` returns raw TinyRenderer buffers."""
 
     def __init__(self, line: RoadPolyline, objects: list[dict]) -> None:
-        import pybullet as p
+        from avlib.envs.bullet import connect_direct, pybullet
 
-        self._p = p
-        self.client = p.connect(p.DIRECT)
+        self._p = pybullet
+        self.client = connect_direct()
         with tempfile.TemporaryDirectory(prefix="avlib-tex-") as tmp:
             self._tex_dir = Path(tmp)
             self._build(line, objects)
