@@ -46,6 +46,11 @@ def _umask() -> int:
     return mask
 
 
+def new_file_mode() -> int:
+    """The permissions ``open()`` gives a new file (0666 less the umask): for temporaries moved into place."""
+    return 0o666 & ~_umask()
+
+
 @contextlib.contextmanager
 def atomic_open(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
     """Open a temporary sibling of ``path`` for writing and move it into place on success.
@@ -64,7 +69,7 @@ def atomic_open(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
     except OSError as exc:
         raise output_error(path, exc) from None
     try:
-        os.fchmod(fd, 0o666 & ~_umask())
+        os.fchmod(fd, new_file_mode())
         with os.fdopen(fd, mode) as fh:
             yield fh
             fh.flush()

@@ -17,9 +17,21 @@ RAW_TRACES = TRACES / "raw"
 """Real traces dropped in by the user; validated and used as well."""
 RUNS = DATA / "runs"
 """One folder per training run: ``<suite>/<algo>-<model>/trial<k>``."""
+CHECKPOINTS = DATA / "checkpoints"
+"""The pipeline's checkpoints, ``<suite>/<algo>-<model>/trial<k>/checkpoint.pt`` beside the run folders: working
+state that lets an interrupted stage resume, never a stage output (a run folder holds only what is committed)."""
 ANALYSIS = DATA / "analysis"
 PAPER = ROOT / "paper"
 BENCH = ROOT / "bench"
+
+
+def pipeline_checkpoint(run_dir: str | Path) -> Path:
+    """Where the pipeline keeps the checkpoint of the run folder ``run_dir`` (which must lie under :data:`RUNS`)."""
+    absolute = Path(os.path.abspath(run_dir))
+    try:
+        return CHECKPOINTS / absolute.relative_to(Path(os.path.abspath(RUNS))) / "checkpoint.pt"
+    except ValueError:
+        raise ValueError(f"{run_dir}: a pipeline run folder lies under {RUNS}") from None
 
 
 def portable(path: str | Path) -> str:

@@ -34,7 +34,7 @@ def load_policy(run_dir: str | Path, render_mode: str | None = None,
     :data:`avlib.train.build.MAX_CHECKPOINT_PARAMS` parameters, and every key is checked before use.
 
     Args:
-        run_dir: a run folder with ``checkpoint.pt``.
+        run_dir: a run folder, or a checkpoint file (see :func:`checkpoint_file`).
         render_mode: passed to ``gymnasium.make``.
         env_id: make this environment instead of the checkpoint's: the caller's own choice, so it may be any id,
             ``module:id`` included (e.g. a test environment).
@@ -53,7 +53,7 @@ def load_policy(run_dir: str | Path, render_mode: str | None = None,
     from avlib.train import checkpoint
     from avlib.train.spec import RunSpec
 
-    path = Path(run_dir) / "checkpoint.pt"
+    path = checkpoint_file(run_dir)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no checkpoint; train the run first (avlib train ... --out {run_dir})")
     state = checkpoint.load(path, torch.device("cpu"))
@@ -63,6 +63,20 @@ def load_policy(run_dir: str | Path, render_mode: str | None = None,
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None
     return env, policy, state["spec"]
+
+
+def checkpoint_file(run: str | Path) -> Path:
+    """The checkpoint of ``run``: the file itself, ``run/checkpoint.pt`` (``avlib train``), or for a pipeline run
+    folder under ``data/runs`` its checkpoint under ``data/checkpoints``."""
+    from avlib import paths
+
+    run = Path(run)
+    if run.is_file() or (run / "checkpoint.pt").is_file():
+        return run if run.is_file() else run / "checkpoint.pt"
+    try:
+        return paths.pipeline_checkpoint(run)
+    except ValueError:
+        return run / "checkpoint.pt"
 
 
 def _rebuild(spec: Any, weights: dict[str, Any], env_id: str | None, render_mode: str | None) -> tuple[Any, Any]:
@@ -97,7 +111,7 @@ def rollout(run_dir: str | Path, seed: int, max_frames: int = 600, frame_every: 
     """Drive one episode with the run's final policy (mean action), keeping every ``frame_every``-th rendered frame.
 
     Args:
-        run_dir: a run folder with ``checkpoint.pt``.
+        run_dir: a run folder, or a checkpoint file (see :func:`checkpoint_file`).
         seed: the episode's reset seed (use an evaluation seed, disjoint from training seeds).
         max_frames: stop keeping frames after this many (the episode still runs to its end).
         frame_every: keep one frame in this many (a 30 fps episode at 2 gives a 15 fps video).

@@ -65,7 +65,10 @@ def _write_mp4(arr: np.ndarray, path: Path, fps: float) -> None:
     import cv2
 
     path.parent.mkdir(parents=True, exist_ok=True)
+    from avlib.io import new_file_mode
+
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".mp4")
+    os.fchmod(fd, new_file_mode())  # as open() would, not mkstemp's private 0600
     os.close(fd)
     try:
         writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (arr.shape[2], arr.shape[1]))

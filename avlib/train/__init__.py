@@ -24,16 +24,17 @@ __all__ = ["RunSpec", "Trainer", "run_experiment", "run_spec", "train"]
 def run_experiment(params: Params, suite: str, experiment: Experiment, seed: int, out_dir: str | Path,
                    device: str = "auto", resume: bool = True, traces: list[str | Path] | None = None,
                    episodes: int | None = None, env_overrides: dict[str, Any] | None = None,
-                   progress: bool = True) -> Path:
+                   progress: bool | str = True, checkpoint_path: str | Path | None = None) -> Path:
     """Train one configuration of the protocol (an entry of ``params.experiments.<suite>``) for one seed.
 
-    The environment is ``params.envs.<suite>.id`` with the observation ``experiment.model`` needs; the
-    episode budget is the active profile's unless ``episodes`` is given. Resumes a run already in
+    The environment is the suite's ``params.envs`` entry (:data:`avlib.config.SUITES`) with the suite's task
+    overrides and the observation ``experiment.model`` needs; the episode budget is the active profile's for the
+    suite unless ``episodes`` is given. Resumes a run already in
     ``out_dir`` by default, so re-executing a notebook continues instead of failing.
 
     Args:
         params: the experiment parameters.
-        suite: ``vista`` or ``racecar``.
+        suite: a key of :data:`avlib.config.SUITES` (``vista``, ``vista_well_posed``, ``racecar``).
         experiment: the (algo, model, lr) configuration.
         seed: the run's seed.
         out_dir: the run folder.
@@ -41,15 +42,19 @@ def run_experiment(params: Params, suite: str, experiment: Experiment, seed: int
         resume: continue a run already in ``out_dir``.
         traces: VISTA trace folders (default the hard trace).
         episodes: override the profile's budget.
-        env_overrides: ``gymnasium.make`` arguments merged over the defaults (e.g. ``trace_paths``).
-        progress: show a tqdm bar.
+        env_overrides: ``gymnasium.make`` arguments merged over the defaults and the suite's (e.g. ``trace_paths``).
+        progress: ``True`` a tqdm bar, ``"lines"`` a plain line per checkpoint, ``False`` nothing.
+        checkpoint_path: where the checkpoint lives (default ``out_dir/checkpoint.pt``).
 
     Returns:
         The path of the run's ``episodes.csv``.
     """
-    if suite not in ("vista", "racecar"):
-        raise ValueError(f"suite {suite!r} is not allowed; choose vista or racecar")
-    env_id = getattr(params.envs, suite).id
-    spec = run_spec(params, env_id, experiment.algo, experiment.model, seed, episodes=episodes, traces=traces,
-                    lr=experiment.lr, env_kwargs=env_overrides)
-    return train(spec, out_dir, device=device, resume=resume, progress=progress)
+    from avlib.config import SUITES
+
+    if suite not in SUITES:
+        raise ValueError(f"suite {suite!r} is not allowed; choose one of {', '.join(SUITES)}")
+    env_id = getattr(params.envs, SUITES[suite].envs).id
+    spec = run_spec(params, env_id, experiment.algo, experiment.model, seed,
+                    episodes=episodes or params.budget.episodes(suite), traces=traces, lr=experiment.lr,
+                    env_kwargs={**SUITES[suite].overrides, **(env_overrides or {})})
+    return train(spec, out_dir, device=device, resume=resume, progress=progress, checkpoint_path=checkpoint_path)

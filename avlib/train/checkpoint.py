@@ -22,6 +22,12 @@ KEYS: dict[str, type | tuple[type, ...]] = {
 """The keys of a format-1 checkpoint and their types."""
 OPTIONAL: dict[str, type] = {"rollout": dict}
 """Keys that checkpoints written before PPO carried rollouts across episodes lack."""
+
+
+class UnusableCheckpoint(ValueError):
+    """A checkpoint that cannot be resumed: damaged, edited, or written with other settings (the message says which)."""
+
+
 DAMAGED = "the file is damaged or was edited; move the run folder aside and train the run again"
 
 
@@ -45,18 +51,18 @@ def load(path: Path, device: torch.device) -> dict[str, Any]:
     """Read and check a checkpoint written by :func:`save`.
 
     Raises:
-        ValueError: the file is not an avlib checkpoint of this format, or a key is missing or malformed
+        UnusableCheckpoint: the file is not an avlib checkpoint of this format, or a key is missing or malformed
             (one line naming the file and the key).
     """
     try:
         state = torch.load(path, map_location=device, weights_only=True)
     except Exception as exc:  # torch raises many types for a broken file; report one clear line.
-        raise ValueError(f"{path}: is not a readable checkpoint ({type(exc).__name__}); {DAMAGED}") from None
+        raise UnusableCheckpoint(f"{path}: is not a readable checkpoint ({type(exc).__name__}); {DAMAGED}") from None
     if not isinstance(state, dict) or state.get("format") != FORMAT:
-        raise ValueError(f"{path}: is not an avlib checkpoint of format {FORMAT}; {DAMAGED}")
+        raise UnusableCheckpoint(f"{path}: is not an avlib checkpoint of format {FORMAT}; {DAMAGED}")
     problem = _problem(state)
     if problem:
-        raise ValueError(f"{path}: {problem}; {DAMAGED}")
+        raise UnusableCheckpoint(f"{path}: {problem}; {DAMAGED}")
     return state
 
 

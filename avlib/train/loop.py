@@ -53,19 +53,24 @@ class Trainer:
 
     Args:
         spec: the run.
-        out_dir: run folder (``episodes.csv``, ``run.json``, ``checkpoint.pt``).
+        out_dir: run folder (``episodes.csv``, ``run.json`` and, unless ``checkpoint_path`` is given, ``checkpoint.pt``).
         device: ``auto``, ``cpu`` or ``cuda``.
-        resume: continue from ``out_dir/checkpoint.pt`` when there is one.
+        resume: continue from the checkpoint when there is one.
+        checkpoint_path: where the checkpoint lives (default ``out_dir/checkpoint.pt``); the pipeline keeps it
+            outside the run folder, so the run folder holds only the small results it commits.
 
     Raises:
         RunFolderBusy: another live process is writing ``out_dir``.
+        UnusableCheckpoint: resuming, the checkpoint is damaged or was written with other settings.
         ValueError: ``out_dir`` holds a run and ``resume`` is off, or results its checkpoint lacks.
     """
 
-    def __init__(self, spec: RunSpec, out_dir: str | Path, device: str = "auto", resume: bool = False) -> None:
+    def __init__(self, spec: RunSpec, out_dir: str | Path, device: str = "auto", resume: bool = False,
+                 checkpoint_path: str | Path | None = None) -> None:
         self.spec, self.out = spec, Path(out_dir)
         self.device = resolve_device(device)
-        self.ckpt_path, self.csv_path, self.meta_path = (self.out / n for n in ("checkpoint.pt", "episodes.csv", "run.json"))
+        self.csv_path, self.meta_path = self.out / "episodes.csv", self.out / "run.json"
+        self.ckpt_path = Path(checkpoint_path) if checkpoint_path else self.out / "checkpoint.pt"
         self.factory, self.algo = build_learner(spec, self.device)  # before the lock: bad settings write nothing
         self.rows: list[dict[str, Any]] = []
         self.episode, self.env_steps, self.elapsed = 0, 0, 0.0
@@ -73,6 +78,8 @@ class Trainer:
         self.lock = RunLock(self.out)
         try:
             avio.remove_temporaries(self.out)
+            if self.ckpt_path.parent != self.out:
+                avio.remove_temporaries(self.ckpt_path.parent)
             rollout = self._open(resume)
             self.collector = build_collector(spec, self.factory, self.algo, self.device)
         except BaseException:
@@ -87,6 +94,8 @@ class Trainer:
         if not resume and (has_ckpt or self.csv_path.exists()):
             raise ValueError(f"{self.out}: already holds a run; pass --resume to continue it or choose another --out")
         state = checkpoint.load(self.ckpt_path, self.device) if resume and has_ckpt else None
+        if state:
+            self._check_settings(state)
         held = len(state["rows"]) if state else 0
         if records.count_rows(self.csv_path) > held:
             raise ValueError(f"{self.csv_path}: holds {records.count_rows(self.csv_path)} episodes but "
@@ -106,19 +115,24 @@ class Trainer:
         rows = state.pop("rows")
         return {**copy.deepcopy(state), "rows": list(rows)}  # rows are never changed once appended
 
-    def _restore(self, state: dict[str, Any]) -> dict[str, torch.Tensor]:
-        mine, theirs = self.spec.to_data(), dict(state["spec"])
+    def _check_settings(self, state: dict[str, Any]) -> None:
+        """Refuse a checkpoint written with other settings than :attr:`spec` (the budget aside)."""
+        # Read back through the schema: keys added since the checkpoint was written take their defaults.
+        mine, theirs = self.spec.to_data(), RunSpec.from_data(state["spec"]).to_data()
         theirs["env_kwargs"] = portable_env_kwargs(theirs["env_kwargs"])  # checkpoints before relative trace paths
         mine.pop("episodes"), theirs.pop("episodes")  # a resume may extend the budget, nothing else
         if mine != theirs:
             diff = sorted(k for k in mine if mine[k] != theirs.get(k))
-            raise ValueError(f"{self.ckpt_path}: was written by a run with different settings ({', '.join(diff)}); "
-                             f"resume with the same parameters or choose another --out")
+            raise checkpoint.UnusableCheckpoint(f"{self.ckpt_path}: was written by a run with different settings "
+                                                f"({', '.join(diff)}); resume with the same parameters or choose "
+                                                f"another --out")
+
+    def _restore(self, state: dict[str, Any]) -> dict[str, torch.Tensor]:
         try:
             checkpoint.load_into(self.algo.policy, state["policy"])
             checkpoint.load_into(self.algo.optimizer, state["optimizer"])
         except ValueError as exc:
-            raise ValueError(f"{self.ckpt_path}: {exc}") from None
+            raise checkpoint.UnusableCheckpoint(f"{self.ckpt_path}: {exc}") from None
         self.algo.updates = state["updates"]
         self.episode, self.env_steps, self.elapsed = state["episode"], state["env_steps"], state["elapsed"]
         self.rows = list(state["rows"])
@@ -126,8 +140,11 @@ class Trainer:
         seeding.set_rng_state(state["rng"])  # last: building the policy above drew from the streams
         return state.get("rollout", {})
 
-    def run(self, progress: bool = True) -> Path:
+    def run(self, progress: bool | str = True) -> Path:
         """Train until ``spec.episodes``; returns the path of ``episodes.csv``. Releases the folder's lock.
+
+        ``progress``: ``True`` a tqdm bar, ``"lines"`` one plain line per checkpoint (:func:`progress_line`, for
+        logs and pipeline consoles), ``False`` nothing.
 
         Raises:
             TrainingDiverged: a NaN/inf loss, gradient, parameter or action; ``checkpoint.pt`` and
@@ -153,16 +170,22 @@ class Trainer:
         self._write_meta("complete")
         return self.csv_path
 
-    def _run(self, progress: bool) -> None:
-        from tqdm.auto import tqdm
+    def _run(self, progress: bool | str) -> None:
+        # tqdm.auto only for a bar: in a notebook kernel without widgets importing it warns (stray output in logs).
+        from tqdm import tqdm
+
+        if progress is True:
+            from tqdm.auto import tqdm
 
         self._write_meta("running")
+        if progress == "lines" and self.episode:
+            print(f"resumed from {self.ckpt_path} at episode {self.episode} of {self.spec.episodes}", flush=True)
         if self.episode == 0:
             self._save(self._last)
         else:  # a kill between the checkpoint's and the CSV's rename leaves the CSV behind; the checkpoint rules
             records.write_csv(self.csv_path, self.rows)
         start = time.perf_counter() - self.elapsed
-        with tqdm(total=self.spec.episodes, initial=self.episode, disable=not progress, unit="ep",
+        with tqdm(total=self.spec.episodes, initial=self.episode, disable=progress is not True, unit="ep",
                   desc=f"{self.spec.algo}-{self.spec.model} seed {self.spec.seed}") as bar:
             while self.episode < self.spec.episodes:
                 row = self._episode()
@@ -176,6 +199,8 @@ class Trainer:
                 if self.episode % self.spec.protocol.checkpoint_every == 0 or self.episode == self.spec.episodes:
                     self._save(self._last)
                     self._write_meta("running")  # progress and timings of what the checkpoint holds
+                    if progress == "lines":
+                        print(progress_line(self.spec, self.episode, self.elapsed, self.env_steps, row), flush=True)
 
     def _interrupted(self) -> None:
         """Checkpoint the last completed episode (Ctrl-C again is ignored meanwhile), mark the run, and stop."""
@@ -184,9 +209,12 @@ class Trainer:
                 self._save(self._last)
             self.episode, self.env_steps, self.elapsed = (self._last[k] for k in ("episode", "env_steps", "elapsed"))
             self._write_meta("interrupted")
-            with warnings.catch_warnings():  # async workers may still be mid-step; closing them waits, quietly
+            with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                self.collector.envs.close()
+                # Async workers the Ctrl-C reached may be mid-step, exiting, or gone: a graceful close would wait on
+                # their pipes (possibly for ever). Nothing of theirs is needed any more (the checkpoint holds the
+                # last episode boundary), so terminate them.
+                self.collector.envs.close(terminate=True)
         raise TrainingInterrupted(f"interrupted; {self.ckpt_path} holds episode {self.episode} of "
                                   f"{self.spec.episodes}") from None
 
@@ -231,6 +259,27 @@ class Trainer:
         avio.write_json(self.meta_path, meta)
 
 
+def progress_line(spec: RunSpec, episode: int, elapsed: float, env_steps: int, row: dict[str, Any]) -> str:
+    """``ppo-cnn seed 0: episode 40/250, eval return 88.2, 4520 env steps, 12.3 steps/s, ETA 25 min``.
+
+    The ETA extrapolates this run's own mean time per episode (episodes lengthen as a policy improves, so it
+    tends to be optimistic early on).
+    """
+    left = (spec.episodes - episode) * elapsed / episode if episode else float("nan")
+    rate = env_steps / elapsed if elapsed else float("nan")
+    return (f"{spec.algo}-{spec.model} seed {spec.seed}: episode {episode}/{spec.episodes}, eval return "
+            f"{row['eval_return']:.1f}, {env_steps} env steps, {rate:.1f} steps/s, ETA {format_duration(left)}")
+
+
+def format_duration(seconds: float) -> str:
+    """``42 s``, ``25 min``, ``3.4 h`` (``?`` when unknown)."""
+    if seconds != seconds:  # NaN
+        return "?"
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    return f"{seconds / 60:.0f} min" if seconds < 5400 else f"{seconds / 3600:.1f} h"
+
+
 @contextlib.contextmanager
 def _sigint_ignored() -> Iterator[None]:
     """Ignore Ctrl-C inside the block (main thread only; elsewhere signals never arrive anyway)."""
@@ -244,6 +293,7 @@ def _sigint_ignored() -> Iterator[None]:
         signal.signal(signal.SIGINT, old)
 
 
-def train(spec: RunSpec, out_dir: str | Path, device: str = "auto", resume: bool = False, progress: bool = True) -> Path:
-    """Run (or resume) one training run; returns the path of its ``episodes.csv``."""
-    return Trainer(spec, out_dir, device=device, resume=resume).run(progress=progress)
+def train(spec: RunSpec, out_dir: str | Path, device: str = "auto", resume: bool = False, progress: bool | str = True,
+          checkpoint_path: str | Path | None = None) -> Path:
+    """Run (or resume) one training run; returns the path of its ``episodes.csv`` (see :class:`Trainer`)."""
+    return Trainer(spec, out_dir, device=device, resume=resume, checkpoint_path=checkpoint_path).run(progress=progress)
