@@ -7,18 +7,21 @@ profiles:
   paper:
     vista_episodes: 250
     racecar_episodes: 500
+    vista_well_posed_episodes: 100    # beyond the paper: the well-posed reward at a smaller budget beside Table 1
     seeds: [0, 1, 2, 3]
     trace_seconds: 60.0
     max_episode_steps: null           # the environments' own time limits (envs.*.max_episode_steps)
   quick:                              # every table and figure in well under an hour on a 2-core CPU
     vista_episodes: 6
     racecar_episodes: 3
+    vista_well_posed_episodes: 6
     seeds: [0, 1]
     trace_seconds: 20.0
     max_episode_steps: 100
   smoke:
     vista_episodes: 2
     racecar_episodes: 2
+    vista_well_posed_episodes: 2
     seeds: [0, 1]
     trace_seconds: 10.0               # the shortest drive that holds the obstacle 50-60 m ahead with room to pass it
     max_episode_steps: 60
@@ -29,6 +32,7 @@ protocol:
   eval_seed_offset: 10000
   trials: [0, 1, 2, 3]               # DVC matrix slots; trial k uses the active profile's k-th seed
   checkpoint_every: 10
+  threads: 1                         # torch CPU threads per training stage: bit-identical anywhere, one trial per core
 
 # Trace prep: 2 roads x forward/reverse; the dusk_glare drive is the paper's hard 5:46 PM trace.
 traces:
@@ -141,6 +145,10 @@ experiments:
     - {algo: ppo, model: vit, lr: 5.0e-6}
   racecar:
     - {algo: a2c, model: resnet50, lr: 5.0e-5}
+  vista_well_posed:                   # beyond the paper: the CNN rows under the well-posed reward (README), not in Table 1
+    - {algo: reinforce, model: cnn, lr: 5.0e-5}
+    - {algo: a2c, model: cnn, lr: 5.0e-5}
+    - {algo: ppo, model: cnn, lr: 5.0e-5}
 
 # The analysis stage: Table 1 and the statistics beyond the paper.
 analysis:

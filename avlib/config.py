@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import yaml
 
@@ -34,6 +34,8 @@ class Profile:
 
     vista_episodes: int = bounded(250, 1, 100000, doc="training episodes per VISTA run")
     racecar_episodes: int = bounded(500, 1, 100000, doc="training episodes per Racecar run")
+    vista_well_posed_episodes: int = bounded(100, 1, 100000, doc="training episodes per run of the well-posed VISTA "
+                                             "reward (beyond the paper; a smaller budget beside Table 1's)")
     seeds: list[int] = bounded([0, 1, 2, 3], 0, 2**31 - 1, doc="seeds (trials) per configuration")
     trace_seconds: float = bounded(60.0, 1.0, 3600.0, doc="length of each recorded trace in s")
     max_episode_steps: int | None = bounded(None, 1, 1_000_000, doc="cap on every env's time limit (null: the env's own)")
@@ -44,17 +46,39 @@ class Profile:
         if len(set(self.seeds)) != len(self.seeds):
             raise ParamsError(f"seeds: {quote(self.seeds)} lists a seed twice")
 
-    def episodes(self, suite: Literal["vista", "racecar"]) -> int:
-        """Training episodes per run of ``suite``."""
-        return self.vista_episodes if suite == "vista" else self.racecar_episodes
+    def episodes(self, suite: str) -> int:
+        """Training episodes per run of ``suite`` (a key of :data:`SUITES`)."""
+        return getattr(self, f"{suite}_episodes")
 
 
 def _default_profiles() -> dict[str, Profile]:
     return {
         "paper": Profile(),
-        "quick": Profile(vista_episodes=6, racecar_episodes=3, seeds=[0, 1], trace_seconds=20.0, max_episode_steps=100),
-        "smoke": Profile(vista_episodes=2, racecar_episodes=2, seeds=[0, 1], trace_seconds=10.0, max_episode_steps=60),
+        "quick": Profile(vista_episodes=6, racecar_episodes=3, vista_well_posed_episodes=6, seeds=[0, 1],
+                         trace_seconds=20.0, max_episode_steps=100),
+        "smoke": Profile(vista_episodes=2, racecar_episodes=2, vista_well_posed_episodes=2, seeds=[0, 1],
+                         trace_seconds=10.0, max_episode_steps=60),
     }
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A set of runs analysed together: the simulator whose ``params.envs`` entry it uses, and task overrides."""
+
+    envs: Literal["vista", "racecar"]
+    """Which ``params.envs`` entry (and environment id) the suite's runs use."""
+    overrides: dict[str, Any] = field(default_factory=dict)
+    """Task settings merged over ``params.envs.<envs>`` for this suite's runs."""
+
+
+SUITES: dict[str, Suite] = {
+    "vista": Suite("vista"),
+    "vista_well_posed": Suite("vista", {"reward": "well_posed"}),
+    "racecar": Suite("racecar"),
+}
+"""The suites: runs go to ``data/runs/<suite>``, configurations to ``experiments.<suite>``, budgets to
+``profiles.*.<suite>_episodes``, baselines to ``data/baselines/<suite>.csv``. ``vista_well_posed`` is the obstacle
+task under the well-posed reward (README, "Readings of the paper"): beyond the paper, so never in Table 1's rows."""
 
 
 @dataclass
@@ -88,9 +112,12 @@ class Experiments:
     """VISTA configurations (paper Table 1)."""
     racecar: list[Experiment] = field(default_factory=lambda: _table1(("a2c", "resnet50", 5e-5)))
     """Racecar configurations (paper Figure 3)."""
+    vista_well_posed: list[Experiment] = field(default_factory=lambda: _table1(
+        ("reinforce", "cnn", 5e-5), ("a2c", "cnn", 5e-5), ("ppo", "cnn", 5e-5)))
+    """The CNN configurations again under the well-posed reward (beyond the paper)."""
 
     def __post_init__(self) -> None:
-        for suite in ("vista", "racecar"):
+        for suite in SUITES:
             names = [exp.name for exp in getattr(self, suite)]
             twice = sorted({n for n in names if names.count(n) > 1})
             if twice:
@@ -113,6 +140,8 @@ class Protocol:
     eval_seed_offset: int = bounded(10_000, 0, 2**30, doc="evaluation seeds are disjoint from training seeds")
     trials: list[int] = bounded([0, 1, 2, 3], 0, 63, doc="trial slots of the DVC matrix; trial k uses the profile's k-th seed")
     checkpoint_every: int = bounded(10, 1, 100000, doc="episodes between checkpoints")
+    threads: int = bounded(1, 1, 256, doc="torch CPU threads per training stage: one, so results are bit-identical "
+                           "on any machine and the runner trains one trial per core")
 
 
 @dataclass
@@ -155,7 +184,7 @@ class Params:
         seeds = self.budget.seeds
         return seeds[trial] if 0 <= trial < len(seeds) else None
 
-    def experiment(self, suite: Literal["vista", "racecar"], name: str) -> Experiment:
+    def experiment(self, suite: str, name: str) -> Experiment:
         """The configuration ``name`` (e.g. ``"ppo-cnn"``) of ``suite``; a clear error if it is not defined."""
         table = {exp.name: exp for exp in getattr(self.experiments, suite)}
         if name not in table:

@@ -17,8 +17,21 @@ Example:
     >>> result.tables["table1"][["config", "pearson_r", "p_value"]]  # doctest: +SKIP
 """
 
+from typing import Any
+
 from avlib.analysis.config import AnalysisConfig
-from avlib.analysis.load import RunsError, load_runs
-from avlib.analysis.pipeline import Analysis, analyze
 
 __all__ = ["Analysis", "AnalysisConfig", "RunsError", "analyze", "load_runs"]
+
+_LAZY = {"Analysis": "pipeline", "analyze": "pipeline", "RunsError": "load", "load_runs": "load"}
+"""Names imported on first use: ``avlib.config`` reads :class:`AnalysisConfig` (the schema of ``params.yaml``'s
+``analysis`` block) in every stage, so importing the package must not load the statistics code, and a training
+stage depends on this file and ``config.py`` only."""
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f"avlib.analysis.{_LAZY[name]}"), name)
+    raise AttributeError(f"module 'avlib.analysis' has no attribute {name!r}")

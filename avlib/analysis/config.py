@@ -101,7 +101,9 @@ def from_params(params: object | None = None, **overrides: object) -> tuple[Anal
     if params is not None:
         values |= asdict(getattr(params, "analysis", AnalysisConfig()))
         experiments = params.experiments  # type: ignore[attr-defined]
-        lrs = {(suite, exp.name): exp.lr for suite in ("vista", "racecar") for exp in getattr(experiments, suite, [])}
+        from avlib.config import SUITES
+
+        lrs = {(suite, exp.name): exp.lr for suite in SUITES for exp in getattr(experiments, suite, [])}
     bars = overrides.pop("convergence_bar", None)
     if bars:
         values["convergence_bar"] = dict(values.get("convergence_bar") or AnalysisConfig().convergence_bar) | dict(bars)

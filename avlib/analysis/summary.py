@@ -18,10 +18,10 @@ from avlib.analysis.published import paper_table1
 
 ALGO_NAMES = {"reinforce": "REINFORCE", "a2c": "A2C", "ppo": "PPO"}
 MODEL_NAMES = {"cnn": "CNN", "vit": "AC-ViT", "resnet50": "ResNet50"}
-SUITE_NAMES = {"vista": "VISTA", "racecar": "Racecar"}
+SUITE_NAMES = {"vista": "VISTA", "racecar": "Racecar", "vista_well_posed": "VISTA (well-posed reward)"}
 CONFIG_ORDER = ("reinforce-cnn", "a2c-cnn", "a2c-vit", "ppo-cnn", "ppo-vit", "a2c-resnet50")
 """Paper order (Table 1 rows, then Figure 3); other configurations follow alphabetically."""
-SUITE_ORDER = ("vista", "racecar")
+SUITE_ORDER = ("vista", "racecar", "vista_well_posed")
 COLLISION_CAUSES = ("crash", "collision")
 KEYS = ["suite", "config"]
 TRAINED = "trained"

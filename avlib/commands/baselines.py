@@ -5,9 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-SUITES = {"vista": ("vista", {}), "vista_well_posed": ("vista", {"reward": "well_posed"}), "racecar": ("racecar", {})}
-"""Baseline files written: label -> (suite of params.envs, task overrides). The well-posed reward variant gets its
-own file, matching the runs folder ``data/runs/vista_well_posed``."""
+from avlib.config import SUITES
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -30,9 +28,9 @@ def _run(args: argparse.Namespace) -> int:
         raise ValueError(f"--episodes {args.episodes} must be at least 1")
     params = config.load(args.params, profile=args.profile)
     for label in args.only:
-        suite, overrides = SUITES[label]
-        rows = baselines.baseline_episodes(params, suite, episodes=args.episodes, env_overrides=overrides, traces=args.trace,
-                                  label=label)
+        suite = SUITES[label]
+        rows = baselines.baseline_episodes(params, suite.envs, episodes=args.episodes, env_overrides=suite.overrides,
+                                           traces=args.trace, label=label)
         path = baselines.write_rows(rows, args.out / f"{label}.csv")
         means = {b: sum(r["return"] for r in rows if r["baseline"] == b) / max(1, sum(r["baseline"] == b for r in rows))
                  for b in baselines.BASELINES}
