@@ -45,7 +45,7 @@ def _vit(h: int, w: int, c: int, cfg: ModelsConfig) -> tuple[nn.Module, int, typ
 def _resnet50(h: int, w: int, c: int, cfg: ModelsConfig) -> tuple[nn.Module, int, type]:
     from torch import nn
 
-    from avlib.models.resnet import ResNet50Encoder
+    from avlib.models.resnet50 import ResNet50Encoder
 
     return ResNet50Encoder(h, w, c, cfg.resnet50), cfg.resnet50.head_hidden, nn.ReLU
 

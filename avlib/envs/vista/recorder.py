@@ -36,6 +36,12 @@ _RECORDER_MODULES = ("camera", "driver", "ground", "lighting", "meshes", "record
                      "world")
 
 
+RECORDER_FILE = ".recorded-by"
+"""The digest of the recorder code that made a trace (:func:`code_version`), beside the trace's files. It decides
+whether :func:`prepare_traces` may keep a recording, and is listed in ``.dvcignore``: the trace's DVC hash follows
+its content only, so an edit to the recorder that changes no frame leaves the training stages up to date."""
+
+
 def code_version() -> str:
     """Digest of the recorder's source: a trace recorded by other code is not reused by :func:`prepare_traces`."""
     import hashlib
@@ -70,7 +76,7 @@ def build_world(road: int | str, reverse: bool, lighting: str, seconds: float, s
     # The low sun of a preset sits at its azimuth relative to the drive's mean heading (dusk_glare: dead ahead).
     mean_heading = math.atan2(np.sin(drive.poses[:, 2]).mean(), np.cos(drive.poses[:, 2]).mean())
     settings = {"road": road, "reverse": bool(reverse), "lighting": lighting, "seconds": float(seconds),
-                "seed": int(seed), "fps": float(fps), "code": code_version()}
+                "seed": int(seed), "fps": float(fps)}
     return RoadWorld(road, reverse, road_line.points, place_objects(road_line, road), light,
                      mean_heading + math.radians(light.sun_azimuth_rel), drive.poses, drive.times,
                      recording=settings), drive
@@ -103,7 +109,7 @@ def record_trace(out_dir: str | Path, road: int | str, reverse: bool = False, li
     frames = _render(world, camera, out.name, progress)
     try:
         write_trace(out, frames, drive.times, drive.speeds, drive.yaw_rates, camera, labels=labels * len(drive.times),
-                    extra_files={WORLD_FILE: json.dumps(world.to_dict()) + "\n"})
+                    extra_files={WORLD_FILE: json.dumps(world.to_dict()) + "\n", RECORDER_FILE: code_version() + "\n"})
     finally:
         world.close()
     return out
@@ -146,7 +152,7 @@ def prepare_traces(params, out_dir: str | Path, progress: bool = True, workers: 
         folders.append(folder)
         job = (str(folder), str(rec.road), bool(rec.reverse), rec.lighting, seconds, size, int(rec.seed))
         wanted = {"road": job[1], "reverse": job[2], "lighting": job[3], "seconds": seconds, "seed": job[6],
-                  "fps": 30.0, "code": code_version(), "size": list(size)}
+                  "fps": 30.0, "size": list(size)}
         if not _up_to_date(folder, wanted):
             jobs.append(job)
     _run_jobs(jobs, progress, workers)
@@ -194,4 +200,8 @@ def _up_to_date(folder: Path, wanted: dict) -> bool:
         Trace.load(folder)
     except (FileNotFoundError, ValueError, TraceError):
         return False
-    return world.recording == wanted
+    try:
+        recorded_by = (folder / RECORDER_FILE).read_text().strip()
+    except OSError:
+        return False
+    return world.recording == wanted and recorded_by == code_version()
