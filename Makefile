@@ -1,5 +1,6 @@
 # avlib: two commands on a fresh machine with Python 3.11 —
-#   make reproduce   build .venv from environment.lock, then run the whole pipeline (dvc repro)
+#   make reproduce   build .venv from environment.lock, then run the whole pipeline (avlib reproduce: DVC stages,
+#                    training trials one per core; PROFILE=quick for every table and figure on a small budget)
 #   make test        build .venv from environment.lock, then run the test suite
 # Also: make lab (JupyterLab on the notebooks), make lock (regenerate environment.lock), make vista (real VISTA extra).
 
@@ -10,7 +11,7 @@ STAMP  := $(VENV)/.avlib-installed
 export PATH := $(BIN):$(PATH)
 export PYTHONHASHSEED := 0
 
-.PHONY: reproduce test lab lock vista lint clean-venv
+.PHONY: reproduce paper test lab lock vista lint clean-venv
 
 # (Re)install when the lock or the package metadata is newer than the last install.
 $(STAMP): environment.lock pyproject.toml
@@ -20,8 +21,13 @@ $(STAMP): environment.lock pyproject.toml
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
 	@touch $(STAMP)
 
+# PROFILE=quick|smoke runs that profile in build/profile-<name>/; JOBS=N trials at once (default: one per core).
 reproduce: $(STAMP)
-	dvc repro
+	avlib reproduce $(if $(PROFILE),--profile $(PROFILE)) $(if $(JOBS),--jobs $(JOBS))
+
+# Train nothing: rebuild data/analysis and paper/ from the runs in data/runs (the committed ones on a fresh clone).
+paper: $(STAMP)
+	avlib reproduce --no-training
 
 test: $(STAMP)
 	pytest

@@ -1,22 +1,26 @@
-# The pipeline: every table and figure of the paper from nothing.  `dvc repro` runs it; `dvc exp run -S profile=quick`
-# runs every stage on a small budget. Each stage is a parameterized notebook executed by papermill; the executed
-# notebook is kept as an output next to the stage's results.
+# The pipeline: every table and figure of the paper from nothing. `make reproduce` (avlib reproduce) runs it with the
+# training trials in parallel and records each stage here; `dvc repro` runs it one stage at a time;
+# `make reproduce PROFILE=quick` runs every stage on a small budget in build/profile-quick. Each stage is a
+# parameterized notebook executed by papermill; the executed notebook is kept as an output next to its results.
 stages:
   trace_prep:
     cmd:
       - mkdir -p data/notebooks
-      - papermill --no-progress-bar notebooks/00_trace_prep.ipynb data/notebooks/00_trace_prep.ipynb -p out_dir data/traces/synthetic
+      - papermill --no-progress-bar --log-output notebooks/00_trace_prep.ipynb data/notebooks/00_trace_prep.ipynb -p out_dir data/traces/synthetic
     deps:
       - notebooks/00_trace_prep.ipynb
       - avlib/envs/vista
     params:
       - profile
-      - profiles
+      - profiles.${profile}
       - traces
     outs:
       - data/traces/synthetic
       - data/notebooks/00_trace_prep.ipynb
 
+  # Training: one stage per (configuration, trial slot). `avlib reproduce` runs them one per core and records them
+  # with `dvc commit`; `dvc repro` runs them one at a time. Each depends on the modules it uses and on the active
+  # profile's values only, so an edit elsewhere (the analysis, another profile) leaves trained runs up to date.
   train_vista:
     matrix:
       exp: ${experiments.vista}
@@ -24,30 +28,116 @@ stages:
     cmd:
       - mkdir -p data/runs/vista/${item.exp.algo}-${item.exp.model}/trial${item.trial}
       - >-
-        papermill --no-progress-bar notebooks/10_train_vista.ipynb
+        papermill --no-progress-bar --log-output notebooks/10_train.ipynb
         data/runs/vista/${item.exp.algo}-${item.exp.model}/trial${item.trial}/train.ipynb
-        -p algo ${item.exp.algo} -p model ${item.exp.model} -p lr ${item.exp.lr} -p trial ${item.trial}
+        -p suite vista -p algo ${item.exp.algo} -p model ${item.exp.model} -p lr ${item.exp.lr} -p trial ${item.trial}
         -p out_dir data/runs/vista/${item.exp.algo}-${item.exp.model}/trial${item.trial}
     deps:
-      - notebooks/10_train_vista.ipynb
-      - avlib
-      - data/traces/synthetic
+      - notebooks/10_train.ipynb
+      - avlib/__init__.py
+      - avlib/config.py
+      - avlib/schema.py
+      - avlib/paths.py
+      - avlib/io.py
+      - avlib/folders.py
+      - avlib/seeding.py
+      - avlib/pipeline.py
+      - avlib/rollout.py
+      - avlib/video.py
+      - avlib/analysis/__init__.py  # the schema of params.yaml's analysis block, read by every stage
+      - avlib/analysis/config.py
+      - avlib/train
+      - avlib/algos/__init__.py
+      - avlib/algos/base.py
+      - avlib/algos/buffer.py
+      - avlib/algos/config.py
+      - avlib/algos/returns.py
+      - avlib/algos/${item.exp.algo}.py
+      - avlib/models/__init__.py
+      - avlib/models/config.py
+      - avlib/models/layers.py
+      - avlib/models/policy.py
+      - avlib/models/${item.exp.model}.py
+      - avlib/envs/__init__.py
+      - avlib/envs/episode.py
+      - avlib/envs/vista
+      - avlib/envs/racecar/__init__.py
+      - avlib/envs/racecar/config.py
+      - data/traces/synthetic/${traces.hard_trace}
     params:
       - profile
-      - profiles
-      - protocol.eval_episodes
-      - protocol.eval_seed_offset
-      - protocol.checkpoint_every
-      - envs.vista
-      - traces.hard_trace
+      - profiles.${profile}
+      - protocol
       - algos.${item.exp.algo}
       - models.${item.exp.model}
       - models.init_sigma
       - models.min_sigma
       - models.clip_grad
       - models.precision
-    outs:
-      - data/runs/vista/${item.exp.algo}-${item.exp.model}/trial${item.trial}
+      - envs.vista
+      - traces.hard_trace
+    outs:  # committed with the source; the checkpoint lives in data/checkpoints (avlib.paths.pipeline_checkpoint)
+      - data/runs/vista/${item.exp.algo}-${item.exp.model}/trial${item.trial}:
+          cache: false
+
+  train_vista_well_posed:
+    matrix:
+      exp: ${experiments.vista_well_posed}
+      trial: ${protocol.trials}
+    cmd:
+      - mkdir -p data/runs/vista_well_posed/${item.exp.algo}-${item.exp.model}/trial${item.trial}
+      - >-
+        papermill --no-progress-bar --log-output notebooks/10_train.ipynb
+        data/runs/vista_well_posed/${item.exp.algo}-${item.exp.model}/trial${item.trial}/train.ipynb
+        -p suite vista_well_posed -p algo ${item.exp.algo} -p model ${item.exp.model} -p lr ${item.exp.lr} -p trial ${item.trial}
+        -p out_dir data/runs/vista_well_posed/${item.exp.algo}-${item.exp.model}/trial${item.trial}
+    deps:
+      - notebooks/10_train.ipynb
+      - avlib/__init__.py
+      - avlib/config.py
+      - avlib/schema.py
+      - avlib/paths.py
+      - avlib/io.py
+      - avlib/folders.py
+      - avlib/seeding.py
+      - avlib/pipeline.py
+      - avlib/rollout.py
+      - avlib/video.py
+      - avlib/analysis/__init__.py  # the schema of params.yaml's analysis block, read by every stage
+      - avlib/analysis/config.py
+      - avlib/train
+      - avlib/algos/__init__.py
+      - avlib/algos/base.py
+      - avlib/algos/buffer.py
+      - avlib/algos/config.py
+      - avlib/algos/returns.py
+      - avlib/algos/${item.exp.algo}.py
+      - avlib/models/__init__.py
+      - avlib/models/config.py
+      - avlib/models/layers.py
+      - avlib/models/policy.py
+      - avlib/models/${item.exp.model}.py
+      - avlib/envs/__init__.py
+      - avlib/envs/episode.py
+      - avlib/envs/vista
+      - avlib/envs/racecar/__init__.py
+      - avlib/envs/racecar/config.py
+      - data/traces/synthetic/${traces.hard_trace}
+    params:
+      - profile
+      - profiles.${profile}
+      - protocol
+      - algos.${item.exp.algo}
+      - models.${item.exp.model}
+      - models.init_sigma
+      - models.min_sigma
+      - models.clip_grad
+      - models.precision
+      - envs.vista
+      - traces.hard_trace
+    outs:  # committed with the source; the checkpoint lives in data/checkpoints (avlib.paths.pipeline_checkpoint)
+      - data/runs/vista_well_posed/${item.exp.algo}-${item.exp.model}/trial${item.trial}:
+          cache: false
 
   train_racecar:
     matrix:
@@ -56,28 +146,56 @@ stages:
     cmd:
       - mkdir -p data/runs/racecar/${item.exp.algo}-${item.exp.model}/trial${item.trial}
       - >-
-        papermill --no-progress-bar notebooks/20_train_racecar.ipynb
+        papermill --no-progress-bar --log-output notebooks/10_train.ipynb
         data/runs/racecar/${item.exp.algo}-${item.exp.model}/trial${item.trial}/train.ipynb
-        -p algo ${item.exp.algo} -p model ${item.exp.model} -p lr ${item.exp.lr} -p trial ${item.trial}
+        -p suite racecar -p algo ${item.exp.algo} -p model ${item.exp.model} -p lr ${item.exp.lr} -p trial ${item.trial}
         -p out_dir data/runs/racecar/${item.exp.algo}-${item.exp.model}/trial${item.trial}
     deps:
-      - notebooks/20_train_racecar.ipynb
-      - avlib
+      - notebooks/10_train.ipynb
+      - avlib/__init__.py
+      - avlib/config.py
+      - avlib/schema.py
+      - avlib/paths.py
+      - avlib/io.py
+      - avlib/folders.py
+      - avlib/seeding.py
+      - avlib/pipeline.py
+      - avlib/rollout.py
+      - avlib/video.py
+      - avlib/analysis/__init__.py  # the schema of params.yaml's analysis block, read by every stage
+      - avlib/analysis/config.py
+      - avlib/train
+      - avlib/algos/__init__.py
+      - avlib/algos/base.py
+      - avlib/algos/buffer.py
+      - avlib/algos/config.py
+      - avlib/algos/returns.py
+      - avlib/algos/${item.exp.algo}.py
+      - avlib/models/__init__.py
+      - avlib/models/config.py
+      - avlib/models/layers.py
+      - avlib/models/policy.py
+      - avlib/models/${item.exp.model}.py
+      - avlib/envs/__init__.py
+      - avlib/envs/episode.py
+      - avlib/envs/bullet.py
+      - avlib/envs/racecar
+      - avlib/envs/vista/__init__.py
+      - avlib/envs/vista/config.py
     params:
       - profile
-      - profiles
-      - protocol.eval_episodes
-      - protocol.eval_seed_offset
-      - protocol.checkpoint_every
-      - envs.racecar
+      - profiles.${profile}
+      - protocol
       - algos.${item.exp.algo}
       - models.${item.exp.model}
       - models.init_sigma
       - models.min_sigma
       - models.clip_grad
       - models.precision
-    outs:
-      - data/runs/racecar/${item.exp.algo}-${item.exp.model}/trial${item.trial}
+      - envs.racecar
+    outs:  # committed with the source; the checkpoint lives in data/checkpoints (avlib.paths.pipeline_checkpoint)
+      - data/runs/racecar/${item.exp.algo}-${item.exp.model}/trial${item.trial}:
+          cache: false
 
   baselines:  # reference lines of every figure and table: zero action and scripted drivers on the evaluation seeds
     cmd: avlib baselines --out data/baselines
@@ -88,19 +206,20 @@ stages:
       - data/traces/synthetic
     params:
       - profile
-      - profiles
+      - profiles.${profile}
       - protocol.eval_episodes
       - protocol.eval_seed_offset
       - envs
       - traces.hard_trace
-    outs:
-      - data/baselines
+    outs:  # committed with the source (small CSVs), so a fresh clone need not rerun them
+      - data/baselines:
+          cache: false
 
   analysis:
     cmd:
       - mkdir -p data/notebooks
       - >-
-        papermill --no-progress-bar notebooks/30_analysis.ipynb data/notebooks/30_analysis.ipynb
+        papermill --no-progress-bar --log-output notebooks/30_analysis.ipynb data/notebooks/30_analysis.ipynb
         -p runs_dir data/runs -p out_dir data/analysis -p baselines_dir data/baselines
     deps:
       - notebooks/30_analysis.ipynb
@@ -126,10 +245,14 @@ stages:
   paper:
     cmd:
       - mkdir -p data/notebooks
-      - papermill --no-progress-bar notebooks/40_paper.ipynb data/notebooks/40_paper.ipynb -p runs_dir data/runs -p analysis_dir data/analysis -p out_dir paper
+      - papermill --no-progress-bar --log-output notebooks/40_paper.ipynb data/notebooks/40_paper.ipynb -p runs_dir data/runs -p analysis_dir data/analysis -p out_dir paper
     deps:
       - notebooks/40_paper.ipynb
-      - avlib
+      - avlib/analysis
+      - avlib/pipeline.py
+      - avlib/plots.py
+      - avlib/spread.py
+      - avlib/video.py
       - data/runs
       - data/analysis/tables
       - data/analysis/metrics.json

@@ -19,6 +19,7 @@ COMMANDS = {
     "baselines": "the zero action and scripted drivers on the protocol's evaluation seeds (reference lines)",
     "analyze": "Table 1 and the statistics beyond it, from a folder of runs",
     "params": "validate and show params.yaml",
+    "reproduce": "the whole pipeline, training trials in parallel and recorded by DVC (make reproduce)",
 }
 
 

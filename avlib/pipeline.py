@@ -42,16 +42,27 @@ def trace_table(traces: list[Path]) -> pd.DataFrame:
 
 def train_trial(params: Params, suite: str, algo: str, model: str, lr: float, trial: int, out_dir: str | Path,
                 device: str = "auto") -> Path | None:
-    """Stages ``train_vista`` / ``train_racecar``: trial slot ``trial`` of configuration ``<algo>-<model>``.
+    """Stages ``train_<suite>``: trial slot ``trial`` of configuration ``<algo>-<model>``.
 
     Slot ``k`` trains with the active profile's ``k``-th seed. A profile with fewer seeds than slots leaves the
     remaining slots as a ``skipped.json`` marker (DVC's matrix is fixed; the analysis ignores such folders).
 
+    The run folder ``out_dir`` (a stage output, committed) receives ``episodes.csv`` and ``run.json``, and in slot 0
+    ``eval.mp4``, the final policy's evaluation video; the checkpoint lives beside it under ``data/checkpoints``
+    (:func:`avlib.paths.pipeline_checkpoint`), so a stage that was stopped at any point resumes from it when it runs
+    again, losing at most ``protocol.checkpoint_every`` episodes. A checkpoint that cannot be resumed (damaged, or
+    written with other settings) is moved aside as ``checkpoint.unusable.pt`` and the run starts over, saying why.
+    Training uses ``protocol.threads`` CPU threads, so a stage gives the same bits wherever it runs.
+
     Returns:
         The run folder, or ``None`` for a skipped slot.
     """
+    import torch
+
+    from avlib import paths
     from avlib.config import Experiment
     from avlib.train import run_experiment
+    from avlib.train.checkpoint import UnusableCheckpoint
 
     out = Path(out_dir)
     seed = params.seed_of_trial(trial)
@@ -59,10 +70,40 @@ def train_trial(params: Params, suite: str, algo: str, model: str, lr: float, tr
         write_json(out / "skipped.json", {"trial": trial, "profile": params.profile,
                                           "reason": f"profile {params.profile!r} runs {len(params.budget.seeds)} trials"})
         return None
+    torch.set_num_threads(params.protocol.threads)
     experiment = Experiment(algo, model, float(lr))  # type: ignore[arg-type]
+    ckpt = paths.pipeline_checkpoint(out)
     # VISTA runs train on params.traces.hard_trace of the recorded traces (run_experiment's default).
-    run_experiment(params, suite, experiment, seed, out, device=device)
+    try:
+        run_experiment(params, suite, experiment, seed, out, device=device, progress="lines", checkpoint_path=ckpt)
+    except UnusableCheckpoint as exc:
+        aside = ckpt.with_name("checkpoint.unusable.pt")
+        ckpt.replace(aside)
+        print(f"{exc}. Moved it to {aside}; training {experiment.name} trial {trial} from the start.", flush=True)
+        run_experiment(params, suite, experiment, seed, out, device=device, progress="lines", checkpoint_path=ckpt)
+    if trial == 0:
+        record_video(ckpt, out / VIDEO, seed=params.protocol.eval_seed_offset - 1)
     return out
+
+
+VIDEO = "eval.mp4"
+"""The evaluation video a configuration's trial slot 0 writes into its run folder."""
+
+
+def record_video(checkpoint_file: Path, path: Path, seed: int, size: tuple[int, int] = (200, 320)) -> Path:
+    """An evaluation video of a run's final policy: mean action, reset seed ``seed``, written to ``path``.
+
+    Frames are rendered by the environment (VISTA: the full synthesized frame with the obstacle; Racecar: the
+    chase camera), downscaled to ``size`` and written as MP4 (small enough to commit with the run).
+    """
+    import cv2
+
+    from avlib.rollout import rollout
+    from avlib.video import write_video
+
+    episode = rollout(checkpoint_file, seed=seed)
+    frames = [cv2.resize(f, (size[1], size[0]), interpolation=cv2.INTER_AREA) for f in episode.frames]
+    return write_video(frames, path, fps=15.0)
 
 
 def plot_run(run_dir: Path | None) -> None:
@@ -118,35 +159,30 @@ class PaperOutputs:
     videos: list[Path] = field(default_factory=list)
 
 
-def record_videos(params: Params, runs_dir: Path, out_dir: Path, size: tuple[int, int] = (200, 320)) -> list[Path]:
-    """One evaluation video per configuration: its first trial's final policy, mean action, a fixed reset seed.
-
-    Frames are rendered by the environment (VISTA: the full synthesized frame with the obstacle; Racecar: the
-    chase camera), downscaled to ``size`` and written as MP4 (small enough to keep with the paper).
-    """
-    import cv2
-
-    from avlib.rollout import rollout
-    from avlib.video import write_video
+def copy_videos(params: Params, runs_dir: Path, out_dir: Path) -> list[Path]:
+    """``<suite>-<config>.mp4`` in ``out_dir``: each configuration's evaluation video, from its trial slot 0."""
+    from avlib.config import SUITES
+    from avlib.io import atomic_open
 
     videos = []
-    for suite in ("vista", "racecar"):
+    for suite in SUITES:
         for exp in getattr(params.experiments, suite):
-            runs = sorted(p for p in (runs_dir / suite / exp.name).glob("trial*") if (p / "checkpoint.pt").is_file())
-            if not runs:
-                continue
-            episode = rollout(runs[0], seed=params.protocol.eval_seed_offset - 1)
-            frames = [cv2.resize(f, (size[1], size[0]), interpolation=cv2.INTER_AREA) for f in episode.frames]
-            videos.append(write_video(frames, out_dir / f"{suite}-{exp.name}.mp4", fps=15.0))
+            src = runs_dir / suite / exp.name / "trial0" / VIDEO
+            if src.is_file():
+                dst = out_dir / f"{suite}-{exp.name}.mp4"
+                with atomic_open(dst, "wb") as fh:
+                    fh.write(src.read_bytes())
+                videos.append(dst)
     return videos
 
 
 def make_paper(params: Params, runs_dir: str | Path, analysis_dir: str | Path, out_dir: str | Path) -> PaperOutputs:
-    """Stage ``paper``: evaluation videos of each configuration's final policy, then figures, tables and README."""
+    """Stage ``paper``: each configuration's evaluation video (recorded by its training stage), then figures, tables
+    and the README."""
     from avlib.analysis.paper import build_paper
 
     out = Path(out_dir)
-    videos = record_videos(params, Path(runs_dir), out / "videos")
+    videos = copy_videos(params, Path(runs_dir), out / "videos")
     readme = build_paper(analysis_dir, out)
     return PaperOutputs(readme, sorted((out / "figures").glob("*.png")), videos)
 

@@ -1,0 +1,25 @@
+"""``avlib reproduce``: the whole pipeline with the training trials in parallel (what ``make reproduce`` runs)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``avlib reproduce`` to ``parser``."""
+    parser.add_argument("--jobs", type=int, default=None, help="training trials at once (default: one per core)")
+    parser.add_argument("--profile", default=None,
+                        help="run another profile of params.yaml (quick, smoke) in build/profile-<name>/, leaving "
+                             "the committed results alone")
+    parser.add_argument("--plan", action="store_true", help="print the plan and its time estimates; run nothing")
+    parser.add_argument("--no-training", action="store_true",
+                        help="train nothing: rebuild the analysis and paper/ from the runs in data/runs (make paper)")
+    parser.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from avlib.reproduce import reproduce
+
+    if args.jobs is not None and args.jobs < 1:
+        raise ValueError(f"--jobs {args.jobs} must be at least 1")
+    return reproduce(jobs=args.jobs, profile=args.profile, plan_only=args.plan, training=not args.no_training)

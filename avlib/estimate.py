@@ -1,0 +1,88 @@
+"""How long a training stage will take, before it runs: from committed runs of the same configuration, else from
+the throughput measured in ``bench/train_speed.csv``.
+
+A finished or partial run of the same (suite, configuration) gives the best figure: its ``run.json`` records the
+wall time of the episodes it holds, evaluation included. Without one, the estimate multiplies an assumed number
+of environment steps per episode (:data:`ASSUMED_STEPS`) by the benchmark's steps/s for the algorithm, network,
+precision and device. Both are rough: episodes lengthen as a policy learns to stay on the road.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from avlib import paths
+
+ASSUMED_STEPS = {"vista": 200, "vista_well_posed": 300, "racecar": 600}
+"""Environment steps per protocol episode (training and evaluation together) when no run has been recorded yet:
+VISTA learning runs average ~100 training steps per episode early on (``bench/learning``), the well-posed reward
+keeps the car driving longer, and a Racecar A2C episode is three workers' episodes."""
+
+
+STAGE_OVERHEAD_S = 10.0
+"""Seconds a training stage spends outside its episodes: papermill starting a kernel, imports, building the
+network, the evaluation video (8-12 s for a stage with nothing to train, on the 2-core development machine)."""
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Seconds per episode of one configuration, and where the figure comes from."""
+
+    seconds_per_episode: float | None
+    source: str
+
+    def seconds(self, episodes: int) -> float | None:
+        """Seconds for a stage with ``episodes`` more episodes (``None`` when unknown)."""
+        return None if self.seconds_per_episode is None else STAGE_OVERHEAD_S + self.seconds_per_episode * episodes
+
+
+def from_runs(runs_dir: Path, suite: str, config: str) -> Estimate | None:
+    """Mean wall time per episode over the recorded runs ``runs_dir/<suite>/<config>/trial*/run.json``."""
+    spent, episodes = 0.0, 0
+    for meta_path in sorted((runs_dir / suite / config).glob("trial*/run.json")):
+        try:
+            meta = json.loads(meta_path.read_text())
+            wall, done = float(meta["timings"]["wall_s"]), int(meta["episodes_done"])
+        except (OSError, ValueError, KeyError, TypeError):
+            continue  # a damaged run.json is the analysis's to report; here it just gives no figure
+        if wall > 0 and done > 0:
+            spent, episodes = spent + wall, episodes + done
+    if not episodes:
+        return None
+    return Estimate(spent / episodes, f"{episodes} recorded episodes")
+
+
+def bench_rate(env_id: str, algo: str, model: str, precision: str, device: str,
+               table: Path = paths.BENCH / "train_speed.csv") -> float | None:
+    """Steps/s of avlib's protocol schedule in ``bench/train_speed.csv`` (one thread), or ``None``."""
+    try:
+        with table.open(newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    except OSError:
+        return None
+    for row in rows:
+        if (row.get("env"), row.get("algo"), row.get("model"), row.get("impl"), row.get("precision"),
+                row.get("schedule"), row.get("device")) == (env_id, algo, model, "avlib", precision, "protocol", device):
+            try:
+                return float(row["steps_per_s"])
+            except (KeyError, ValueError):
+                return None
+    return None
+
+
+def estimate(runs_dir: Path, suite: str, env_id: str, algo: str, model: str, precision: str, device: str,
+             max_episode_steps: int | None = None) -> Estimate:
+    """The best available figure for one configuration (see the module docstring); ``max_episode_steps`` is the
+    profile's cap on episode length, which bounds the assumed steps (a training and an evaluation episode)."""
+    recorded = from_runs(runs_dir, suite, f"{algo}-{model}")
+    if recorded:
+        return recorded
+    rate = bench_rate(env_id, algo, model, precision, device)
+    if rate:
+        steps = ASSUMED_STEPS.get(suite, ASSUMED_STEPS["vista"])
+        steps = min(steps, 2 * max_episode_steps) if max_episode_steps else steps
+        return Estimate(steps / rate, f"bench/train_speed.csv {rate:.1f} steps/s x {steps} steps/episode")
+    return Estimate(None, "no measurement")
