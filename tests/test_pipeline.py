@@ -1,19 +1,24 @@
 """The real pipeline at smoke scale: real DVC, real papermill, real environments and training.
 
-A temporary copy of the repository (its tracked and untracked-but-not-ignored files) becomes a fresh git
-repository; ``dvc repro`` runs every stage with ``profile: smoke``. The test then checks that Table 1 and the
-three figures exist and agree with the run CSVs, that a second ``dvc repro`` has nothing to do, and that
-changing one algorithm's parameter invalidates only the stages that read it.
+A temporary copy of the repository (its tracked and untracked-but-not-ignored files, without the committed
+runs) becomes a fresh git repository; ``avlib reproduce --jobs 2`` (what ``make reproduce`` runs) executes every
+stage with ``profile: smoke``, the training trials two at a time, and records them in ``dvc.lock``. The tests
+then check that Table 1 and the three figures exist and agree with the run CSVs, that nothing is left out of
+date, that each stage depends on exactly what it uses (a parameter, a module, another profile), and that a
+training stage killed mid-run resumes to the CSV of an uninterrupted run.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -31,11 +36,13 @@ BIN = Path(sys.executable).parent
 def _sh(cmd: list[str], cwd: Path, env: dict[str, str], timeout: int = 1800) -> str:
     result = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
     assert result.returncode == 0, f"{' '.join(cmd)} failed:\n{result.stdout[-4000:]}\n{result.stderr[-4000:]}"
-    return result.stdout
+    return result.stdout + result.stderr
 
 
 @pytest.fixture(scope="module")
-def repo(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, str]]:
+def clone(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, str]]:
+    """What a fresh clone holds (tracked and untracked-but-not-ignored files, the committed runs and ``dvc.lock``
+    included), as its own git repository, with this venv as its ``.venv``."""
     root = tmp_path_factory.mktemp("compendium")
     files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=paths.ROOT, capture_output=True,
                            check=True).stdout.decode().split("\0")
@@ -44,14 +51,26 @@ def repo(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, str]
         if src.is_file():
             (root / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, root / name)
-    params = root / "params.yaml"
-    params.write_text(re.sub(r"(?m)^profile: \w+", "profile: smoke", params.read_text()))
+    (root / ".venv").symlink_to(BIN.parent)
     env = dict(os.environ, AVLIB_ROOT=str(root), PATH=f"{BIN}{os.pathsep}{os.environ['PATH']}", PYTHONHASHSEED="0")
     for cmd in (["git", "init", "-q"], ["git", "add", "-A"],
                 ["git", "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "-m", "copy"]):
         _sh(cmd, root, env)
-    _sh([str(BIN / "dvc"), "repro"], root, env, timeout=3000)
     return root, env
+
+
+@pytest.fixture(scope="module")
+def repo(clone: tuple[Path, dict[str, str]]) -> tuple[Path, dict[str, str]]:
+    """The README's small-budget command run in the clone: ``make reproduce PROFILE=smoke JOBS=2`` (the whole
+    pipeline in ``build/profile-smoke``, training trials two at a time); returns that copy and its environment."""
+    root, env = clone
+    committed = _sh(["git", "status", "--porcelain", "--", "data", "paper", "dvc.lock", "params.yaml"], root, env)
+    out = _sh(["make", "reproduce", "PROFILE=smoke", "JOBS=2"], root, env, timeout=3000)
+    smoke = root / "build/profile-smoke"
+    (smoke / "reproduce.log").write_text(out)
+    # The small-budget run left the clone's committed results, lock and parameters alone.
+    assert _sh(["git", "status", "--porcelain", "--", "data", "paper", "dvc.lock", "params.yaml"], root, env) == committed
+    return smoke, dict(env, AVLIB_ROOT=str(smoke))
 
 
 def _trial_mean(root: Path, suite: str, config: str) -> pd.Series:
@@ -64,7 +83,8 @@ def test_table1_matches_the_run_csvs(repo: tuple[Path, dict[str, str]]) -> None:
     root, _ = repo
     table = pd.read_csv(root / "data/analysis/tables/table1.csv")
     configs = {suite: set(rows["config"]) for suite, rows in table.groupby("suite")}
-    assert configs == {"vista": {"reinforce-cnn", "a2c-cnn", "ppo-cnn", "a2c-vit", "ppo-vit"}, "racecar": {"a2c-resnet50"}}
+    assert configs == {"vista": {"reinforce-cnn", "a2c-cnn", "ppo-cnn", "a2c-vit", "ppo-vit"}, "racecar": {"a2c-resnet50"},
+                       "vista_well_posed": {"reinforce-cnn", "a2c-cnn", "ppo-cnn"}}
     for row in table.itertuples():
         curve = _trial_mean(root, row.suite, row.config)
         if np.ptp(curve.to_numpy()) == 0:
@@ -83,33 +103,162 @@ def test_figures_videos_and_readme_exist(repo: tuple[Path, dict[str, str]]) -> N
             assert path.stat().st_size > 1000, path
     videos = {p.stem for p in (root / "paper/videos").glob("*.mp4")}
     assert videos == {"vista-reinforce-cnn", "vista-a2c-cnn", "vista-ppo-cnn", "vista-a2c-vit", "vista-ppo-vit",
-                      "racecar-a2c-resnet50"}, videos
+                      "racecar-a2c-resnet50", "vista_well_posed-reinforce-cnn", "vista_well_posed-a2c-cnn",
+                      "vista_well_posed-ppo-cnn"}, videos
     readme = (root / "paper/README.md").read_text()
     assert "figure2" in readme and "Table 1" in readme
     metrics = json.loads((root / "data/analysis/metrics.json").read_text())
     assert metrics
 
 
-def _stages_changed_by(root: Path, env: dict[str, str], old: str, new: str) -> set[str]:
-    """The stages ``dvc status`` reports after replacing ``old`` by ``new`` in params.yaml (restored afterwards)."""
+def _status(root: Path, env: dict[str, str]) -> set[str]:
+    """The stages ``dvc status`` reports as changed."""
+    return set(re.findall(r"^(\S+):\s*$", _sh([str(BIN / "dvc"), "status"], root, env), flags=re.M))
+
+
+def _stages_changed_by(root: Path, env: dict[str, str], file: str, old: str, new: str) -> set[str]:
+    """The stages ``dvc status`` reports after replacing ``old`` by ``new`` in ``file`` (restored afterwards)."""
+    path = root / file
+    original = path.read_text()
+    assert old in original, (file, old)
+    path.write_text(original.replace(old, new, 1))
+    try:
+        return _status(root, env)
+    finally:
+        path.write_text(original)
+
+
+TRAINING = ({f"train_vista@exp{i}-{k}" for i in range(5) for k in range(4)}
+            | {f"train_vista_well_posed@exp{i}-{k}" for i in range(3) for k in range(4)}
+            | {f"train_racecar@exp0-{k}" for k in range(4)})
+
+
+def test_the_runner_trained_in_parallel_and_recorded_every_stage(repo: tuple[Path, dict[str, str]]) -> None:
+    root, env = repo
+    log = (root / "reproduce.log").read_text()
+    assert "2 at once" in log and "training:" in log, log[:2000]  # the plan, with its estimate
+    assert re.search(r"\[train_vista@exp2-0\] ppo-cnn seed 0: episode 2/2, eval return -?\d", log), log[-3000:]
+    assert log.count("recorded in dvc.lock") == len(TRAINING)
+    assert _status(root, env) == set()
+    # The run folders hold only committed results; the checkpoints live beside them.
+    assert sorted(p.name for p in (root / "data/runs/vista/ppo-cnn/trial0").iterdir()) == \
+        ["episodes.csv", "eval.mp4", "run.json", "train.ipynb"]
+    assert (root / "data/checkpoints/vista/ppo-cnn/trial0/checkpoint.pt").is_file()
+
+
+def test_each_stage_depends_on_what_it_reads_and_nothing_else(repo: tuple[Path, dict[str, str]]) -> None:
+    root, env = repo
+    changed = _stages_changed_by(root, env, "params.yaml", "  reinforce:\n    gamma: 0.95", "  reinforce:\n    gamma: 0.9")
+    assert changed == {f"train_vista@exp0-{k}" for k in range(4)} | {f"train_vista_well_posed@exp0-{k}" for k in range(4)}
+    # A setting every network reads (the compute precision) invalidates every training stage, and nothing upstream.
+    assert _stages_changed_by(root, env, "params.yaml", "  precision: fp32", "  precision: bf16") == TRAINING
+    # Another profile's budget, and the analysis code, leave every training stage up to date.
+    assert _stages_changed_by(root, env, "params.yaml", "    vista_episodes: 6", "    vista_episodes: 7") == set()
+    for module in ("avlib/analysis/stats.py", "avlib/analysis/summary.py", "avlib/plots.py"):
+        changed = _stages_changed_by(root, env, module, '"""', '"""Edited. ')
+        assert changed and not changed & TRAINING, (module, changed)
+    # Editing the PPO update invalidates exactly the PPO stages.
+    ppo = ({f"train_vista@exp{i}-{k}" for i in (2, 4) for k in range(4)}
+           | {f"train_vista_well_posed@exp2-{k}" for k in range(4)})
+    assert _stages_changed_by(root, env, "avlib/algos/ppo.py", '"""', '"""Edited. ') == ppo
+
+
+USED_MODULES = """
+import json, sys, tempfile
+from pathlib import Path
+from avlib import config, pipeline
+from avlib.train import run_experiment
+suite, algo, model = sys.argv[1:4]
+params = config.load(profile="smoke")
+work = Path(tempfile.mkdtemp())
+run_experiment(params, suite, config.Experiment(algo, model, 5e-5), 0, work / "run", episodes=1, progress=False,
+               checkpoint_path=work / "checkpoint.pt")
+pipeline.record_video(work / "checkpoint.pt", work / "eval.mp4", seed=9999)
+print(json.dumps(sorted({m.__file__ for n, m in sys.modules.items() if n.startswith("avlib") and m.__file__})))
+"""
+
+
+@pytest.mark.parametrize(("stage", "suite", "algo", "model"), [
+    ("train_vista@exp2-0", "vista", "ppo", "cnn"), ("train_vista@exp3-0", "vista", "a2c", "vit"),
+    ("train_vista_well_posed@exp0-0", "vista_well_posed", "reinforce", "cnn"),
+    ("train_racecar@exp0-0", "racecar", "a2c", "resnet50")])
+def test_a_training_stage_declares_every_module_it_runs(repo: tuple[Path, dict[str, str]], stage: str, suite: str,
+                                                        algo: str, model: str) -> None:
+    """The modules a run really imports (training, evaluation, its video) all lie in the stage's deps, so no edit
+    that changes a result can leave the stage up to date."""
+    from dvc.repo import Repo
+
+    root, env = repo
+    result = subprocess.run([sys.executable, "-c", USED_MODULES, suite, algo, model], cwd=root, env=env,
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    # Run from the copy, the interpreter imports the copy's avlib (the working directory comes first on sys.path).
+    used = {Path(f).resolve().relative_to(root.resolve()).as_posix() for f in json.loads(result.stdout.splitlines()[-1])}
+    with Repo(str(root)) as dvc_repo:
+        deps = [d.def_path for s in dvc_repo.index.stages if s.addressing == stage for d in s.deps]
+    assert deps
+    missing = sorted(m for m in used if not any(m == d or m.startswith(d.rstrip("/") + "/") for d in deps))
+    assert not missing, f"{stage} uses modules it does not depend on: {missing}"
+
+
+def _episodes(root: Path, run: str) -> pd.DataFrame:
+    return pd.read_csv(root / "data/runs" / run / "episodes.csv").drop(columns=["wall_s", "train_s", "eval_s"])
+
+
+def test_a_killed_training_stage_resumes_to_the_uninterrupted_csv(repo: tuple[Path, dict[str, str]]) -> None:
+    """SIGKILL mid-run, then ``dvc repro``: the stage continues from its checkpoint and ends with the CSV of an
+    uninterrupted run; a checkpoint from other settings is never resumed (the stage starts over and says why).
+    Runs last: it changes the copy's parameters (restored afterwards)."""
+    root, env = repo
+    stage, run = "train_vista@exp0-0", "vista/reinforce-cnn/trial0"
+    ckpt = root / "data/checkpoints" / run / "checkpoint.pt"
     params = root / "params.yaml"
     original = params.read_text()
-    assert old in original
-    params.write_text(original.replace(old, new))
+    longer = original.replace("    vista_episodes: 2\n", "    vista_episodes: 6\n").replace(
+        "  checkpoint_every: 10\n", "  checkpoint_every: 2\n")
+    assert longer.count("vista_episodes: 6") == 2  # quick's and now smoke's
+    params.write_text(longer)
+    repro = [str(BIN / "dvc"), "repro", "--single-item", stage]
     try:
-        status = _sh([str(BIN / "dvc"), "status"], root, env)
+        ckpt.unlink()
+        _sh(repro, root, env)
+        uninterrupted = _episodes(root, run)
+        assert len(uninterrupted) == 6
+        ckpt.unlink()
+        proc = subprocess.Popen([*repro, "--force"], cwd=root, env=env, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, start_new_session=True)
+        meta = root / "data/runs" / run / "run.json"
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and proc.poll() is None:
+            with contextlib.suppress(OSError, ValueError):
+                if json.loads(meta.read_text())["episodes_done"] in (2, 4):
+                    break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the stage ended before it could be killed"
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        killed_at = json.loads(meta.read_text())["episodes_done"]
+        out = _sh(repro, root, env)
+        assert f"at episode {killed_at} of 6" in out, out[-2000:]
+        pd.testing.assert_frame_equal(_episodes(root, run), uninterrupted)
+        # Other settings (here the checkpoint interval, part of the run's protocol): the stage starts over.
+        params.write_text(longer.replace("  checkpoint_every: 2\n", "  checkpoint_every: 3\n"))
+        out = _sh(repro, root, env)
+        assert "different settings (protocol)" in out and "from the start" in out, out[-2000:]
+        pd.testing.assert_frame_equal(_episodes(root, run), uninterrupted)
     finally:
         params.write_text(original)
-    return set(re.findall(r"^(\S+):\s*$", status, flags=re.M))
 
 
-def test_second_repro_does_nothing_and_a_parameter_reruns_only_its_readers(repo: tuple[Path, dict[str, str]]) -> None:
-    root, env = repo
-    status = _sh([str(BIN / "dvc"), "status"], root, env)
-    assert "up to date" in status, status
-    changed = _stages_changed_by(root, env, "  reinforce:\n    gamma: 0.95", "  reinforce:\n    gamma: 0.9")
-    assert changed == {f"train_vista@exp0-{k}" for k in range(4)}
-    # A setting every network reads (the compute precision) invalidates every training stage, and nothing upstream.
-    changed = _stages_changed_by(root, env, "  precision: fp32", "  precision: bf16")
-    training = {f"train_vista@exp{i}-{k}" for i in range(5) for k in range(4)} | {f"train_racecar@exp0-{k}" for k in range(4)}
-    assert changed == training
+def test_a_fresh_clone_rebuilds_the_paper_from_the_committed_runs(clone: tuple[Path, dict[str, str]]) -> None:
+    """``make paper`` on a fresh clone trains nothing and rebuilds the analysis and ``paper/`` from the runs in git."""
+    root, env = clone
+    if not any((root / "data/runs").glob("*/*/trial*/episodes.csv")):
+        pytest.skip("no runs are committed yet")
+    before = {p: p.read_bytes() for p in (root / "data/runs").rglob("*") if p.is_file()}
+    _sh(["make", "paper"], root, env, timeout=1200)
+    assert {p: p.read_bytes() for p in (root / "data/runs").rglob("*") if p.is_file()} == before
+    readme = (root / "paper/README.md").read_text()
+    assert "Claims of the paper" in readme and "Table 1" in readme
+    table = pd.read_csv(root / "data/analysis/tables/table1.csv")
+    assert {"pearson_r", "paper_pc"} <= set(table.columns)

@@ -150,8 +150,6 @@ def test_ctrl_c_checkpoints_marks_the_run_and_resumes_identically(tmp_path: Path
     assert rows(stopped / "episodes.csv") == rows(full / "episodes.csv")
 
 
-@pytest.mark.xfail(strict=False, reason="known race: a SIGINT that reaches the AsyncVectorEnv workers mid-step can "
-                   "leave the trainer waiting on them (seen in 2 of about 8 runs, under load); open in issue 12")
 def test_ctrl_c_stops_a2c_async_workers_without_tracebacks(tmp_path: Path) -> None:
     params, out = params_file(tmp_path, checkpoint_every=1, a2c_vector="async"), tmp_path / "a2c"
     done = _interrupt(command(out, params, algo="a2c", episodes=200), out, after_rows=1)
