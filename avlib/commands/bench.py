@@ -17,6 +17,8 @@ BENCHMARKS = {
     "readings": ("avlib.bench.readings", "untrained policy and baselines under each reading of the paper (VISTA task)"),
     "fidelity": ("avlib.bench.fidelity", "PSNR of both synthesis conventions against the true view (or the real VISTA) "
                  "as the offset grows"),
+    "transfer": ("avlib.bench.transfer", "trained policies driven in avlib's env and in the real VISTA on the same seeds "
+                 "(sim-to-sim transfer)"),
 }
 
 

@@ -30,6 +30,7 @@ from avlib.envs.vista.env import (
     start_sampler,
     task_config,
 )
+from avlib.envs.vista.obstacle import PAINTS
 from avlib.envs.vista.reward import TaskRules
 from avlib.envs.vista.routes import SIM_SIZE, find_traces
 from avlib.envs.vista.synthesis import Region, cnn_region, vit_region
@@ -44,14 +45,15 @@ class VistaRealLaneObstacleEnv(gym.Env):
     ) + """
     ## Real VISTA
     Needs the optional extra (``make vista``): ``vista==2.0.6`` with pyrender over headless EGL. The obstacle is
-    VISTA's second agent, placed by ``MultiAgentBase`` on its look-ahead road and drawn from a generated car
-    mesh pack (``mesh_dir``, default ``data/cache/vista_carpack``, written on first use). ``size`` is VISTA's
-    camera ``config['size']`` (default 400x640, the paper's). Every step runs VISTA's OpenGL view synthesis of
-    the full frame, so this env is about 1000x slower than avlib's (2 vs 1,700 steps/s on a 2-core CPU); it exists
-    to check avlib against and to run the task on the simulator the paper names. Differences in bookkeeping:
-    ``step_timings["synthesis"]`` includes the obstacle (VISTA renders both in one pass; ``"obstacle"`` stays 0),
-    ``info["obstacle_distance_m"]`` is the straight-line centre distance, and ``info["start_relative"]`` is
-    VISTA's ego pose in the start pose's frame (lateral right, forward, yaw left).
+    VISTA's second agent, placed by ``MultiAgentBase``'s rule on its look-ahead road at the distance and lateral
+    offset avlib's env draws for the same seed (so a seed gives the same start frame and obstacle place in both),
+    and drawn from a generated car mesh pack (``mesh_dir``, default ``data/cache/vista_carpack``, written on first
+    use). ``size`` is VISTA's camera ``config['size']`` (default 400x640, the paper's). Every step runs VISTA's
+    OpenGL view synthesis of the full frame, so this env is about 1000x slower than avlib's (2 vs 1,700 steps/s on a
+    2-core CPU); it exists to check avlib against and to run the task on the simulator the paper names. Differences
+    in bookkeeping: ``step_timings["synthesis"]`` includes the obstacle (VISTA renders both in one pass;
+    ``"obstacle"`` stays 0), ``info["obstacle_distance_m"]`` is the straight-line centre distance, and
+    ``info["start_relative"]`` is VISTA's ego pose in the start pose's frame (lateral right, forward, yaw left).
     """
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
@@ -87,11 +89,24 @@ class VistaRealLaneObstacleEnv(gym.Env):
             r, s, start = pinned_start(self.routes, options, r, s, start)
         self._r, self._s, self._start = r, s, start
         self._path = self.routes[r].paths[s]
+        obstacle = self._obstacle_placement()
         vista_seed = int(self.np_random.integers(2**31 - 1))
-        vtask.reset_task(self.task, r, int(self._path.frames[start]), vista_seed)
+        vtask.reset_task(self.task, r, int(self._path.frames[start]), vista_seed, obstacle)
         self._kappa, self._steps, self._started = 0.0, 0, True
         self._frame_bgr = self.task.ego_agent.observations["camera_front"]
         return self._observe(), self._info(None)
+
+    def _obstacle_placement(self) -> tuple[float, float]:
+        """Where the obstacle stands: the draws of avlib's ``VistaLaneEnv._spawn_obstacle`` (same generator, same
+        order: distance along the route, lateral offset, paint), so one seed places it alike in both envs, given as
+        VISTA's placement takes them (straight-line distance from the start pose). The paint draw only keeps the
+        generator in step; VISTA paints its mesh from its own seed."""
+        distance = float(self.np_random.uniform(*self.config.obstacle_distance_m))
+        lateral = float(self.np_random.uniform(*self.config.obstacle_lateral_m))
+        self.np_random.integers(len(PAINTS))
+        x0, y0, _ = self._path.pose(self._start)
+        x1, y1, _ = self._path.pose_at_arc(float(self._path.arc[self._start] + distance))
+        return math.hypot(x1 - x0, y1 - y0), lateral
 
     @ends_episodes
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:

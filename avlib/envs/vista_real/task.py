@@ -2,8 +2,9 @@
 
 VISTA's own pieces do the simulation (``Car.step_dynamics`` re-localization, ``Camera`` view synthesis, the
 ado car's placement on the ego's look-ahead road, ``misc.agent2poly`` footprints); this module only chooses
-where an episode starts (avlib's start candidates, so both simulators can start at the same frame), seeds
-VISTA's random draws from the env's generator, and scores a step as avlib's env does.
+where an episode starts (avlib's start candidates, so both simulators can start at the same frame) and where
+VISTA's placement puts the obstacle (the distance and lateral offset avlib's env draws), seeds VISTA's other
+random draws (the car's mesh and paint) from the env's generator, and scores a step as avlib's env does.
 """
 
 from __future__ import annotations
@@ -67,11 +68,24 @@ def vista_pointer(trace: Any, frame_number: int) -> tuple[int, int]:
                      "disagree with avlib's for this trace")
 
 
-def reset_task(task: Any, trace_index: int, frame_number: int, seed: int) -> None:
-    """``MultiAgentBase.reset`` at a chosen frame, with every VISTA random draw seeded from ``seed``.
+class _GivenDraws:
+    """Stands in for ``MultiAgentBase._rng`` during one placement: its ``uniform`` draws return given values in turn."""
 
-    VISTA draws the ado car's distance and lateral offset from the task's generator and the car mesh, paint
-    and material from numpy's global generator; the global state is restored afterwards.
+    def __init__(self, *values: float) -> None:
+        self._values = iter(values)
+
+    def uniform(self, low: float, high: float) -> float:
+        return float(next(self._values))
+
+
+def reset_task(task: Any, trace_index: int, frame_number: int, seed: int, obstacle_m: tuple[float, float]) -> None:
+    """``MultiAgentBase.reset`` at a chosen frame, the ado car placed at ``obstacle_m``, other draws seeded by ``seed``.
+
+    ``obstacle_m`` is ``(straight-line distance ahead, lateral offset positive right)``: VISTA's placement rule
+    (the look-ahead road's pose nearest that distance from the ego, shifted sideways) takes these values instead
+    of its own uniform draws of distance, lateral and yaw noise (in that order in 2.0.6; the yaw noise range is
+    0). The car's mesh, paint and material come from numpy's global generator, seeded by ``seed`` and restored
+    afterwards.
     """
     trace = task.world.traces[trace_index]
     segment, index = vista_pointer(trace, frame_number)
@@ -79,7 +93,11 @@ def reset_task(task: Any, trace_index: int, frame_number: int, seed: int) -> Non
     for agent in task.world.agents:
         agent.reset(trace_index, segment, index, step_sensors=False)
     ego, ado = task.world.agents
-    task._randomly_place_agent(ado)
+    generator, task._rng = task._rng, _GivenDraws(*obstacle_m, 0.0)
+    try:
+        task._randomly_place_agent(ado)
+    finally:
+        task._rng = generator
     saved = np.random.get_state()  # noqa: NPY002  (MeshLib draws from the legacy global generator)
     try:
         np.random.seed(seed)  # noqa: NPY002
