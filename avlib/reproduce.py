@@ -250,7 +250,13 @@ class Runner:
                         done += 1
                         took = format_duration(time.monotonic() - t0)
                         if code == 0:
-                            self.commit([stage.name])
+                            try:
+                                self.commit([stage.name])
+                            except subprocess.CalledProcessError as exc:
+                                failed.append(stage.name)
+                                self.say(f"[{stage.name}] trained, but `dvc commit` failed (exit {exc.returncode}); "
+                                         f"its run folder is complete: record it with `dvc commit {stage.name}`")
+                                continue
                             so_far = format_duration(time.monotonic() - started)
                             self.say(f"[{stage.name}] finished in {took}, recorded in dvc.lock "
                                      f"({done}/{len(self.plan.training)} done, {so_far} so far)")
