@@ -128,7 +128,11 @@ def make_plan(root: Path, jobs: int | None = None) -> Plan:
         status, done = _run_status(out)
         has_ckpt = (root / paths.CHECKPOINTS.relative_to(paths.ROOT) / suite / cfg / slot / "checkpoint.pt").is_file()
         if stage.addressing in changed:
-            reason = "out of date" + (f"; resumes from its checkpoint (episode {done})" if has_ckpt and done else "")
+            reason = "out of date"
+            if has_ckpt and done:
+                reason += f"; resumes from its checkpoint (episode {done})"
+            elif done:
+                reason += f"; no checkpoint here: trains from the start, replacing the {done} episodes in its folder"
         elif status not in (None, "complete") and has_ckpt and params.seed_of_trial(int(slot[5:])) is not None:
             reason = f"{status} at episode {done}; resumes from its checkpoint"
         else:
