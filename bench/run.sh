@@ -40,12 +40,14 @@ avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo ppo --mode
 # The real VISTA comparison needs the optional extra (make vista).
 if python -c "import sys; from avlib.envs.vista_real.compat import available; sys.exit(0 if available()[0] else 1)"; then
   avlib bench fidelity "$TRACE" --against vista --out bench
-  # Sim-to-sim transfer: the REINFORCE-CNN policy of trial 0 in avlib (both conventions) and in the real VISTA on
-  # the same evaluation seeds (bench/transfer/; resumable: rerun with a larger --episodes to add episodes). Needs
-  # the run's checkpoint, which the training stage keeps under data/checkpoints/ (not committed).
-  if [ -f data/checkpoints/vista/reinforce-cnn/trial0/checkpoint.pt ]; then
-    avlib bench transfer data/runs/vista/reinforce-cnn/trial0 --episodes 10 --out bench/transfer
-  fi
+  # Sim-to-sim transfer: the final CNN policies in avlib (both conventions) and in the real VISTA on the same
+  # evaluation seeds (bench/transfer/; resumable: rerun with a larger --episodes to add episodes). Needs each run's
+  # checkpoint, which the training stage keeps under data/checkpoints/ (not committed).
+  for run in vista/reinforce-cnn/trial0 vista/ppo-cnn/trial0; do
+    if [ -f "data/checkpoints/$run/checkpoint.pt" ]; then
+      avlib bench transfer "data/runs/$run" --episodes 10 --out bench/transfer
+    fi
+  done
 fi
 
 # Readings of the paper before any learning (bench/readings/), and PPO's two update schedules (bench/ppo_schedule.*).
