@@ -43,7 +43,7 @@ if python -c "import sys; from avlib.envs.vista_real.compat import available; sy
   # Sim-to-sim transfer: the final CNN policies in avlib (both conventions) and in the real VISTA on the same
   # evaluation seeds (bench/transfer/; resumable: rerun with a larger --episodes to add episodes). Needs each run's
   # checkpoint, which the training stage keeps under data/checkpoints/ (not committed).
-  for run in vista/reinforce-cnn/trial0 vista/ppo-cnn/trial0; do
+  for run in vista/reinforce-cnn/trial0 vista/ppo-cnn/trial0 vista/ppo-cnn/trial1 vista/a2c-cnn/trial0; do
     if [ -f "data/checkpoints/$run/checkpoint.pt" ]; then
       avlib bench transfer "data/runs/$run" --episodes 10 --out bench/transfer
     fi
