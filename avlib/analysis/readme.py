@@ -104,7 +104,7 @@ def render(analysis_dir: Path, manifest: dict, figures: list[dict], videos: list
         "# Paper outputs", "",
         f"Every file in this folder is a pipeline output: stage `{analysis_stage}` computes the tables and the curves "
         f"from the training runs; stage `{paper_stage}` copies the tables here, draws the figures from the curves, "
-        f"renders the videos and writes this README. Regenerate with "
+        f"copies the videos and writes this README. Regenerate with `make paper` (trains nothing) or "
         f"`dvc repro {paper_stage}`; do not edit by hand.", "",
         f"Runs analysed: {manifest['runs']}. Final performance = mean evaluation return over the last "
         f"{settings['last_k']} episodes of each run (fewer when runs are shorter); rolling window "
