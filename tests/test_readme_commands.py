@@ -60,8 +60,9 @@ def test_a_make_command_runs_programs_that_exist(command: str) -> None:
     for line in _make_dry_run(shlex.split(command)[1:]):
         words = shlex.split(line)
         program = words[0]
-        made += [words[i + 2] for i in range(len(words) - 2) if words[i:i + 2] == ["-m", "venv"]]
-        if program in SHELL_WORDS or program.startswith(("$", "(")) or program.startswith(tuple(made) or ("\0",)):
+        made += [os.path.join(paths.ROOT, words[i + 2], "") for i in range(len(words) - 2) if words[i:i + 2] == ["-m", "venv"]]
+        in_made = os.path.join(paths.ROOT, program).startswith(tuple(made)) if made else False
+        if program in SHELL_WORDS or program.startswith(("$", "(")) or in_made:
             continue
         found = shutil.which(program, path=f"{BIN}{os.pathsep}{os.environ['PATH']}")
         assert found or (paths.ROOT / program).exists(), f"{command}: its recipe runs {program!r}, which is not installed"
