@@ -25,13 +25,15 @@ PAPER = ROOT / "paper"
 BENCH = ROOT / "bench"
 
 
-def pipeline_checkpoint(run_dir: str | Path) -> Path:
-    """Where the pipeline keeps the checkpoint of the run folder ``run_dir`` (which must lie under :data:`RUNS`)."""
-    absolute = Path(os.path.abspath(run_dir))
+def pipeline_checkpoint(run_dir: str | Path, root: str | Path = ROOT) -> Path:
+    """Where the pipeline keeps the checkpoint of the run folder ``run_dir`` (which must lie under ``root``'s
+    ``data/runs``; ``root`` defaults to :data:`ROOT`)."""
+    root = Path(os.path.abspath(root))
+    runs = root / RUNS.relative_to(ROOT)
     try:
-        return CHECKPOINTS / absolute.relative_to(Path(os.path.abspath(RUNS))) / "checkpoint.pt"
+        return root / CHECKPOINTS.relative_to(ROOT) / Path(os.path.abspath(run_dir)).relative_to(runs) / "checkpoint.pt"
     except ValueError:
-        raise ValueError(f"{run_dir}: a pipeline run folder lies under {RUNS}") from None
+        raise ValueError(f"{run_dir}: a pipeline run folder lies under {runs}") from None
 
 
 def portable(path: str | Path) -> str:

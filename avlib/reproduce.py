@@ -80,6 +80,11 @@ class Plan:
         return None if any(t is None for t in times) else float(sum(times))  # type: ignore[arg-type]
 
 
+def dvc_repro(root: Path, env: dict[str, str], *args: str) -> int:
+    """``dvc repro ARGS`` in ``root``, its output on the console; returns the exit status."""
+    return subprocess.run([*_dvc(), "repro", *args], cwd=root, env=env).returncode
+
+
 def _dvc() -> list[str]:
     return [str(Path(sys.executable).with_name("dvc"))]
 
@@ -126,21 +131,22 @@ def make_plan(root: Path, jobs: int | None = None) -> Plan:
         _, _, suite, cfg, slot = outs[0].parts
         out = root / outs[0]
         status, done = _run_status(out)
-        has_ckpt = (root / paths.CHECKPOINTS.relative_to(paths.ROOT) / suite / cfg / slot / "checkpoint.pt").is_file()
+        has_ckpt = paths.pipeline_checkpoint(out, root).is_file()
+        unused_slot = params.seed_of_trial(int(slot[5:])) is None
         if stage.addressing in changed:
             reason = "out of date"
             if has_ckpt and done:
                 reason += f"; resumes from its checkpoint (episode {done})"
             elif done:
                 reason += f"; no checkpoint here: trains from the start, replacing the {done} episodes in its folder"
-        elif status not in (None, "complete") and has_ckpt and params.seed_of_trial(int(slot[5:])) is not None:
+        elif status not in (None, "complete") and has_ckpt and not unused_slot:
             reason = f"{status} at episode {done}; resumes from its checkpoint"
         else:
             current += 1
             continue
         algo, model = cfg.split("-", 1)
         env_id = getattr(params.envs, config.SUITES[suite].envs).id
-        if params.seed_of_trial(int(slot[5:])) is None:
+        if unused_slot:
             left, reason = 0, "a slot this profile leaves unused (writes skipped.json)"
             est = Estimate(0.0, "nothing to train")
         else:
@@ -274,8 +280,6 @@ class Runner:
                 raise KeyboardInterrupt("stopped; the checkpoints are kept: run the same command again to resume") from None
         return failed
 
-    def repro(self, *targets: str) -> int:
-        return subprocess.run([*_dvc(), "repro", *targets], cwd=self.root, env=self.env).returncode
 
 
 def profile_copy(root: Path, profile: str) -> Path:
@@ -323,7 +327,7 @@ def reproduce(root: Path | None = None, jobs: int | None = None, profile: str | 
     root = Path(root or paths.ROOT)
     if not training:
         env = child_env(root, config.load(root / "params.yaml").protocol.threads)
-        return subprocess.run([*_dvc(), "repro", "--single-item", *PAPER_STAGES], cwd=root, env=env).returncode
+        return dvc_repro(root, env, "--single-item", *PAPER_STAGES)
     if profile and profile != config.load(root / "params.yaml").profile:
         copy = profile_copy(root, profile)
         print(f"profile {profile}: running in {copy.relative_to(root)} (a copy of the project; its tables and "
@@ -334,7 +338,7 @@ def reproduce(root: Path | None = None, jobs: int | None = None, profile: str | 
         return subprocess.run(cmd, cwd=copy, env=env).returncode
     params = config.load(root / "params.yaml")
     env = child_env(root, params.protocol.threads)
-    if not plan_only and subprocess.run([*_dvc(), "repro", "trace_prep"], cwd=root, env=env).returncode:
+    if not plan_only and dvc_repro(root, env, "trace_prep"):
         return 1
     plan = make_plan(root, jobs)  # after trace_prep: recording the traces may put training stages out of date
     runner = Runner(root, plan, params.protocol.threads)
@@ -347,4 +351,4 @@ def reproduce(root: Path | None = None, jobs: int | None = None, profile: str | 
         print(f"{len(failed)} training stages failed ({', '.join(failed)}); the rest are recorded. Fix the cause "
               f"(see data/logs) and run again: finished stages are not rerun.", file=sys.stderr)
         return 1
-    return runner.repro()
+    return dvc_repro(root, env)
