@@ -345,6 +345,10 @@ def reproduce(root: Path | None = None, jobs: int | None = None, profile: str | 
     for line in describe(plan):
         print(line, flush=True)
     if plan_only:
+        if not (root / "data" / "traces" / "synthetic").is_dir():
+            print("note: the traces are not recorded here yet (trace_prep), so every VISTA stage shows as out of "
+                  "date; make reproduce records them first, and stages whose runs are committed are then up to date",
+                  flush=True)
         return 0
     failed = runner.train_all()
     if failed:
