@@ -2,7 +2,8 @@
 #   make reproduce   build .venv from environment.lock, then run the whole pipeline (avlib reproduce: DVC stages,
 #                    training trials one per core; PROFILE=quick for every table and figure on a small budget)
 #   make test        build .venv from environment.lock, then run the test suite
-# Also: make lab (JupyterLab on the notebooks), make lock (regenerate environment.lock), make vista (real VISTA extra).
+# Also: make lab (JupyterLab on the notebooks), make lock (regenerate environment.lock), make vista (real VISTA extra),
+#       make ray (Ray extra for avlib sweep --backend ray).
 
 PYTHON ?= python3.11
 VENV   := .venv
@@ -11,7 +12,7 @@ STAMP  := $(VENV)/.avlib-installed
 export PATH := $(BIN):$(PATH)
 export PYTHONHASHSEED := 0
 
-.PHONY: reproduce paper test lab lock vista lint clean-venv
+.PHONY: reproduce paper test lab lock vista ray lint clean-venv
 
 # (Re)install when the lock or the package metadata is newer than the last install.
 $(STAMP): environment.lock pyproject.toml
@@ -51,6 +52,10 @@ lock:
 # The optional real-VISTA extra (system packages for headless EGL + the pinned pip extra).
 vista: $(STAMP)
 	bash scripts/install_vista.sh
+
+# The optional Ray extra (avlib sweep --backend ray): the pinned packages of environment-ray.lock.
+ray: $(STAMP)
+	$(BIN)/python -m pip install --quiet -c environment.lock -r environment-ray.lock
 
 clean-venv:
 	rm -rf $(VENV)

@@ -20,6 +20,7 @@ COMMANDS = {
     "analyze": "Table 1 and the statistics beyond it, from a folder of runs",
     "params": "validate and show params.yaml",
     "reproduce": "the whole pipeline, training trials in parallel and recorded by DVC (make reproduce)",
+    "sweep": "the training trials on this machine or a Ray cluster, each recorded by DVC",
 }
 
 

@@ -22,21 +22,23 @@ so a small-budget run never replaces the committed paper-budget results.
 
 from __future__ import annotations
 
+import fnmatch
 import json
 import os
 import re
 import shutil
-import signal
 import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
 from avlib import paths
 from avlib.estimate import Estimate, estimate
+from avlib.executors import LocalExecutor, RayExecutor
 from avlib.train.loop import format_duration
 
 PROGRESS = re.compile(r": episode \d+/\d+")
@@ -110,8 +112,16 @@ def _run_status(out: Path) -> tuple[str | None, int]:
         return None, 0
 
 
-def make_plan(root: Path, jobs: int | None = None) -> Plan:
-    """Read ``dvc.yaml``, ``dvc status`` and the run folders: the training stages to run and their estimates."""
+def selected(stage_name: str, run: str, only: list[str] | None) -> bool:
+    """Whether ``--only`` patterns (shell-style) pick a training stage, by its DVC name
+    (``train_vista@exp1-2``) or its run (``vista/a2c-cnn/trial2``); no patterns pick every stage."""
+    return not only or any(fnmatch.fnmatchcase(stage_name, p) or fnmatch.fnmatchcase(run, p)
+                           or fnmatch.fnmatchcase(run, p.rstrip("/") + "/*") for p in only)
+
+
+def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None) -> Plan:
+    """Read ``dvc.yaml``, ``dvc status`` and the run folders: the training stages to run and their estimates
+    (only those ``only`` selects, see :func:`selected`)."""
     import torch
     from dvc.repo import Repo
 
@@ -129,6 +139,8 @@ def make_plan(root: Path, jobs: int | None = None) -> Plan:
         if len(outs) != 1 or outs[0].parts[:2] != ("data", "runs") or len(outs[0].parts) != 5:
             continue  # not a training stage: data/runs/<suite>/<config>/trial<k>
         _, _, suite, cfg, slot = outs[0].parts
+        if not selected(stage.addressing, f"{suite}/{cfg}/{slot}", only):
+            continue
         out = root / outs[0]
         status, done = _run_status(out)
         has_ckpt = paths.pipeline_checkpoint(out, root).is_file()
@@ -159,8 +171,9 @@ def make_plan(root: Path, jobs: int | None = None) -> Plan:
     return Plan(training, current, params.profile, jobs or os.cpu_count() or 1, device)
 
 
-def describe(plan: Plan) -> list[str]:
-    """The plan as console lines: one per training stage, then the totals (and, on a CPU, how to go smaller)."""
+def describe(plan: Plan, rest: bool = True) -> list[str]:
+    """The plan as console lines: one per training stage, then the totals (and, on a CPU, how to go smaller);
+    ``rest``: the baselines, analysis and paper stages follow the training."""
     lines = [f"profile {plan.profile}: {len(plan.training)} training stages to run, {plan.up_to_date} up to date; "
              f"{plan.jobs} at once on {plan.device}"]
     for s in plan.training:
@@ -171,29 +184,45 @@ def describe(plan: Plan) -> list[str]:
     if plan.training and total is not None:
         wall = max(total / plan.jobs, max(s.seconds or 0.0 for s in plan.training))
         lines.append(f"training: ~{format_duration(total)} of one core, ~{format_duration(wall)} on {plan.jobs} "
-                     f"parallel jobs; then baselines, analysis and paper")
+                     f"parallel jobs" + ("; then baselines, analysis and paper" if rest else ""))
         if plan.device == "cpu" and wall > CPU_WARNING_HOURS * 3600 and plan.profile == "paper":
             lines.append(f"no GPU here: the paper profile will take ~{format_duration(wall)}. Every table and figure "
                          f"on a small budget: make reproduce PROFILE=quick (minutes; runs in build/profile-quick)")
     return lines
 
 
-def _stream(stage: TrainingStage, proc: subprocess.Popen, log: Path, say: callable) -> None:
-    with log.open("a") as fh:
-        for line in proc.stdout:  # type: ignore[union-attr]
-            fh.write(line)
-            fh.flush()
-            text = line.rstrip()
-            if PROGRESS.search(text) or "Error" in text or "Moved it to" in text:
-                say(f"[{stage.name}] {text.split(' - ', 1)[-1]}")
+def follow(stage: TrainingStage, log: Path, done: threading.Event, say: Callable[[str], None]) -> None:
+    """Print the progress lines of ``stage``'s log (which its trial appends to, wherever it runs) until ``done``."""
+    pos = 0
+    while True:
+        finished = done.wait(0.5)
+        try:
+            with log.open() as fh:
+                fh.seek(pos)
+                chunk = fh.read()
+                pos = fh.tell()
+        except OSError:
+            chunk = ""
+        for line in chunk.splitlines():
+            text = line.rstrip().split(" - ", 1)[-1]
+            if PROGRESS.search(text) or any(k in text for k in SHOWN):
+                say(f"[{stage.name}] {text}")
+        if finished:
+            return
+
+
+SHOWN = ("Error", "Moved it to", "resumed from", "started on ", "Ray gave up")
+"""Besides progress lines, the log lines the console shows."""
 
 
 class Runner:
-    """Runs a :class:`Plan`'s training stages in parallel, records each with ``dvc commit``, then the rest."""
+    """Runs a :class:`Plan`'s training stages through an executor (:mod:`avlib.executors`), records each with
+    ``dvc commit`` as soon as it ends."""
 
-    def __init__(self, root: Path, plan: Plan, threads: int) -> None:
+    def __init__(self, root: Path, plan: Plan, threads: int, executor: LocalExecutor | RayExecutor | None = None
+                 ) -> None:
         self.root, self.plan, self.env = root, plan, child_env(root, threads)
-        self.procs: dict[str, subprocess.Popen] = {}
+        self.executor = executor or LocalExecutor(plan.jobs)
         self.lock = threading.Lock()
         self.logs = root / "data" / "logs"
 
@@ -202,38 +231,18 @@ class Runner:
             print(text, flush=True)
 
     def _train(self, stage: TrainingStage) -> int:
-        shutil.rmtree(stage.out, ignore_errors=True)  # as dvc repro does before it runs a stage
         self.logs.mkdir(parents=True, exist_ok=True)
         log = self.logs / f"{stage.name}.log"
         log.write_text("")
-        for cmd in stage.cmd:
-            proc = subprocess.Popen(cmd, shell=True, cwd=self.root, env=self.env, stdout=subprocess.PIPE,
-                                    stderr=subprocess.STDOUT, text=True, start_new_session=True)
-            with self.lock:
-                self.procs[stage.name] = proc
-            _stream(stage, proc, log, self.say)
-            code = proc.wait()
-            with self.lock:
-                self.procs.pop(stage.name, None)
-            if code:
-                return code
-        return 0
-
-    def interrupt(self) -> None:
-        """Ctrl-C every running trial (each checkpoints its last completed episode), then wait for them."""
-        with self.lock:
-            procs = list(self.procs.values())
-        for proc in procs:
-            try:
-                os.killpg(proc.pid, signal.SIGINT)
-            except ProcessLookupError:
-                pass
-        deadline = time.monotonic() + 120
-        for proc in procs:
-            try:
-                proc.wait(timeout=max(1.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
+        done = threading.Event()
+        shower = threading.Thread(target=follow, args=(stage, log, done, self.say), daemon=True)
+        shower.start()
+        try:
+            return self.executor.run(self.root, stage.name, stage.cmd, stage.out.relative_to(self.root), self.env,
+                                     log)
+        finally:
+            done.set()
+            shower.join()
 
     def commit(self, names: list[str]) -> None:
         if names:
@@ -241,17 +250,21 @@ class Runner:
                            check=True)
 
     def train_all(self) -> list[str]:
-        """Run the planned training stages, ``plan.jobs`` at once; returns the names of those that failed."""
+        """Run the planned training stages (as many at once as the executor takes); returns those that failed."""
         failed: list[str] = []
         todo = list(self.plan.training)
         done, started = 0, time.monotonic()
-        with ThreadPoolExecutor(max_workers=self.plan.jobs) as pool:
+        slots = min(self.executor.slots, max(len(todo), 1))
+        if todo:
+            self.say(f"training {len(todo)} stages: {self.executor.describe()}")
+        with ThreadPoolExecutor(max_workers=slots) as pool:
             running: dict[Future, tuple[TrainingStage, float]] = {}
             try:
                 while todo or running:
-                    while todo and len(running) < self.plan.jobs:
+                    while todo and len(running) < slots:
                         stage = todo.pop(0)
-                        self.say(f"[{stage.name}] started: {stage.suite}/{stage.config} {stage.out.name} ({stage.reason})")
+                        verb = "started" if slots == self.executor.slots else "submitted"
+                        self.say(f"[{stage.name}] {verb}: {stage.suite}/{stage.config} {stage.out.name} ({stage.reason})")
                         running[pool.submit(self._train, stage)] = (stage, time.monotonic())
                     finished, _ = wait(running, return_when=FIRST_COMPLETED)
                     for future in finished:
@@ -276,10 +289,9 @@ class Runner:
                                      f"{(self.logs / (stage.name + '.log')).relative_to(self.root)}")
             except KeyboardInterrupt:
                 self.say("stopping: every trial checkpoints its last completed episode ...")
-                self.interrupt()
+                self.executor.interrupt()
                 raise KeyboardInterrupt("stopped; the checkpoints are kept: run the same command again to resume") from None
         return failed
-
 
 
 def profile_copy(root: Path, profile: str) -> Path:
@@ -315,9 +327,56 @@ PAPER_STAGES = ("analysis", "paper")
 """What ``--no-training`` rebuilds: the tables, figures and README from the runs in ``data/runs``."""
 
 
+def run_in_profile_copy(root: Path, profile: str | None, argv: list[str]) -> int | None:
+    """If ``profile`` is not ``root``'s own, run ``avlib ARGV`` in its copy (:func:`profile_copy`) and return the
+    exit status; else ``None`` (the caller goes on here)."""
+    from avlib import config
+
+    if not profile or profile == config.load(root / "params.yaml").profile:
+        return None
+    copy = profile_copy(root, profile)
+    print(f"profile {profile}: running in {copy.relative_to(root)} (a copy of the project; its tables and "
+          f"figures go to {copy.relative_to(root)}/paper)", flush=True)
+    return subprocess.run([sys.executable, "-m", "avlib", *argv], cwd=copy, env=child_env(copy, 1)).returncode
+
+
+def train_matrix(root: Path, make_executor: Callable[[], LocalExecutor | RayExecutor], only: list[str] | None,
+                 plan_only: bool) -> int | None:
+    """Steps 1 and 2 of the module docstring: record the traces, print the plan, train its stages with the
+    executor ``make_executor`` gives (recording each in ``dvc.lock``). Returns an exit status to stop with
+    (a failure, or ``plan_only``), or ``None`` when every planned stage trained."""
+    from avlib import config
+
+    params = config.load(root / "params.yaml")
+    if not plan_only and dvc_repro(root, child_env(root, params.protocol.threads), "trace_prep"):
+        return 1
+    executor = make_executor()
+    try:
+        plan = make_plan(root, executor.parallel, only)  # after trace_prep: new traces may put stages out of date
+        for line in describe(plan, rest=not only):
+            print(line, flush=True)
+        if plan_only:
+            if not (root / "data" / "traces" / "synthetic").is_dir():
+                print("note: the traces are not recorded here yet (trace_prep), so every VISTA stage shows as out of "
+                      "date; make reproduce records them first, and stages whose runs are committed are then up to "
+                      "date", flush=True)
+            return 0
+        failed = Runner(root, plan, params.protocol.threads, executor).train_all()
+    finally:
+        executor.close()
+    if failed:
+        print(f"{len(failed)} training stages failed ({', '.join(failed)}); the rest are recorded. Fix the cause "
+              f"(see data/logs) and run again: finished stages are not rerun.", file=sys.stderr)
+        return 1
+    return None
+
+
 def reproduce(root: Path | None = None, jobs: int | None = None, profile: str | None = None,
-              plan_only: bool = False, training: bool = True) -> int:
+              plan_only: bool = False, training: bool = True, only: list[str] | None = None) -> int:
     """Run the whole pipeline (see the module docstring); returns the exit status.
+
+    ``only`` (shell-style patterns, see :func:`selected`) trains just the stages it picks and then stops: the
+    paper is not rebuilt from a partly trained matrix (``make paper`` does that from whatever runs exist).
 
     ``training=False`` (``make paper``) trains nothing: it rebuilds only the analysis and ``paper/`` from the runs
     already in ``data/runs`` (committed or local), whatever state the training stages are in.
@@ -325,34 +384,19 @@ def reproduce(root: Path | None = None, jobs: int | None = None, profile: str | 
     from avlib import config
 
     root = Path(root or paths.ROOT)
+    env = child_env(root, config.load(root / "params.yaml").protocol.threads)
     if not training:
-        env = child_env(root, config.load(root / "params.yaml").protocol.threads)
         return dvc_repro(root, env, "--single-item", *PAPER_STAGES)
-    if profile and profile != config.load(root / "params.yaml").profile:
-        copy = profile_copy(root, profile)
-        print(f"profile {profile}: running in {copy.relative_to(root)} (a copy of the project; its tables and "
-              f"figures go to {copy.relative_to(root)}/paper)", flush=True)
-        env = child_env(copy, 1)
-        cmd = [sys.executable, "-m", "avlib", "reproduce", *(["--jobs", str(jobs)] if jobs else []),
-               *(["--plan"] if plan_only else [])]
-        return subprocess.run(cmd, cwd=copy, env=env).returncode
-    params = config.load(root / "params.yaml")
-    env = child_env(root, params.protocol.threads)
-    if not plan_only and dvc_repro(root, env, "trace_prep"):
-        return 1
-    plan = make_plan(root, jobs)  # after trace_prep: recording the traces may put training stages out of date
-    runner = Runner(root, plan, params.protocol.threads)
-    for line in describe(plan):
-        print(line, flush=True)
-    if plan_only:
-        if not (root / "data" / "traces" / "synthetic").is_dir():
-            print("note: the traces are not recorded here yet (trace_prep), so every VISTA stage shows as out of "
-                  "date; make reproduce records them first, and stages whose runs are committed are then up to date",
-                  flush=True)
+    argv = ["reproduce", *(["--jobs", str(jobs)] if jobs else []), *(["--plan"] if plan_only else []),
+            *(["--only", *only] if only else [])]
+    forwarded = run_in_profile_copy(root, profile, argv)
+    if forwarded is not None:
+        return forwarded
+    code = train_matrix(root, lambda: LocalExecutor(jobs or os.cpu_count() or 1), only, plan_only)
+    if code is not None:
+        return code
+    if only:
+        print("trained the stages --only picked; the paper is not rebuilt (make paper does, from the runs in "
+              "data/runs)", flush=True)
         return 0
-    failed = runner.train_all()
-    if failed:
-        print(f"{len(failed)} training stages failed ({', '.join(failed)}); the rest are recorded. Fix the cause "
-              f"(see data/logs) and run again: finished stages are not rerun.", file=sys.stderr)
-        return 1
     return dvc_repro(root, env)

@@ -7,7 +7,7 @@ import re
 
 from avlib import paths
 
-LOCKS = [paths.ROOT / "environment.lock", paths.ROOT / "environment-vista.lock"]
+LOCKS = [paths.ROOT / "environment.lock", paths.ROOT / "environment-vista.lock", paths.ROOT / "environment-ray.lock"]
 PIN = re.compile(r"^([A-Za-z0-9][A-Za-z0-9._-]*)==([A-Za-z0-9.+!_-]+)$")
 
 

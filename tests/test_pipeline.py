@@ -14,7 +14,6 @@ import contextlib
 import json
 import os
 import re
-import shutil
 import signal
 import subprocess
 import sys
@@ -24,53 +23,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from pipeline_fixtures import BIN
+from pipeline_fixtures import sh as _sh
 from scipy import stats
 
-from avlib import paths
-
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(3600)]
-
-BIN = Path(sys.executable).parent
-
-
-def _sh(cmd: list[str], cwd: Path, env: dict[str, str], timeout: int = 1800) -> str:
-    result = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
-    assert result.returncode == 0, f"{' '.join(cmd)} failed:\n{result.stdout[-4000:]}\n{result.stderr[-4000:]}"
-    return result.stdout + result.stderr
-
-
-@pytest.fixture(scope="module")
-def clone(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, str]]:
-    """What a fresh clone holds (tracked and untracked-but-not-ignored files, the committed runs and ``dvc.lock``
-    included), as its own git repository, with this venv as its ``.venv``."""
-    root = tmp_path_factory.mktemp("compendium")
-    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=paths.ROOT, capture_output=True,
-                           check=True).stdout.decode().split("\0")
-    for name in filter(None, files):
-        src = paths.ROOT / name
-        if src.is_file():
-            (root / name).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, root / name)
-    (root / ".venv").symlink_to(BIN.parent)
-    env = dict(os.environ, AVLIB_ROOT=str(root), PATH=f"{BIN}{os.pathsep}{os.environ['PATH']}", PYTHONHASHSEED="0")
-    for cmd in (["git", "init", "-q"], ["git", "add", "-A"],
-                ["git", "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "-m", "copy"]):
-        _sh(cmd, root, env)
-    return root, env
-
-
-@pytest.fixture(scope="module")
-def repo(clone: tuple[Path, dict[str, str]]) -> tuple[Path, dict[str, str]]:
-    """The README's small-budget command run in the clone: ``make reproduce PROFILE=smoke JOBS=2`` (the whole
-    pipeline in ``build/profile-smoke``, training trials two at a time); returns that copy and its environment."""
-    root, env = clone
-    committed = _sh(["git", "status", "--porcelain", "--", "data", "paper", "dvc.lock", "params.yaml"], root, env)
-    out = _sh(["make", "reproduce", "PROFILE=smoke", "JOBS=2"], root, env, timeout=3000)
-    smoke = root / "build/profile-smoke"
-    (smoke / "reproduce.log").write_text(out)
-    # The small-budget run left the clone's committed results, lock and parameters alone.
-    assert _sh(["git", "status", "--porcelain", "--", "data", "paper", "dvc.lock", "params.yaml"], root, env) == committed
-    return smoke, dict(env, AVLIB_ROOT=str(smoke))
 
 
 def _trial_mean(root: Path, suite: str, config: str) -> pd.Series:

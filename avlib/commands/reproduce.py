@@ -14,6 +14,10 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plan", action="store_true", help="print the plan and its time estimates; run nothing")
     parser.add_argument("--no-training", action="store_true",
                         help="train nothing: rebuild the analysis and paper/ from the runs in data/runs (make paper)")
+    parser.add_argument("--only", nargs="+", metavar="PATTERN", default=None,
+                        help="train only the stages these shell-style patterns pick, by stage name "
+                             "(train_vista@exp1-2) or run (vista/a2c-cnn, vista/a2c-cnn/trial2); the paper is "
+                             "not rebuilt")
     parser.set_defaults(func=_run)
 
 
@@ -22,4 +26,5 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.jobs is not None and args.jobs < 1:
         raise ValueError(f"--jobs {args.jobs} must be at least 1")
-    return reproduce(jobs=args.jobs, profile=args.profile, plan_only=args.plan, training=not args.no_training)
+    return reproduce(jobs=args.jobs, profile=args.profile, plan_only=args.plan, training=not args.no_training,
+                     only=args.only)

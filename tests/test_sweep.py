@@ -1,0 +1,193 @@
+"""``avlib sweep``: the training matrix as local processes or as Ray tasks on a real local Ray cluster.
+
+The cluster is started by the test on 127.0.0.1 (``ray start --head`` and a second worker node, 1 CPU each) and
+stopped at the end. In a copy of the smoke-profile project the pipeline fixture built, every run folder and
+checkpoint is deleted; a local sweep is stopped with Ctrl-C; then the Ray sweep trains the whole matrix while
+its worker node is killed mid-trial. Its CSVs must equal those of the local run (timing columns aside), and
+``dvc status`` must find every training stage up to date.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from pipeline_fixtures import BIN, sh
+
+from avlib.cli import main
+from avlib.reproduce import selected
+
+TIMING = ["wall_s", "train_s", "eval_s"]
+
+
+@pytest.mark.parametrize(("pattern", "picked"), [
+    ("train_vista@exp1-2", True), ("train_vista@*", True), ("vista/a2c-cnn", True), ("vista/a2c-cnn/", True),
+    ("vista/a2c-cnn/trial2", True), ("vista/*-cnn/trial[23]", True), ("vista/a2c-cnn/trial3", False),
+    ("vista/a2c", False), ("racecar/*", False), ("train_vista@exp1", False),
+])
+def test_only_picks_stages_by_name_or_run(pattern: str, picked: bool) -> None:
+    assert selected("train_vista@exp1-2", "vista/a2c-cnn/trial2", [pattern]) is picked
+    assert selected("train_vista@exp1-2", "vista/a2c-cnn/trial2", None)
+
+
+@pytest.mark.parametrize(("argv", "says"), [
+    (["--cpus-per-trial", "0"], "--cpus-per-trial 0 must be > 0"),
+    (["--gpus-per-trial", "-1", "--backend", "ray"], "--gpus-per-trial -1"),
+    (["--address", "127.0.0.1:6379"], "--address names a Ray cluster: use it with --backend ray"),
+    (["--jobs", "0"], "--jobs 0 must be at least 1"),
+])
+def test_bad_sweep_options_get_one_line(argv: list[str], says: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["sweep", *argv, "--plan"]) == 2
+    err = capsys.readouterr().err
+    assert says in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _pids_of(needle: str) -> list[int]:
+    """Processes whose command line contains ``needle``."""
+    pids = []
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            with contextlib.suppress(OSError):
+                if needle in (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace"):
+                    pids.append(int(proc.name))
+    return pids
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            with contextlib.suppress(OSError, IndexError, ValueError):
+                if int((proc / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                    kids.append(int(proc.name))
+    return kids
+
+
+def _tree(pid: int) -> list[int]:
+    """``pid`` and all its descendants."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        out.append(p)
+        todo.extend(_children(p))
+    return out
+
+
+def _command(pid: int) -> str:
+    with contextlib.suppress(OSError):
+        return (Path("/proc") / str(pid) / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+    return ""
+
+
+@pytest.fixture
+def ray_cluster() -> tuple[str, Path]:
+    """A Ray cluster on 127.0.0.1: a head node and a worker node with 1 CPU each; stopped afterwards.
+    Yields its address and its temporary folder (short: Ray's socket paths have a length limit)."""
+    pytest.importorskip("ray", reason="the optional Ray extra is not installed (make ray)")
+    temp = Path(tempfile.mkdtemp(prefix="ray", dir="/tmp"))
+    port = _free_port()
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    common = ["--node-ip-address", "127.0.0.1", "--num-cpus", "1", "--disable-usage-stats"]
+    try:
+        sh([str(BIN / "ray"), "start", "--head", "--port", str(port), "--temp-dir", str(temp),
+            "--include-dashboard", "false", *common], temp, env, timeout=180)
+        sh([str(BIN / "ray"), "start", "--address", f"127.0.0.1:{port}", *common], temp, env, timeout=180)
+        yield f"127.0.0.1:{port}", temp
+    finally:
+        subprocess.run([str(BIN / "ray"), "stop", "--force"], env=env, capture_output=True, timeout=180)
+        assert not _pids_of(str(temp)), "the Ray cluster's processes outlived ray stop"
+        shutil.rmtree(temp, ignore_errors=True)
+
+
+def _episodes(runs: Path) -> dict[str, pd.DataFrame]:
+    return {str(csv.relative_to(runs)): pd.read_csv(csv).drop(columns=TIMING)
+            for csv in sorted(runs.glob("*/*/trial*/episodes.csv"))}
+
+
+def _training_stages_changed(root: Path, env: dict[str, str]) -> set[str]:
+    changed = set(re.findall(r"^(\S+):\s*$", sh([str(BIN / "dvc"), "status"], root, env), flags=re.M))
+    return {s for s in changed if s.startswith("train_")}
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(2400)
+def test_a_ray_sweep_survives_a_killed_node_and_equals_the_local_run(
+        repo: tuple[Path, dict[str, str]], ray_cluster: tuple[str, Path], tmp_path: Path) -> None:
+    smoke, env = repo
+    address, temp = ray_cluster
+    root = tmp_path / "sweep"
+    shutil.copytree(smoke, root, symlinks=True, ignore=shutil.ignore_patterns("reference-runs"))
+    for trial in (root / "data/runs").glob("*/*/trial*"):
+        shutil.rmtree(trial)
+    shutil.rmtree(root / "data/checkpoints", ignore_errors=True)
+    env = dict(env, AVLIB_ROOT=str(root))
+    reference = _episodes(smoke / "reference-runs")
+    assert len(reference) == 18  # 9 configurations x the smoke profile's 2 seeds
+
+    # Ctrl-C on a local sweep: it stops every trial and says how to go on; the Ray sweep below resumes it.
+    local = subprocess.Popen([str(BIN / "avlib"), "sweep", "--backend", "local", "--jobs", "2", "--only",
+                              "vista/ppo-cnn"], cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                             text=True)
+    seen = ""
+    for line in local.stdout:  # type: ignore[union-attr]
+        seen += line
+        if "] started on " in line:
+            time.sleep(2)
+            local.send_signal(signal.SIGINT)
+            break
+    seen += local.communicate(timeout=300)[0]
+    assert local.returncode == 130, seen[-3000:]
+    assert "stopped; the checkpoints are kept" in seen, seen[-3000:]
+
+    # The whole matrix on Ray; the worker node (the raylet with socket raylet.1) is killed while it runs a trial.
+    sweep = subprocess.Popen([str(BIN / "avlib"), "sweep", "--backend", "ray", "--address", address], cwd=root,
+                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    worker_raylets = [p for p in _pids_of(f"{temp}") if "raylet/raylet " in _command(p)
+                      and "sockets/raylet.1" in _command(p)]
+    assert len(worker_raylets) == 1, [_command(p) for p in _pids_of(str(temp))]
+    raylet = worker_raylets[0]
+    deadline, killed = time.monotonic() + 600, False
+    while time.monotonic() < deadline and sweep.poll() is None:
+        if any("papermill" in _command(p) for p in _tree(raylet)):
+            time.sleep(3)  # into the trial
+            for pid in reversed(_tree(raylet)):
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
+            killed = True
+            break
+        time.sleep(0.2)
+    out = sweep.communicate(timeout=1800)[0]
+    assert killed, "no trial ran on the worker node before the sweep ended:\n" + out[-3000:]
+    assert sweep.returncode == 0, out[-5000:]
+    assert "Ray tasks on 2 node(s)" in out, out[:3000]
+
+    # A trial that was running on the killed node started again on the other one and finished there.
+    restarted = [log for log in (root / "data/logs").glob("train_*.log")
+                 if len(re.findall(r"^started on .*, node (\w+)", log.read_text(), flags=re.M)) >= 2]
+    assert restarted, out[-3000:]
+    for log in restarted:
+        nodes = re.findall(r"^started on .*, node (\w+)", log.read_text(), flags=re.M)
+        assert len(set(nodes)) == 2, log.read_text()[-2000:]
+
+    # Same results as the local run, and DVC records every training stage as up to date.
+    got = _episodes(root / "data/runs")
+    assert got.keys() == reference.keys()
+    for name, frame in reference.items():
+        pd.testing.assert_frame_equal(got[name], frame, obj=name)
+    assert _training_stages_changed(root, env) == set()
