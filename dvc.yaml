@@ -257,6 +257,7 @@ stages:
       - data/analysis/tables
       - data/analysis/metrics.json
       - data/analysis/curves.csv
+      - bench/transfer/episodes.csv  # the README's sim-to-sim section (avlib bench transfer, committed)
     params:
       - profile
     outs:  # not cached: the paper's figures and tables are committed with the source

@@ -191,3 +191,51 @@ def test_real_vista_same_start_and_obstacle_then_transfer(trained: Path, tmp_pat
     assert [r["simulator"] for r in rows] == ["avlib", "avlib", "vista"]
     assert all(float(r["lateral_abs_mean_m"]) >= 0.0 for r in rows)
     assert json.loads((out / tr.FILES["settings"]).read_text())["against"] == "avlib/VistaRealLaneObstacle-v0"
+
+
+def _policies(gaps: dict[str, float], order_kept: bool) -> pd.DataFrame:
+    """Episodes of several policies in both simulators: VISTA's return = avlib's + the policy's gap; the
+    policies' avlib means increase with their name, their VISTA means too unless ``order_kept`` is false."""
+    rows = []
+    for i, (run, gap) in enumerate(gaps.items()):
+        for k in range(1, 5):
+            ours = 10.0 * (i + 1) + k
+            theirs = ours + gap if order_kept else 100.0 - 10.0 * (i + 1) + k
+            for synthesis, simulator, value in (("vista", "avlib", ours), ("-", "vista", theirs)):
+                rows.append({"run": run, "seed": 0, "episode": k, "eval_seed": 100 + k, "synthesis": synthesis,
+                             "simulator": simulator, "return": value, "steps": 10, "terminal": "out_of_lane",
+                             "lateral_abs_mean_m": 0.5})
+    return pd.DataFrame(rows, columns=tr.COLUMNS)
+
+
+def test_pooled_difference_rank_and_agreement_by_hand() -> None:
+    from avlib.bench.transfer_summary import pooled
+
+    row = pooled(_policies({"a/ppo-cnn/trial0": 2.0, "a/ppo-cnn/trial1": 2.0, "a/a2c-cnn/trial0": 2.0}, True)).iloc[0]
+    assert row["policies"] == 3 and row["episodes"] == 12 and row["terminal_agreement"] == 1.0
+    assert (row["difference"], row["difference_low"], row["difference_high"]) == pytest.approx((2.0, 2.0, 2.0))
+    assert row["policies_difference_contains_0"] == 0 and row["rank_correlation"] == pytest.approx(1.0)
+    flipped = pooled(_policies({"a/x/trial0": 0.0, "a/x/trial1": 0.0, "a/y/trial0": 0.0}, False)).iloc[0]
+    assert flipped["rank_correlation"] == pytest.approx(-1.0)
+
+
+def test_the_paper_readme_says_what_the_transfer_means(tmp_path: Path) -> None:
+    from avlib.analysis.readme import _transfer
+
+    folder = tmp_path / "bench" / "transfer"
+    assert "Not run yet" in "\n".join(_transfer(folder, tmp_path, 0.95))
+    folder.mkdir(parents=True)
+    _policies({"a/ppo-cnn/trial0": 1.0, "a/ppo-cnn/trial1": 1.0, "a/a2c-cnn/trial0": 1.0}, True).to_csv(
+        folder / "episodes.csv", index=False)
+    (tmp_path / "tables").mkdir()
+    pd.DataFrame({"suite": ["vista", "vista", "racecar"], "config": ["ppo-cnn", "a2c-cnn", "a2c-resnet50"],
+                  "kind": ["trained"] * 3, "iqm": [30.0, 50.0, 5.0]}).to_csv(tmp_path / "tables/final_iqm.csv",
+                                                                         index=False)
+    text = "\n".join(_transfer(folder, tmp_path, 0.95))
+    assert "paired difference VISTA - avlib 1.0 (95% CI 1.0 to 1.0)" in text, text
+    assert "span 20.0 here (30.0 to 50.0)" in text and "smaller than the differences between configurations" in text
+    assert "rank in the same order" in text
+    # A gap as large as the configurations' differences: the README says the comparisons may not carry over.
+    _policies({"a/ppo-cnn/trial0": 25.0, "a/ppo-cnn/trial1": 25.0, "a/a2c-cnn/trial0": 25.0}, True).to_csv(
+        folder / "episodes.csv", index=False)
+    assert "could come out differently in the real VISTA" in "\n".join(_transfer(folder, tmp_path, 0.95))

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from avlib import paths
 from avlib.analysis.tables import fmt_num
 from avlib.io import atomic_open, write_text
 from avlib.video import VIDEO_SUFFIXES, write_video
@@ -32,8 +33,12 @@ def _read_manifest(analysis_dir: Path) -> dict:
     return json.loads(path.read_text())
 
 
+TRANSFER_DIR = paths.ROOT / "bench" / "transfer"
+"""Where ``avlib bench transfer``'s committed results are (the README's sim-to-sim section reads them)."""
+
+
 def build_paper(analysis_dir: str | Path, paper_dir: str | Path, analysis_stage: str = "analysis",
-                paper_stage: str = "paper") -> Path:
+                paper_stage: str = "paper", transfer_dir: str | Path | None = TRANSFER_DIR) -> Path:
     """Write ``paper_dir``: tables copied from ``analysis_dir``, figures drawn from its curves, and the README.
 
     Write the evaluation videos into ``paper_dir/videos`` (:func:`write_video`) before calling this, so
@@ -43,6 +48,7 @@ def build_paper(analysis_dir: str | Path, paper_dir: str | Path, analysis_stage:
         analysis_dir: output folder of ``avlib analyze`` (holds ``curves.csv`` and ``tables/manifest.json``).
         paper_dir: the ``paper/`` folder.
         analysis_stage, paper_stage: DVC stage names credited in the README.
+        transfer_dir: ``avlib bench transfer``'s output folder, summarized in the README (``None``: leave out).
 
     Returns:
         The README's path.
@@ -65,7 +71,8 @@ def build_paper(analysis_dir: str | Path, paper_dir: str | Path, analysis_stage:
                 "missing": f.missing, "references": f.references,
                 "files": [p.relative_to(paper_dir).as_posix() for p in f.files]} for f in figs]
     readme = paper_dir / "README.md"
-    write_text(readme, readme_text(analysis_dir, paper_dir, manifest, figures, analysis_stage, paper_stage))
+    write_text(readme, readme_text(analysis_dir, paper_dir, manifest, figures, analysis_stage, paper_stage,
+                                   None if transfer_dir is None else Path(transfer_dir)))
     return readme
 
 
@@ -109,11 +116,11 @@ def _baseline_headline(analysis_dir: Path, confidence: float) -> list[str]:
 
 
 def readme_text(analysis_dir: Path, paper_dir: Path, manifest: dict, figures: list[dict], analysis_stage: str,
-                paper_stage: str) -> str:
+                paper_stage: str, transfer_dir: Path | None = None) -> str:
     """The text of ``paper/README.md`` (see :func:`build_paper`)."""
     from avlib.analysis.readme import render
 
     videos = sorted(p.relative_to(paper_dir).as_posix() for p in (paper_dir / "videos").glob("*")
                     if p.suffix.lower() in VIDEO_SUFFIXES) if (paper_dir / "videos").is_dir() else []
     headline = _headline(analysis_dir, manifest["settings"]["confidence"])
-    return render(analysis_dir, manifest, figures, videos, headline, analysis_stage, paper_stage)
+    return render(analysis_dir, manifest, figures, videos, headline, analysis_stage, paper_stage, transfer_dir)

@@ -96,8 +96,64 @@ def _figures(figures: list[dict], paper_stage: str) -> list[str]:
     return lines
 
 
+def _transfer(transfer_dir: Path | None, analysis_dir: Path, confidence: float) -> list[str]:
+    """The sim-to-sim section: the pooled result of ``avlib bench transfer`` and what it means for the numbers
+    here (the gap between the simulators against the gaps between configurations that the claims compare)."""
+    lines = ["## Sim-to-sim transfer: the trained policies in the real VISTA (beyond the paper)", ""]
+    episodes_csv = transfer_dir / "episodes.csv" if transfer_dir is not None else None
+    if episodes_csv is None or not episodes_csv.is_file():
+        return lines + ["Not run yet: `avlib bench transfer RUN...` (after `make vista`) drives trained policies in "
+                        "both simulators; its results go to `bench/transfer/`.", ""]
+    from avlib.bench.transfer_summary import pooled
+
+    where = Path("..") / transfer_dir.relative_to(transfer_dir.parents[1])
+    table = pooled(pd.read_csv(episodes_csv))
+    if table.empty:
+        return lines + [f"`{episodes_csv}` holds no episodes driven in both simulators yet.", ""]
+    runs = sorted(pd.read_csv(episodes_csv)["run"].unique())
+    configs = sorted({Path(r).parent.name for r in runs})
+    lines += [f"`avlib bench transfer` drove {len(runs)} final policies ({', '.join(configs)}; "
+              f"[`summary.md`]({where.as_posix()}/summary.md) per policy, [`returns.png`]({where.as_posix()}/returns.png) "
+              f"per episode) with the mean action on the same evaluation seeds and the same obstacle placements in "
+              f"avlib's simulator and in VISTA 2.0.6. Pooled over policies (bootstrap stratified by policy, "
+              f"{confidence:.0%} CI):", ""]
+    for r in table.itertuples():
+        lines.append(f"- avlib synthesis `{r.synthesis}`: {r.episodes} episodes of {r.policies} policies; mean "
+                     f"return avlib {fmt_num(r.avlib_return, 1)}, VISTA {fmt_num(r.vista_return, 1)}; paired difference "
+                     f"VISTA - avlib {fmt_num(r.difference, 1)} ({fmt_ci(r.difference_low, r.difference_high, confidence)}); "
+                     f"the CI of {r.policies_difference_contains_0} of {r.policies} policies' own difference contains 0; "
+                     f"same terminal cause in {r.terminal_agreement:.0%} of episodes; rank correlation of the policies' "
+                     f"mean returns (Spearman) {fmt_num(r.rank_correlation, 2)}")
+    gap = float(max(table["difference_high"].abs().max(), table["difference_low"].abs().max()))
+    iqm_csv = analysis_dir / "tables" / "final_iqm.csv"
+    spread_text, comparable = "", None
+    if iqm_csv.is_file():
+        iqm = pd.read_csv(iqm_csv)
+        iqm = iqm[(iqm["suite"] == "vista") & (iqm["kind"] == "trained")]
+        if len(iqm) >= 2:
+            spread = float(iqm["iqm"].max() - iqm["iqm"].min())
+            comparable = gap >= spread
+            spread_text = (f"The comparisons this README makes on VISTA rest on differences between configurations' "
+                           f"final IQMs, which span {fmt_num(spread, 1)} here ({fmt_num(iqm['iqm'].min(), 1)} to "
+                           f"{fmt_num(iqm['iqm'].max(), 1)}). ")
+    rho = table["rank_correlation"].min()
+    ranking = ("the policies rank in the same order in both simulators" if rho == 1 else
+               f"the policies' ranking is only partly preserved (Spearman {fmt_num(rho, 2)})")
+    lines += ["", "What it means for the numbers here: on average, a policy's return in the real VISTA differs from "
+              f"its return in avlib by at most about {fmt_num(gap, 1)} (the widest CI bound of the pooled differences "
+              f"above), and {ranking}. {spread_text}"
+              + ("" if comparable is None else
+                 "That gap is smaller than the differences between configurations, so the comparisons would most "
+                 "likely come out the same in the real VISTA; absolute returns carry the gap. " if not comparable else
+                 "That gap is as large as the differences between configurations, so a comparison made here could "
+                 "come out differently in the real VISTA; read them as avlib's, not VISTA's. ")
+              + "Limits: the final policies only (not learning curves), a few evaluation episodes per policy on one "
+              "trace, the mean action.", ""]
+    return lines
+
+
 def render(analysis_dir: Path, manifest: dict, figures: list[dict], videos: list[str], headline: list[str],
-           analysis_stage: str, paper_stage: str) -> str:
+           analysis_stage: str, paper_stage: str, transfer_dir: Path | None = None) -> str:
     """Assemble the README from the manifest, the Markdown tables and the headline sentences."""
     settings = manifest["settings"]
     lines = [
@@ -129,6 +185,7 @@ def render(analysis_dir: Path, manifest: dict, figures: list[dict], videos: list
             lines += [READING_TABLE1, ""]
         if table["name"] == "baselines":
             lines += [READING_BASELINES, ""]
+    lines += _transfer(transfer_dir, analysis_dir, settings["confidence"])
     lines += ["## Videos", ""]
     lines += [f"- [`{v}`]({v}) (stage `{paper_stage}`)" for v in videos] or ["No evaluation videos were rendered."]
     where = manifest.get("location", "the analysis folder")

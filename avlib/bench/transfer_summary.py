@@ -54,6 +54,40 @@ def summary_table(episodes: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=SUMMARY_COLUMNS)
 
 
+POOLED_COLUMNS = ["synthesis", "policies", "episodes", "avlib_return", "vista_return", "difference", "difference_low",
+                  "difference_high", "policies_difference_contains_0", "terminal_agreement", "rank_correlation"]
+""":func:`pooled`: per convention, over every policy's episodes."""
+
+
+def pooled(episodes: pd.DataFrame) -> pd.DataFrame:
+    """Per synthesis convention, all policies together: mean returns, the mean paired difference (VISTA - avlib)
+    with a bootstrap CI stratified by policy, how many policies' own difference CIs contain 0, the share of
+    episodes with the same terminal cause, and Spearman's rank correlation of the per-policy mean returns in the
+    two simulators (do the policies rank alike?)."""
+    from scipy import stats as sps
+
+    from avlib.analysis.config import AnalysisConfig
+    from avlib.analysis.stats import stratified_bootstrap_ci
+
+    cfg = AnalysisConfig()
+    per_policy = summary_table(episodes)
+    rows = []
+    for synthesis, pair in paired(episodes).groupby("synthesis", sort=False):
+        diffs = [g["return_vista"].to_numpy(float) - g["return"].to_numpy(float) for _, g in pair.groupby("run")]
+        ci = stratified_bootstrap_ci(diffs, statistic=lambda a: a.mean(axis=1), reps=cfg.bootstrap_reps,
+                                     confidence=cfg.confidence, seed=cfg.bootstrap_seed)
+        mine = per_policy[per_policy["synthesis"] == synthesis]
+        rho = sps.spearmanr(mine["avlib_return"], mine["vista_return"]).statistic if len(mine) > 2 else float("nan")
+        rows.append({"synthesis": synthesis, "policies": len(mine), "episodes": len(pair),
+                     "avlib_return": float(pair["return"].mean()), "vista_return": float(pair["return_vista"].mean()),
+                     "difference": ci.value, "difference_low": ci.low, "difference_high": ci.high,
+                     "policies_difference_contains_0": int(((mine["difference_low"] <= 0)
+                                                            & (mine["difference_high"] >= 0)).sum()),
+                     "terminal_agreement": float((pair["terminal"] == pair["terminal_vista"]).mean()),
+                     "rank_correlation": float(rho)})
+    return pd.DataFrame(rows, columns=POOLED_COLUMNS)
+
+
 def _mean_ci(values: np.ndarray, cfg):
     from avlib.analysis.stats import stratified_bootstrap_ci
 
