@@ -11,7 +11,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from pipeline_fixtures import BIN, sh
+from pipeline_fixtures import BIN, KEEP_VENV, sh
 
 from avlib import paths
 
@@ -42,7 +42,7 @@ def repo(clone: tuple[Path, dict[str, str]]) -> tuple[Path, dict[str, str]]:
     pipeline in ``build/profile-smoke``, training trials two at a time); returns that copy and its environment."""
     root, env = clone
     committed = sh(["git", "status", "--porcelain", "--", "data", "paper", "dvc.lock", "params.yaml"], root, env)
-    out = sh(["make", "reproduce", "PROFILE=smoke", "JOBS=2"], root, env, timeout=3000)
+    out = sh(["make", *KEEP_VENV, "reproduce", "PROFILE=smoke", "JOBS=2"], root, env, timeout=3000)
     smoke = root / "build/profile-smoke"
     (smoke / "reproduce.log").write_text(out)
     # The runs as this run left them (later tests retrain some): what other executors must reproduce.

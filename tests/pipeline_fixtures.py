@@ -8,6 +8,9 @@ from pathlib import Path
 
 BIN = Path(sys.executable).parent
 """This venv's programs (dvc, papermill, avlib, ray)."""
+KEEP_VENV = ["-o", ".venv/.avlib-installed"]
+"""``make`` options for the clone: its ``.venv`` is this venv, so make must never reinstall it from the clone (the
+editable install of avlib would then point into the clone, for every later use of this venv)."""
 
 
 def sh(cmd: list[str], cwd: Path, env: dict[str, str], timeout: int = 1800) -> str:

@@ -23,9 +23,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from pipeline_fixtures import BIN
+from pipeline_fixtures import BIN, KEEP_VENV
 from pipeline_fixtures import sh as _sh
 from scipy import stats
+
+from avlib import paths
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(3600)]
 
@@ -213,9 +215,16 @@ def test_a_fresh_clone_rebuilds_the_paper_from_the_committed_runs(clone: tuple[P
     if not any((root / "data/runs").glob("*/*/trial*/episodes.csv")):
         pytest.skip("no runs are committed yet")
     before = {p: p.read_bytes() for p in (root / "data/runs").rglob("*") if p.is_file()}
-    _sh(["make", "paper"], root, env, timeout=1200)
+    _sh(["make", *KEEP_VENV, "paper"], root, env, timeout=1200)
     assert {p: p.read_bytes() for p in (root / "data/runs").rglob("*") if p.is_file()} == before
     readme = (root / "paper/README.md").read_text()
     assert "Claims of the paper" in readme and "Table 1" in readme
     table = pd.read_csv(root / "data/analysis/tables/table1.csv")
     assert {"pearson_r", "paper_pc"} <= set(table.columns)
+
+
+def test_the_shared_venv_still_installs_avlib_from_this_checkout(clone: tuple[Path, dict[str, str]]) -> None:
+    """The clone's make commands ran with its .venv being this one: they must not have reinstalled avlib there."""
+    found = subprocess.run([sys.executable, "-c", "import avlib; print(avlib.__file__)"], cwd="/", capture_output=True,
+                           text=True, check=True).stdout.strip()
+    assert Path(found).resolve().is_relative_to(paths.ROOT.resolve()), found
