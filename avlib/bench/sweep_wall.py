@@ -4,7 +4,8 @@ Each executor trains the whole matrix from nothing in the profile's copy (``buil
 folders and checkpoints are deleted first; the traces are recorded once beforehand and not timed) through
 ``avlib sweep``. The rows go to ``sweep_wall.csv`` (appended) and ``sweep_wall.md``: wall seconds, the
 machine's cores and load before the run, and a digest of every ``episodes.csv`` without its timing columns,
-so the table also shows that the results did not depend on the executor.
+so the table also shows that the results did not depend on the executor (``same_results``: equal to the first
+row of the same profile and stages).
 """
 
 from __future__ import annotations
@@ -79,11 +80,11 @@ def run(args: argparse.Namespace) -> int:
         rows.append({"profile": args.profile, "only": " ".join(args.only or ["(all)"]), "executor": name,
                      "cores": os.cpu_count(), "load_before": round(load, 2),
                      "trials": len(csvs), "wall_s": round(wall, 1), "results_digest": digest.hexdigest()[:16]})
-    for row in rows:
-        row["same_results"] = row["results_digest"] == rows[0]["results_digest"]
     frame = pd.DataFrame(rows, columns=COLUMNS)
     if table.is_file():
         frame = pd.concat([pd.read_csv(table), frame], ignore_index=True)
+    first = frame.groupby(["profile", "only"])["results_digest"].transform("first")
+    frame["same_results"] = frame["results_digest"] == first
     out.mkdir(parents=True, exist_ok=True)
     with atomic_open(table, "w") as fh:
         frame.to_csv(fh, index=False)
@@ -94,7 +95,8 @@ def run(args: argparse.Namespace) -> int:
 
 def _markdown(frame) -> str:
     lines = ["Wall time of a profile's whole training matrix from nothing, by executor (`avlib bench sweep`); "
-             "`same_results`: every episodes.csv (timing columns aside) equals the first executor's of that batch.", "",
+             "`same results`: every episodes.csv (timing columns aside) equals those of the first row timed on the same "
+             "stages.", "",
              "| profile | stages | executor | cores | load before | trials | wall | same results |",
              "|---|---|---|---|---|---|---|---|"]
     for r in frame.itertuples():
