@@ -191,3 +191,13 @@ def test_a_ray_sweep_survives_a_killed_node_and_equals_the_local_run(
     for name, frame in reference.items():
         pd.testing.assert_frame_equal(got[name], frame, obj=name)
     assert _training_stages_changed(root, env) == set()
+
+
+def test_bench_sweep_refuses_to_time_the_committed_profile(capsys: pytest.CaptureFixture[str]) -> None:
+    """Timing deletes the profile copy's runs; on params.yaml's own profile that would be the committed ones."""
+    from avlib import config, paths
+
+    own = config.load(paths.ROOT / "params.yaml").profile
+    assert main(["bench", "sweep", "--profile", own]) == 2
+    err = capsys.readouterr().err
+    assert "params.yaml's own profile" in err and len(err.strip().splitlines()) == 1, err
