@@ -39,9 +39,11 @@ class TrialKilled(RuntimeError):
 
 
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
-    """The child's own session (so it can be signalled as a group), killed when its parent dies: a trial never
-    outlives the worker that runs it, so a retried trial is the only writer of its run folder."""
+    """The child's own session (so it can be signalled as a group), SIGINT (how a trial is stopped) not ignored,
+    and death when its parent dies: a trial never outlives the worker that runs it, so a retried trial is the only
+    writer of its run folder."""
     os.setsid()
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # a driver started in the background inherits SIGINT ignored
     with contextlib.suppress(OSError, AttributeError):
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
 

@@ -52,6 +52,11 @@ def test_bad_sweep_options_get_one_line(argv: list[str], says: str, capsys: pyte
     assert says in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
 
 
+def _ctrl_c_reaches_it() -> None:
+    """SIGINT handled by default in the child, even when this test itself runs with it ignored (in the background)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -143,7 +148,7 @@ def test_a_ray_sweep_survives_a_killed_node_and_equals_the_local_run(
     # Ctrl-C on a local sweep: it stops every trial and says how to go on; the Ray sweep below resumes it.
     local = subprocess.Popen([str(BIN / "avlib"), "sweep", "--backend", "local", "--jobs", "2", "--only",
                               "vista/ppo-cnn"], cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                             text=True)
+                             text=True, preexec_fn=_ctrl_c_reaches_it)
     seen = ""
     for line in local.stdout:  # type: ignore[union-attr]
         seen += line
@@ -154,6 +159,11 @@ def test_a_ray_sweep_survives_a_killed_node_and_equals_the_local_run(
     seen += local.communicate(timeout=300)[0]
     assert local.returncode == 130, seen[-3000:]
     assert "stopped; the checkpoints are kept" in seen, seen[-3000:]
+
+    # A trial that fails by itself (its checkpoint's folder is a file) is reported once, and the others go on.
+    blocker = root / "data/checkpoints/vista/reinforce-cnn/trial0"
+    blocker.parent.mkdir(parents=True, exist_ok=True)
+    blocker.write_text("not a folder")
 
     # The whole matrix on Ray; the worker node (the raylet with socket raylet.1) is killed while it runs a trial.
     sweep = subprocess.Popen([str(BIN / "avlib"), "sweep", "--backend", "ray", "--address", address], cwd=root,
@@ -174,8 +184,14 @@ def test_a_ray_sweep_survives_a_killed_node_and_equals_the_local_run(
         time.sleep(0.2)
     out = sweep.communicate(timeout=1800)[0]
     assert killed, "no trial ran on the worker node before the sweep ended:\n" + out[-3000:]
-    assert sweep.returncode == 0, out[-5000:]
+    assert sweep.returncode == 1, out[-5000:]
     assert "Ray tasks on 2 node(s)" in out, out[:3000]
+    assert re.findall(r"\[(\S+)\] FAILED", out) == ["train_vista@exp0-0"], out[-5000:]
+    assert out.count("recorded in dvc.lock") == out.count("] submitted:") - 1 > 30, out[-5000:]  # all the others
+    # With the cause fixed, the same command trains only the failed trial (on the head node: the other is gone).
+    blocker.unlink()
+    out = sh([str(BIN / "avlib"), "sweep", "--backend", "ray", "--address", address], root, env, timeout=900)
+    assert "training 1 stages" in out and "[train_vista@exp0-0] finished" in out, out[-3000:]
 
     # A trial that was running on the killed node started again on the other one and finished there.
     restarted = [log for log in (root / "data/logs").glob("train_*.log")
