@@ -239,3 +239,14 @@ def test_the_paper_readme_says_what_the_transfer_means(tmp_path: Path) -> None:
     _policies({"a/ppo-cnn/trial0": 25.0, "a/ppo-cnn/trial1": 25.0, "a/a2c-cnn/trial0": 25.0}, True).to_csv(
         folder / "episodes.csv", index=False)
     assert "could come out differently in the real VISTA" in "\n".join(_transfer(folder, tmp_path, 0.95))
+    # Both conventions driven, the runs trained with one: the meaning is read from that one.
+    both = _policies({"a/ppo-cnn/trial0": 1.0, "a/ppo-cnn/trial1": 1.0, "a/a2c-cnn/trial0": 1.0}, True)
+    exact = both[both["simulator"] == "avlib"].assign(synthesis="exact")
+    exact["return"] -= 30.0
+    pd.concat([both, exact]).to_csv(folder / "episodes.csv", index=False)
+    for run in ("a/ppo-cnn/trial0", "a/ppo-cnn/trial1", "a/a2c-cnn/trial0"):
+        (tmp_path / run).mkdir(parents=True)
+        (tmp_path / run / "run.json").write_text('{"spec": {"env_kwargs": {"synthesis": "vista"}}}')
+    text = "\n".join(_transfer(folder, tmp_path, 0.95))
+    assert "by at most about 1.0 (the pooled difference's CI under `vista`, the convention the runs trained with)" \
+        in text, text

@@ -124,7 +124,11 @@ def _transfer(transfer_dir: Path | None, analysis_dir: Path, confidence: float) 
                      f"the CI of {r.policies_difference_contains_0} of {r.policies} policies' own difference contains 0; "
                      f"same terminal cause in {r.terminal_agreement:.0%} of episodes; rank correlation of the policies' "
                      f"mean returns (Spearman) {fmt_num(r.rank_correlation, 2)}")
-    gap = float(max(table["difference_high"].abs().max(), table["difference_low"].abs().max()))
+    trained = _trained_convention(runs, transfer_dir.parents[1])
+    basis = table[table["synthesis"] == trained] if trained in set(table["synthesis"]) else table
+    which = (f"the pooled difference's CI under `{trained}`, the convention the runs trained with"
+             if trained is not None and len(basis) == 1 else "the widest CI bound of the pooled differences above")
+    gap = float(max(basis["difference_high"].abs().max(), basis["difference_low"].abs().max()))
     iqm_csv = analysis_dir / "tables" / "final_iqm.csv"
     spread_text, comparable = "", None
     if iqm_csv.is_file():
@@ -136,12 +140,11 @@ def _transfer(transfer_dir: Path | None, analysis_dir: Path, confidence: float) 
             spread_text = (f"The comparisons this README makes on VISTA rest on differences between configurations' "
                            f"final IQMs, which span {fmt_num(spread, 1)} here ({fmt_num(iqm['iqm'].min(), 1)} to "
                            f"{fmt_num(iqm['iqm'].max(), 1)}). ")
-    rho = table["rank_correlation"].min()
+    rho = basis["rank_correlation"].min()
     ranking = ("the policies rank in the same order in both simulators" if rho == 1 else
                f"the policies' ranking is only partly preserved (Spearman {fmt_num(rho, 2)})")
     lines += ["", "What it means for the numbers here: on average, a policy's return in the real VISTA differs from "
-              f"its return in avlib by at most about {fmt_num(gap, 1)} (the widest CI bound of the pooled differences "
-              f"above), and {ranking}. {spread_text}"
+              f"its return in avlib by at most about {fmt_num(gap, 1)} ({which}), and {ranking}. {spread_text}"
               + ("" if comparable is None else
                  "That gap is smaller than the differences between configurations, so the comparisons would most "
                  "likely come out the same in the real VISTA; absolute returns carry the gap. " if not comparable else
@@ -150,6 +153,19 @@ def _transfer(transfer_dir: Path | None, analysis_dir: Path, confidence: float) 
               + "Limits: the final policies only (not learning curves), a few evaluation episodes per policy on one "
               "trace, the mean action.", ""]
     return lines
+
+
+def _trained_convention(runs: list[str], root: Path) -> str | None:
+    """The synthesis convention the runs trained with (their ``run.json``), if they all agree."""
+    import json
+
+    found = set()
+    for run in runs:
+        try:
+            found.add(json.loads((root / run / "run.json").read_text())["spec"]["env_kwargs"]["synthesis"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+    return found.pop() if len(found) == 1 else None
 
 
 def render(analysis_dir: Path, manifest: dict, figures: list[dict], videos: list[str], headline: list[str],
