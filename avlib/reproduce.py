@@ -263,7 +263,7 @@ class Runner:
                 while todo or running:
                     while todo and len(running) < slots:
                         stage = todo.pop(0)
-                        verb = "started" if slots == self.executor.slots else "submitted"
+                        verb = "submitted" if self.executor.slots > self.executor.parallel else "started"
                         self.say(f"[{stage.name}] {verb}: {stage.suite}/{stage.config} {stage.out.name} ({stage.reason})")
                         running[pool.submit(self._train, stage)] = (stage, time.monotonic())
                     finished, _ = wait(running, return_when=FIRST_COMPLETED)
