@@ -110,6 +110,26 @@ def stop(proc: subprocess.Popen) -> None:
         proc.wait()
 
 
+class _Running:
+    """The handles of the trials running now, by stage name (thread-safe): what an interrupt reaches."""
+
+    def __init__(self) -> None:
+        self._handles: dict[str, object] = {}
+        self._lock = threading.Lock()
+
+    def add(self, name: str, handle: object) -> None:
+        with self._lock:
+            self._handles[name] = handle
+
+    def remove(self, name: str) -> None:
+        with self._lock:
+            self._handles.pop(name, None)
+
+    def handles(self) -> list:
+        with self._lock:
+            return list(self._handles.values())
+
+
 def _where() -> str:
     """Host, Ray node (when in a Ray worker) and pid of this process, for the stage's log."""
     node = ""
@@ -126,28 +146,20 @@ class LocalExecutor:
 
     def __init__(self, jobs: int) -> None:
         self.slots = self.parallel = jobs
-        self._procs: dict[str, subprocess.Popen] = {}
-        self._lock = threading.Lock()
+        self._running = _Running()
 
     def describe(self) -> str:
         return f"{self.slots} at once on this machine"
 
     def run(self, root: Path, name: str, cmds: list[str], out: Path, env: dict[str, str], log: Path) -> int:
-        def started(proc: subprocess.Popen) -> None:
-            with self._lock:
-                self._procs[name] = proc
-
         try:
-            return run_stage(root, name, cmds, out, env, log, on_start=started)
+            return run_stage(root, name, cmds, out, env, log, on_start=lambda proc: self._running.add(name, proc))
         finally:
-            with self._lock:
-                self._procs.pop(name, None)
+            self._running.remove(name)
 
     def interrupt(self) -> None:
         """Stop every running trial at its last completed episode (in parallel), then return."""
-        with self._lock:
-            procs = list(self._procs.values())
-        threads = [threading.Thread(target=stop, args=(p,)) for p in procs]
+        threads = [threading.Thread(target=stop, args=(p,)) for p in self._running.handles()]
         for t in threads:
             t.start()
         for t in threads:
@@ -185,11 +197,10 @@ class RayExecutor:
         self.slots = 1 << 16  # every trial is submitted at once; Ray queues those that do not fit
         self._task = ray.remote(_ray_trial).options(num_cpus=cpus, num_gpus=gpus, max_retries=retries,
                                                     retry_exceptions=[TrialKilled])
-        self._refs: dict[str, object] = {}
-        self._lock = threading.Lock()
+        self._running = _Running()
         res = ray.cluster_resources()
-        fits = [res.get("CPU", 0) / cpus if cpus else float("inf"), res.get("GPU", 0) / gpus if gpus else float("inf")]
-        self.parallel = max(1, int(min(fits))) if min(fits) != float("inf") else 1
+        fits = [have / need for have, need in ((res.get("CPU", 0), cpus), (res.get("GPU", 0), gpus)) if need]
+        self.parallel = max(1, int(min(fits))) if fits else 1
         """Trials that can run at once on the cluster as it is now (for the plan's estimate)."""
         self._resources = f"{int(res.get('CPU', 0))} CPUs, {res.get('GPU', 0):g} GPUs"
         self._per_trial = f"{cpus:g} CPU{'s' if cpus != 1 else ''}" + (f", {gpus:g} GPU" if gpus else "")
@@ -200,8 +211,7 @@ class RayExecutor:
 
     def run(self, root: Path, name: str, cmds: list[str], out: Path, env: dict[str, str], log: Path) -> int:
         ref = self._task.remote(str(root), name, cmds, str(out), env, str(log))
-        with self._lock:
-            self._refs[name] = ref
+        self._running.add(name, ref)
         try:
             return int(self._ray.get(ref))
         except self._ray.exceptions.TaskCancelledError:
@@ -211,19 +221,16 @@ class RayExecutor:
                 fh.write(f"{name}: Ray gave up: {exc}\n")
             return 1
         finally:
-            with self._lock:
-                self._refs.pop(name, None)
+            self._running.remove(name)
 
     def interrupt(self) -> None:
         """Cancel every trial: queued ones never start, running ones get SIGINT and checkpoint."""
-        with self._lock:
-            refs = list(self._refs.values())
+        refs = self._running.handles()
         for ref in refs:
             with contextlib.suppress(Exception):
                 self._ray.cancel(ref)
-        deadline = time.monotonic() + STOP_WAIT_S + 10
         with contextlib.suppress(Exception):
-            self._ray.wait(refs, num_returns=len(refs), timeout=max(1.0, deadline - time.monotonic()))
+            self._ray.wait(refs, num_returns=len(refs), timeout=STOP_WAIT_S + 10)
 
     def close(self) -> None:
         with contextlib.suppress(Exception):

@@ -44,7 +44,7 @@ def sweep(root: Path | None = None, backend: str = "local", address: str | None 
 
     def make_executor() -> LocalExecutor | RayExecutor:
         if backend == "ray":
-            _require_ray()
+            require_ray()
             return RayExecutor(address, cpus_per_trial, gpus_per_trial)
         return LocalExecutor(jobs or max(1, int((os.cpu_count() or 1) // cpus_per_trial)))
 
@@ -56,7 +56,7 @@ def sweep(root: Path | None = None, backend: str = "local", address: str | None 
     return 0
 
 
-def _require_ray() -> None:
+def require_ray() -> None:
     try:
         import ray  # noqa: F401
     except ImportError:

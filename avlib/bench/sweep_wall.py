@@ -50,9 +50,9 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--profile {args.profile}: that is params.yaml's own profile; timing it would delete the "
                          f"committed runs. Pick another (quick, smoke)")
     if "ray" in args.executors:
-        from avlib.sweep import _require_ray
+        from avlib.sweep import require_ray
 
-        _require_ray()
+        require_ray()
     copy = profile_copy(root, args.profile)
     if dvc_repro(copy, child_env(copy, 1), "trace_prep"):
         return 1
