@@ -52,10 +52,14 @@ stages:
       - avlib/algos/buffer.py
       - avlib/algos/config.py
       - avlib/algos/returns.py
+      - avlib/algos/on_policy.py
+      - avlib/algos/off_policy.py
+      - avlib/algos/replay_buffer.py
       - avlib/algos/${item.exp.algo}.py
       - avlib/models/__init__.py
       - avlib/models/config.py
       - avlib/models/layers.py
+      - avlib/models/actor_q.py
       - avlib/models/policy.py
       - avlib/models/${item.exp.model}.py
       - avlib/envs/__init__.py
@@ -111,10 +115,14 @@ stages:
       - avlib/algos/buffer.py
       - avlib/algos/config.py
       - avlib/algos/returns.py
+      - avlib/algos/on_policy.py
+      - avlib/algos/off_policy.py
+      - avlib/algos/replay_buffer.py
       - avlib/algos/${item.exp.algo}.py
       - avlib/models/__init__.py
       - avlib/models/config.py
       - avlib/models/layers.py
+      - avlib/models/actor_q.py
       - avlib/models/policy.py
       - avlib/models/${item.exp.model}.py
       - avlib/envs/__init__.py
@@ -170,10 +178,14 @@ stages:
       - avlib/algos/buffer.py
       - avlib/algos/config.py
       - avlib/algos/returns.py
+      - avlib/algos/on_policy.py
+      - avlib/algos/off_policy.py
+      - avlib/algos/replay_buffer.py
       - avlib/algos/${item.exp.algo}.py
       - avlib/models/__init__.py
       - avlib/models/config.py
       - avlib/models/layers.py
+      - avlib/models/actor_q.py
       - avlib/models/policy.py
       - avlib/models/${item.exp.model}.py
       - avlib/envs/__init__.py

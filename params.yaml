@@ -134,6 +134,47 @@ algos:
     ent_coef: 0.0
     max_grad_norm: 2.0
     episode_end: carry                # update every n_steps ("after every T steps"); update: also at episode ends
+  # Beyond the paper (its future work): the off-policy family. One worker, a replay buffer of uint8 frames stored
+  # once, Polyak-averaged targets; the encoder learns through the critics, the actor on its detached features
+  # (SAC-AE / DrQ). Defaults from Stable-Baselines3 and the algorithms' papers, the discount from the paper.
+  sac:                                # Haarnoja et al. 2018 (automatic temperature)
+    buffer_size: 30000                # transitions; 30 000 frames of 70x310x3 take 2.0 GB (checked before training)
+    learning_starts: 100              # steps before the first update (SB3: 100)
+    warmup: policy                    # their actions: the untrained actor's (uniform: SB3's, ends VISTA episodes at once)
+    batch_size: 256                   # SB3 and the SAC paper
+    train_freq: 1                     # an update round every step (SB3)
+    gradient_steps: 1
+    tau: 0.005                        # Polyak coefficient (SB3, SAC paper)
+    gamma: 0.95                       # the paper's discount for every algorithm (SAC paper: 0.99)
+    max_grad_norm: 2.0                # only for networks in models.clip_grad
+    autotune: true                    # learn alpha towards target_entropy (SB3 ent_coef: auto)
+    alpha: 1.0                        # its initial value (SB3: 1.0)
+    target_entropy: null              # null: minus the action dimension (SAC paper)
+  td3:                                # Fujimoto et al. 2018
+    buffer_size: 30000
+    learning_starts: 100
+    warmup: policy
+    batch_size: 256
+    train_freq: 1
+    gradient_steps: 1
+    tau: 0.005
+    gamma: 0.95
+    max_grad_norm: 2.0
+    exploration_noise: 0.1            # Gaussian, in units of the action half-range (TD3 paper)
+    policy_delay: 2                   # critic updates per actor/target update (TD3 paper)
+    target_policy_noise: 0.2          # target-policy smoothing (TD3 paper)
+    target_noise_clip: 0.5
+  ddpg:                               # Lillicrap et al. 2016, as re-tuned by Fujimoto et al. 2018 ("OurDDPG")
+    buffer_size: 30000
+    learning_starts: 100
+    warmup: policy
+    batch_size: 256
+    train_freq: 1
+    gradient_steps: 1
+    tau: 0.005
+    gamma: 0.95
+    max_grad_norm: 2.0
+    exploration_noise: 0.1            # Gaussian instead of Ornstein-Uhlenbeck noise
 
 # The protocol's configurations; learning rates from the paper's Table 1.
 experiments:

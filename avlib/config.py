@@ -85,7 +85,7 @@ task under the well-posed reward (README, "Readings of the paper"): beyond the p
 class Experiment:
     """One configuration of the protocol: an (algorithm, network) pair and its learning rate (Table 1)."""
 
-    algo: Literal["reinforce", "a2c", "ppo"]
+    algo: Literal["reinforce", "a2c", "ppo", "sac", "td3", "ddpg"]
     model: Literal["cnn", "vit", "resnet50"]
     lr: float = bounded(5e-5, 0.0, 1.0, lo_open=True, doc="Adam learning rate")
 

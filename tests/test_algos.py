@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
 from avlib.algos import ALGORITHMS, create_algorithm
 from avlib.algos.buffer import RolloutBuffer
@@ -92,7 +93,7 @@ def test_bootstrap_on_truncation_not_on_termination() -> None:
 
 
 def test_registry() -> None:
-    assert set(ALGORITHMS) == {"reinforce", "a2c", "ppo"}
+    assert set(ALGORITHMS) == {"reinforce", "a2c", "ppo", "sac", "td3", "ddpg"}
     with pytest.raises(ValueError, match="unknown algorithm"):
         create_algorithm("dqn", None, AlgosConfig(), 1e-4)  # type: ignore[arg-type]
 
@@ -105,3 +106,106 @@ def test_ppo_minibatches_cover_everything_without_singletons(n: int, size: int, 
     slices = minibatches(n, size)
     assert [s.stop - s.start for s in slices] == lengths
     assert slices[0].start == 0 and slices[-1].stop == n
+
+
+def _actor_q(n_critics: int = 2, stochastic: bool = True):
+    import gymnasium
+
+    from avlib.models.actor_q import create_actor_q
+    from avlib.models.config import ModelsConfig
+
+    cfg = ModelsConfig()
+    cfg.cnn.head_hidden = 16
+    obs = gymnasium.spaces.Box(0, 255, (64, 64, 3), np.uint8)
+    act = gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float32)
+    return create_actor_q("cnn", obs, act, cfg, n_critics, stochastic)
+
+
+def test_sac_log_prob_is_the_squashed_gaussian_density() -> None:
+    from torch.distributions import Normal, TransformedDistribution
+    from torch.distributions.transforms import TanhTransform
+
+    torch.manual_seed(0)
+    nets = _actor_q()
+    with torch.no_grad():
+        nets.actor[-1].weight.normal_(0, 0.1)  # a spread of means and deviations, some actions near +-1
+        features = torch.randn(256, nets.features_dim)
+        torch.manual_seed(1)
+        action, logp = nets.sample(features)
+        mu, log_std = nets.actor(features).chunk(2, dim=-1)
+        dist = TransformedDistribution(Normal(mu, log_std.clamp(-20, 2).exp()), [TanhTransform()])
+        expected = dist.log_prob(action.clamp(-1 + 1e-6, 1 - 1e-6)).sum(-1)
+    assert action.abs().max() <= 1
+    ok = action.abs().max(-1).values < 0.999  # atanh of actions at the edge loses precision in the reference
+    torch.testing.assert_close(logp[ok], expected[ok], atol=1e-3, rtol=1e-4)
+
+
+def test_targets_follow_by_polyak_averaging_and_only_the_critic_trains_the_encoder() -> None:
+    torch.manual_seed(0)
+    nets = _actor_q(stochastic=False)
+    assert not any(p.requires_grad for m in nets.targets() for p in m.parameters())
+    before = [p.clone() for p in nets.target_critics.parameters()]
+    with torch.no_grad():
+        for p in nets.critics.parameters():
+            p.add_(1.0)
+    nets.soft_update(0.25)
+    for b, t, o in zip(before, nets.target_critics.parameters(), nets.critics.parameters(), strict=True):
+        torch.testing.assert_close(t, 0.75 * b + 0.25 * o)
+    encoder = {id(p) for p in nets.encoder.parameters()}
+    assert encoder <= {id(p) for p in nets.critic_parameters()}
+    assert not encoder & {id(p) for p in nets.actor.parameters()}
+
+
+def test_td3_updates_its_actor_every_policy_delay_steps_and_ddpg_every_step() -> None:
+    from avlib.algos.replay_buffer import ReplayBatch
+
+    torch.manual_seed(0)
+    batch = ReplayBatch(obs=torch.randint(0, 256, (8, 64, 64, 3), dtype=torch.uint8), actions=torch.rand(8, 2) * 2 - 1,
+                        rewards=torch.randn(8), next_obs=torch.randint(0, 256, (8, 64, 64, 3), dtype=torch.uint8),
+                        terminated=torch.zeros(8))
+    for name, delay in (("td3", 2), ("ddpg", 1)):
+        cfg = AlgosConfig()
+        algo = create_algorithm(name, _actor_q(n_critics=2 if name == "td3" else 1, stochastic=False), cfg, 1e-3)
+        rows = [algo.update(batch) for _ in range(4)]
+        assert [("actor_loss" in r) for r in rows] == [(k + 1) % delay == 0 for k in range(4)]
+        steps = algo.actor_optimizer.state_dict()["state"][0]["step"]
+        assert int(steps) == 4 // delay and algo.updates == 4
+
+
+def test_the_replay_collector_bootstraps_time_limits_and_stores_the_final_observation() -> None:
+    """Every stored transition carries the env's own ``terminated`` (a time-limit cut is not terminated, so its value
+    bootstraps) and, as its next observation, what the env's step returned: the final observation, not the reset one."""
+    import sys
+    from pathlib import Path
+
+    import gymnasium
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_train import spec_for
+
+    from avlib.train.build import build_learner
+    from avlib.train.collect_replay import ReplayCollector
+    from avlib.train.envs import make_vector_env
+
+    steps: list[tuple[np.ndarray, bool, bool]] = []
+
+    class Recorded(gymnasium.Wrapper):
+        def step(self, action):
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            steps.append((obs.copy(), bool(terminated), bool(truncated)))
+            return obs, reward, terminated, truncated, info
+
+    spec = spec_for("sac", "cnn", episodes=1)
+    factory, algo = build_learner(spec, torch.device("cpu"))
+    collector = ReplayCollector(make_vector_env(lambda: Recorded(factory()), 1, "sync"), algo, spec.seed,
+                                torch.device("cpu"))
+    try:
+        collector.run_episode(0, max_steps=48, continuous=True)
+    finally:
+        collector.envs.close()
+    buffer = collector.buffer
+    assert buffer.added == len(steps) == 48
+    assert any(truncated for _, _, truncated in steps)  # 12-step time limits within the 48 steps
+    for k, (obs, terminated, _) in enumerate(steps):
+        assert bool(buffer.terminated[k]) == terminated
+        assert np.array_equal(buffer.frames[int(buffer.obs_frame[k]) + 1].numpy(), obs)

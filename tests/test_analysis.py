@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -380,11 +381,23 @@ def test_reads_the_trainers_own_csv_format(tmp_path: Path) -> None:
             for i in range(1, 6)]  # 1-based episodes; REINFORCE leaves value_loss empty
     run = tmp_path / "vista" / "reinforce-cnn" / "trial0"
     run.mkdir(parents=True)
-    records.write_csv(run / "episodes.csv", rows)
+    from avlib.algos import algorithm_class
+
+    records.write_csv(run / "episodes.csv", rows, records.columns(algorithm_class("reinforce").diagnostics))
     (run / "run.json").write_text(json.dumps({"algo": "reinforce", "model": "cnn", "seed": 3, "lr": 5e-5,
                                               "env_id": "avlib/VistaLaneObstacle-v0", "episodes": 5}))
     df = load_runs(tmp_path).episodes
     assert df["episode"].tolist() == [1, 2, 3, 4, 5] and df["value_loss"].isna().all()
+    # An off-policy run's CSV has its own diagnostics (no policy or value loss) and loads beside it.
+    sac = tmp_path / "vista" / "sac-cnn" / "trial0"
+    sac.mkdir(parents=True)
+    records.write_csv(sac / "episodes.csv", [{**r, "critic_loss": 0.5, "alpha": 0.2} for r in rows],
+                      records.columns(algorithm_class("sac").diagnostics))
+    (sac / "run.json").write_text(json.dumps({"algo": "sac", "model": "cnn", "seed": 3, "lr": 3e-4,
+                                              "env_id": "avlib/VistaLaneObstacle-v0", "episodes": 5}))
+    both = load_runs(tmp_path).episodes
+    assert both.groupby("config")["critic_loss"].count().to_dict() == {"reinforce-cnn": 0, "sac-cnn": 5}
+    shutil.rmtree(sac)
     assert df["eval_terminal"].tolist() == ["out_of_lane", "time_limit"] * 2 + ["out_of_lane"]
     result = analyze(tmp_path, tmp_path / "out", FAST, figures=False)
     assert result.table1["pearson_r"].iloc[0] == pytest.approx(1.0)

@@ -12,12 +12,12 @@ import torch
 from image_env import ENV_ID
 
 from avlib import config
-from avlib.algos import ALGORITHMS
+from avlib.algos import ALGORITHMS, algorithm_class
 from avlib.algos.base import TrainingDiverged
 from avlib.models import POLICIES
 from avlib.train import Trainer, run_spec, train
 from avlib.train import checkpoint as ckpt
-from avlib.train.records import COLUMNS, TIME_COLUMNS
+from avlib.train.records import TIME_COLUMNS, columns
 
 SIZES = {"cnn": 64, "vit": 32, "resnet50": 32}
 PAIRS = list(itertools.product(ALGORITHMS, POLICIES))
@@ -42,6 +42,9 @@ def tiny_params() -> config.Params:
     params.models.resnet50.head_hidden = 32
     params.algos.a2c.vector, params.algos.a2c.n_steps = "sync", 5
     params.algos.ppo.n_steps, params.algos.ppo.epochs, params.algos.ppo.minibatch_size = 8, 2, 4
+    for name in ("sac", "td3", "ddpg"):
+        cfg = getattr(params.algos, name)
+        cfg.buffer_size, cfg.learning_starts, cfg.batch_size = 64, 5, 8
     params.protocol.checkpoint_every = 1
     return params
 
@@ -63,15 +66,19 @@ def test_every_pair_trains_and_writes_a_valid_run(tmp_path: Path, algo: str, mod
     csv_path = train(spec_for(algo, model), out, device="cpu", progress=False)
     with open(csv_path, newline="") as fh:
         reader = csv.DictReader(fh)
-        assert tuple(reader.fieldnames or ()) == COLUMNS
+        assert tuple(reader.fieldnames or ()) == columns(algorithm_class(algo).diagnostics)
         rows = list(reader)
     assert [r["episode"] for r in rows] == ["1", "2"]
     for r in rows:
         assert float(r["eval_steps"]) >= 1 and 0.0 < float(r["eval_completion"]) <= 1.0
         assert r["eval_terminal"] in ("out_of_lane", "time_limit")
         assert int(r["updates"]) >= 1 and float(r["grad_norm"]) > 0
-        assert (r["value_loss"] == "") == (algo == "reinforce")
-        assert (r["clip_frac"] != "") == (algo == "ppo")
+        if algorithm_class(algo).collector == "rollout":
+            assert (r["value_loss"] == "") == (algo == "reinforce")
+            assert (r["clip_frac"] != "") == (algo == "ppo")
+        else:
+            assert r["critic_loss"] != "" and r["q_mean"] != ""
+            assert (r["alpha"] != "") == (algo == "sac")
     assert int(rows[1]["env_steps"]) > int(rows[0]["env_steps"])
     meta = json.loads((out / "run.json").read_text())
     assert meta["status"] == "complete" and meta["spec"]["algo"] == algo and meta["device"] == "cpu"
@@ -86,7 +93,7 @@ def test_a2c_runs_three_workers(tmp_path: Path) -> None:
     assert int(row["train_episodes"]) >= 3 and int(row["train_steps"]) % 3 == 0
 
 
-@pytest.mark.parametrize(("algo", "model"), [("ppo", "cnn"), ("a2c", "cnn"), ("reinforce", "cnn")])
+@pytest.mark.parametrize(("algo", "model"), [(a, "cnn") for a in ALGORITHMS])
 def test_same_seed_gives_identical_csv(tmp_path: Path, algo: str, model: str) -> None:
     runs = [read_rows(train(spec_for(algo, model, seed=s, episodes=3), tmp_path / f"{i}", device="cpu", progress=False))
             for i, s in enumerate([7, 7, 8])]

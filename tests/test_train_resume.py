@@ -11,8 +11,10 @@ import time
 from pathlib import Path
 
 import pytest
+import torch
 
 from avlib import config
+from avlib.train import checkpoint as ckpt
 from avlib.train.records import TIME_COLUMNS
 
 TESTS = Path(__file__).resolve().parent
@@ -28,6 +30,7 @@ def params_file(tmp_path: Path, checkpoint_every: int = 2, a2c_vector: str = "sy
     params.models.cnn.head_hidden = 32
     params.algos.ppo.n_steps, params.algos.ppo.epochs, params.algos.ppo.minibatch_size = 8, 2, 4
     params.algos.a2c.vector, params.algos.a2c.n_steps = a2c_vector, 5
+    params.algos.sac.buffer_size, params.algos.sac.learning_starts, params.algos.sac.batch_size = 30, 8, 8
     params.protocol.checkpoint_every = checkpoint_every
     path = tmp_path / "params.yaml"
     path.write_text(config.dump(params))
@@ -63,12 +66,15 @@ def lines(path: Path) -> int:
         return 0
 
 
-def test_sigkill_then_resume_matches_uninterrupted_run(tmp_path: Path) -> None:
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_sigkill_then_resume_matches_uninterrupted_run(tmp_path: Path, algo: str) -> None:
+    """PPO carries a rollout across episodes; SAC a replay buffer (capacity 30: full and wrapped at the kill)."""
     params = params_file(tmp_path)
     full, killed = tmp_path / "full", tmp_path / "killed"
-    subprocess.run(command(full, params), env=env(), check=True, capture_output=True, timeout=300)
+    subprocess.run(command(full, params, algo=algo), env=env(), check=True, capture_output=True, timeout=300)
 
-    proc = subprocess.Popen(command(killed, params), env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(command(killed, params, algo=algo), env=env(), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
     deadline = time.monotonic() + 240
     # Kill once two checkpoints (4 episodes) are on disk, mid-way through the next ones.
     while lines(killed / "episodes.csv") < 5 and proc.poll() is None and time.monotonic() < deadline:
@@ -80,8 +86,12 @@ def test_sigkill_then_resume_matches_uninterrupted_run(tmp_path: Path) -> None:
     assert proc.returncode == -signal.SIGKILL
     partial = rows(killed / "episodes.csv")
     assert 4 <= len(partial) < EPISODES
+    if algo == "sac":
+        replay = ckpt.load(killed / "checkpoint.pt", torch.device("cpu"))["replay"]
+        assert replay["frames_added"] > 30 and replay["oldest"] > 0
 
-    done = subprocess.run(command(killed, params, resume=True), env=env(), capture_output=True, text=True, timeout=300)
+    done = subprocess.run(command(killed, params, resume=True, algo=algo), env=env(), capture_output=True, text=True,
+                          timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     assert rows(killed / "episodes.csv") == rows(full / "episodes.csv")
     assert len(rows(full / "episodes.csv")) == EPISODES

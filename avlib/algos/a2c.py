@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from torch.nn import functional as F
 
-from avlib.algos.base import Algorithm
 from avlib.algos.buffer import Batch
+from avlib.algos.on_policy import OnPolicyAlgorithm
 
 
-class A2C(Algorithm):
+class A2C(OnPolicyAlgorithm):
     """``-mean(A * log pi) + vf_coef * MSE(V, R) - ent_coef * H`` on each ``n_steps x num_envs`` rollout."""
 
     name = "a2c"

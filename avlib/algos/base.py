@@ -1,20 +1,21 @@
-"""What every algorithm shares: the optimizer step with gradient clipping and divergence checks.
+"""What every algorithm shares: how it declares its collector, checkpoint state and diagnostics, and the
+optimizer step with gradient clipping and divergence checks.
 
-The trainer (:mod:`avlib.train`) owns the loop of Algorithm 1; an algorithm owns only its targets
-(:meth:`Algorithm.targets`) and its update (:meth:`Algorithm.update`) — SB3's template-method split.
+The trainer (:mod:`avlib.train`) owns the loop of Algorithm 1 and knows no algorithm by name: an algorithm says
+which collector steps its workers (:attr:`Algorithm.collector`), how it acts (:meth:`Algorithm.act`), what its
+checkpoint holds (:meth:`Algorithm.state_targets`) and which diagnostics its rows carry
+(:attr:`Algorithm.diagnostics`). The on-policy family lives in :mod:`avlib.algos.on_policy`, the off-policy one in
+:mod:`avlib.algos.off_policy`.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Iterable
+from typing import Any, ClassVar
 
-import numpy as np
 import torch
-
-from avlib.algos.buffer import Batch, RolloutBuffer
-from avlib.algos.returns import gae
-from avlib.models.policy import ActorCritic, log_prob_entropy
+from torch import nn
 
 
 class TrainingDiverged(ValueError):
@@ -22,73 +23,85 @@ class TrainingDiverged(ValueError):
 
 
 class Algorithm:
-    """Base class: holds the policy and its Adam optimizer.
+    """Base class: holds the networks (``policy``: what evaluation drives through ``mean_action``) and its settings.
 
-    Subclasses set ``name``, ``uses_critic`` and implement :meth:`update`; ``n_steps`` (steps per worker
-    between updates, ``None`` = only at episode end) and ``num_envs`` tell the trainer when to call it.
+    Subclasses set ``name``, ``collector`` (``rollout``: :class:`avlib.train.collect.RolloutCollector`, or
+    ``replay``: :class:`avlib.train.collect_replay.ReplayCollector`), ``diagnostics`` (the ``episodes.csv``
+    columns their updates report) and implement :meth:`act`, :meth:`update` and :meth:`state_targets`.
     """
 
-    name = "base"
-    uses_critic = True
+    name: ClassVar[str] = "base"
+    collector: ClassVar[str] = "rollout"
+    diagnostics: ClassVar[tuple[str, ...]] = ()
 
-    def __init__(self, policy: ActorCritic, cfg: Any, lr: float, clip_grad: bool = True) -> None:
+    def __init__(self, policy: nn.Module, cfg: Any, lr: float, clip_grad: bool = True) -> None:
         self.policy = policy
         self.cfg = cfg
         self.clip_grad = clip_grad
         """Clip the gradient norm at ``cfg.max_grad_norm`` (the paper: only for the AC-ViT)."""
-        # Fused: one kernel for all parameters instead of a Python loop of small ops (same Adam, same state).
-        self.optimizer = torch.optim.Adam(policy.parameters(), lr=lr, fused=True)
-        self.n_steps: int | None = getattr(cfg, "n_steps", None)
-        self.num_envs: int = getattr(cfg, "num_envs", 1)
-        self.carries_rollouts: bool = getattr(cfg, "episode_end", "update") == "carry" and self.n_steps is not None
-        """A protocol episode's end keeps the rollout for the next update instead of updating on it."""
+        self.num_envs: int = cfg.num_envs
         self.updates = 0
+        """Gradient steps so far (the ``updates`` column)."""
 
-    def targets(self, buffer: RolloutBuffer, last_values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(advantages, returns)`` of the buffered rollout; actor-critic default: GAE."""
-        a = buffer.arrays(last_values)
-        return gae(a["rewards"], a["values"], a["next_values"], a["terminated"], a["ends"], self.cfg.gamma,
-                   self.cfg.gae_lambda)
+    @classmethod
+    def build_networks(cls, model: str, obs_space: Any, act_space: Any, models_cfg: Any, cfg: Any) -> nn.Module:
+        """The networks this algorithm trains, with ``model``'s image encoder (default: the Gaussian actor-critic)."""
+        from avlib.models import create_policy
 
-    def update(self, batch: Batch) -> dict[str, float]:
-        """One update on ``batch``; returns diagnostics (``policy_loss``, ``value_loss``, ``entropy``, ...)."""
+        return create_policy(model, obs_space, act_space, models_cfg)
+
+    def act(self, obs: torch.Tensor) -> Any:
+        """The exploring action for a batch of observations, with what the collector stores beside it."""
         raise NotImplementedError
 
-    def evaluate_actions(self, obs: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """``(log_prob, entropy, value)`` of stored actions under the current policy."""
-        mu, sigma, value = self.policy(obs)
-        logp, entropy = log_prob_entropy(mu, sigma, actions)
-        return logp, entropy, value
+    def update(self, batch: Any) -> dict[str, float]:
+        """One update on ``batch``; returns a value for some of :attr:`diagnostics`."""
+        raise NotImplementedError
 
-    def step(self, loss: torch.Tensor | None = None) -> float:
-        """Backpropagate ``loss`` (unless gradients are already accumulated), clip, check, and step.
+    def state_targets(self) -> dict[str, Any]:
+        """Checkpoint key -> object with ``state_dict``/``load_state_dict`` (networks, optimizers, ...).
+
+        ``policy`` (every network, targets included) and ``optimizer`` are required; further state goes under
+        ``algorithm``.
+        """
+        raise NotImplementedError
+
+    def optimize(self, optimizer: torch.optim.Optimizer, params: Iterable[torch.Tensor], loss: torch.Tensor | None,
+                 max_grad_norm: float) -> float:
+        """Backpropagate ``loss`` (unless gradients are already accumulated), clip, check, step ``optimizer``.
 
         Returns:
-            The gradient norm (before clipping, when the algorithm clips).
+            The gradient norm of ``params`` (before clipping, when the algorithm clips).
 
         Raises:
             TrainingDiverged: the loss or gradient norm is not finite (checked before the parameters change), or
                 a parameter is not finite after the step.
         """
         if loss is not None:
-            self._check(loss.item(), "loss")
+            self.check_finite(loss.item(), "loss")
             loss.backward()
-        params = [p for p in self.policy.parameters() if p.grad is not None]
+        params = [p for p in params if p.grad is not None]
         if self.clip_grad:
-            norm = float(torch.nn.utils.clip_grad_norm_(params, self.cfg.max_grad_norm))
+            norm = float(torch.nn.utils.clip_grad_norm_(params, max_grad_norm))
         else:
             norm = float(torch.nn.utils.get_total_norm([p.grad for p in params]))
-        self._check(norm, "gradient norm")
-        self.optimizer.step()
-        self.optimizer.zero_grad(set_to_none=True)
-        self.updates += 1
+        self.check_finite(norm, "gradient norm")
+        optimizer.step()
+        optimizer.zero_grad(set_to_none=True)
         bad = [n for n, p in self.policy.named_parameters() if not torch.isfinite(p).all()]
         if bad:
-            raise TrainingDiverged(f"{self.name}: parameter {bad[0]} became NaN/inf at update {self.updates}; lower the "
-                                   f"learning rate or max_grad_norm (the last good checkpoint is kept)")
+            raise TrainingDiverged(f"{self.name}: parameter {bad[0]} became NaN/inf at update {self.updates + 1}; lower "
+                                   f"the learning rate or max_grad_norm (the last good checkpoint is kept)")
         return norm
 
-    def _check(self, value: float, what: str) -> None:
+    def check_finite(self, value: float, what: str) -> None:
+        """Raise :class:`TrainingDiverged` when ``value`` (a loss, a norm) is NaN/inf."""
         if not math.isfinite(value):
             raise TrainingDiverged(f"{self.name}: {what} is {value} at update {self.updates + 1}; lower the learning "
                                    f"rate or max_grad_norm (the last good checkpoint is kept)")
+
+    def check_actions(self, actions: torch.Tensor) -> None:
+        """Raise :class:`TrainingDiverged` when the policy produced a NaN/inf action."""
+        if not torch.isfinite(actions).all():
+            raise TrainingDiverged(f"{self.name}: the policy produced a NaN/inf action after {self.updates} updates; "
+                                   f"lower the learning rate (the last good checkpoint is kept)")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import ClassVar, Literal
 
 from avlib.schema import bounded
 
@@ -11,6 +11,9 @@ from avlib.schema import bounded
 @dataclass
 class ReinforceConfig:
     """REINFORCE: Monte-Carlo discounted returns, no critic."""
+
+    num_envs: ClassVar[int] = 1
+    vector: ClassVar[str] = "sync"
 
     gamma: float = bounded(0.95, 0.0, 1.0, doc="discount factor")
     normalize_returns: bool = True
@@ -44,6 +47,9 @@ class A2CConfig:
 class PPOConfig:
     """PPO: clipped surrogate objective, several epochs per batch, 1 worker."""
 
+    num_envs: ClassVar[int] = 1  # the paper runs PPO with one worker to show its stable step
+    vector: ClassVar[str] = "sync"
+
     n_steps: int = bounded(128, 1, 100000, doc="steps collected between updates")
     epochs: int = bounded(10, 1, 1000, doc="optimisation epochs over each batch")
     minibatch_size: int = bounded(32, 1, 100000, doc="minibatch size")
@@ -63,9 +69,69 @@ class PPOConfig:
 
 
 @dataclass
+class ReplayConfig:
+    """What the off-policy family shares: one worker, a replay buffer of image frames, Polyak-averaged targets.
+
+    Defaults follow Stable-Baselines3's SAC/TD3 (``buffer_size`` aside, sized for this machine: 30 000 frames of
+    70x310x3 take 2.0 GB) and the paper's discount, so on- and off-policy runs optimise the same objective.
+    """
+
+    num_envs: ClassVar[int] = 1
+    vector: ClassVar[str] = "sync"
+    buffer_size: int = bounded(30000, 2, 10_000_000, doc="replay capacity in transitions (each frame stored once)")
+    learning_starts: int = bounded(100, 0, 10_000_000, doc="environment steps before the first update (SB3: 100)")
+    warmup: Literal["policy", "uniform"] = "policy"
+    """The actions of those first steps: ``policy``, the untrained actor's exploration (its spread is
+    ``models.init_sigma``, as for the on-policy Gaussian), or ``uniform`` over the action box (SB3). On the VISTA tasks
+    ``uniform`` ends nearly every episode at its first step: 83 % of the curvature box lies beyond the steering-wheel
+    limit."""
+    batch_size: int = bounded(256, 1, 100000, doc="transitions per gradient step (SB3 and the SAC/TD3 papers: 256)")
+    train_freq: int = bounded(1, 1, 100000, doc="environment steps between update rounds (SB3: 1)")
+    gradient_steps: int = bounded(1, 1, 100000, doc="gradient steps per update round (SB3: 1)")
+    tau: float = bounded(0.005, 0.0, 1.0, lo_open=True, doc="Polyak coefficient of the target networks (SB3, TD3 and "
+                         "SAC papers: 0.005)")
+    gamma: float = bounded(0.95, 0.0, 1.0, doc="discount factor (the paper's 0.95 for every algorithm; SAC/TD3 "
+                           "papers: 0.99)")
+    max_grad_norm: float = bounded(2.0, 0.0, 1e6, lo_open=True, doc="gradient clipping (networks in models.clip_grad)")
+
+
+@dataclass
+class SACConfig(ReplayConfig):
+    """SAC (Haarnoja et al. 2018, the automatic-temperature version): a tanh-squashed Gaussian, twin critics."""
+
+    autotune: bool = True
+    """Learn the entropy temperature alpha towards ``target_entropy`` (SB3 ``ent_coef="auto"``); off: fixed ``alpha``."""
+    alpha: float = bounded(1.0, 0.0, 100.0, lo_open=True, doc="initial (autotune) or fixed entropy temperature (SB3: 1.0)")
+    target_entropy: float | None = None
+    """Entropy the temperature steers towards; ``null``: minus the action dimension (the SAC paper's heuristic)."""
+
+
+@dataclass
+class TD3Config(ReplayConfig):
+    """TD3 (Fujimoto et al. 2018): twin critics, delayed actor updates, target-policy smoothing."""
+
+    exploration_noise: float = bounded(0.1, 0.0, 10.0, doc="std of the Gaussian exploration noise, in units of the "
+                                       "action half-range (TD3 paper: 0.1)")
+    policy_delay: int = bounded(2, 1, 1000, doc="critic updates per actor and target update (TD3 paper: 2)")
+    target_policy_noise: float = bounded(0.2, 0.0, 10.0, doc="std of the target-policy smoothing noise (TD3 paper: 0.2)")
+    target_noise_clip: float = bounded(0.5, 0.0, 10.0, doc="clip of the smoothing noise (TD3 paper: 0.5)")
+
+
+@dataclass
+class DDPGConfig(ReplayConfig):
+    """DDPG (Lillicrap et al. 2016) as TD3's authors re-tuned it ("OurDDPG"): one critic, Gaussian exploration."""
+
+    exploration_noise: float = bounded(0.1, 0.0, 10.0, doc="std of the Gaussian exploration noise, in units of the "
+                                       "action half-range (Fujimoto et al.'s DDPG: 0.1, instead of Ornstein-Uhlenbeck)")
+
+
+@dataclass
 class AlgosConfig:
     """One entry per registered algorithm."""
 
     reinforce: ReinforceConfig = field(default_factory=ReinforceConfig)
     a2c: A2CConfig = field(default_factory=A2CConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    sac: SACConfig = field(default_factory=SACConfig)
+    td3: TD3Config = field(default_factory=TD3Config)
+    ddpg: DDPGConfig = field(default_factory=DDPGConfig)

@@ -6,18 +6,14 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from avlib.algos.base import Algorithm
 from avlib.algos.buffer import Batch
+from avlib.algos.on_policy import OnPolicyAlgorithm
 
 
-class PPO(Algorithm):
+class PPO(OnPolicyAlgorithm):
     """``epochs`` passes of shuffled minibatches over each rollout of the single worker."""
 
     name = "ppo"
-
-    def __init__(self, policy: torch.nn.Module, cfg: object, lr: float, clip_grad: bool = True) -> None:
-        super().__init__(policy, cfg, lr, clip_grad)
-        self.num_envs = 1  # the paper runs PPO with one worker to show its stable step.
 
     def update(self, batch: Batch) -> dict[str, float]:
         """Clipped-surrogate epochs; diagnostics are means over all minibatch steps."""

@@ -3,23 +3,17 @@
 from __future__ import annotations
 
 import numpy as np
-import torch
 
-from avlib.algos.base import Algorithm
 from avlib.algos.buffer import Batch, RolloutBuffer
+from avlib.algos.on_policy import OnPolicyAlgorithm
 from avlib.algos.returns import discounted_returns
 
 
-class Reinforce(Algorithm):
+class Reinforce(OnPolicyAlgorithm):
     """One gradient step per episode on ``-mean(G_t * log pi(a_t|s_t))``."""
 
     name = "reinforce"
     uses_critic = False
-
-    def __init__(self, policy: torch.nn.Module, cfg: object, lr: float, clip_grad: bool = True) -> None:
-        super().__init__(policy, cfg, lr, clip_grad)
-        self.n_steps = None  # Monte-Carlo returns need the whole episode.
-        self.num_envs = 1
 
     def targets(self, buffer: RolloutBuffer, last_values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Discounted returns, standardized over the episode when ``normalize_returns`` (variance reduction)."""
@@ -40,7 +34,7 @@ class Reinforce(Algorithm):
             pg = -(batch.advantages[sl] * logp).sum() / n
             ent = entropy.sum() / n
             loss = pg - self.cfg.ent_coef * ent
-            self._check(loss.item(), "loss")
+            self.check_finite(loss.item(), "loss")
             loss.backward()
             pg_total += pg.item()
             ent_total += ent.item()

@@ -21,9 +21,9 @@ import pandas as pd
 
 REQUIRED_COLUMNS = (
     "episode", "train_return", "train_steps", "eval_return", "eval_steps", "eval_completion", "eval_terminal",
-    "env_steps", "wall_s", "policy_loss", "value_loss", "entropy", "grad_norm",
+    "env_steps", "wall_s",
 )
-"""Columns every ``episodes.csv`` must have (the trainer may write more)."""
+"""Columns every ``episodes.csv`` must have (the trainer writes more: its algorithm's diagnostics among them)."""
 FINITE_COLUMNS = ("episode", "eval_return", "eval_steps", "eval_completion")
 """Columns the analysis computes with: they must be numbers on every row."""
 OPTIONAL_NUMERIC = ("eval_distance_m", "train_distance_m")

@@ -28,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from avlib.models.config import PRECISIONS
 
     parser.add_argument("--env", required=True, help="Gymnasium id")
-    parser.add_argument("--algo", required=True, help="reinforce, a2c or ppo")
+    parser.add_argument("--algo", required=True, help="reinforce, a2c, ppo (on-policy), sac, td3 or ddpg (off-policy)")
     parser.add_argument("--model", required=True, help="cnn, vit or resnet50")
     parser.add_argument("--steps", type=int, default=2048, help="environment steps to train for")
     parser.add_argument("--impl", default="avlib", choices=("avlib", "sb3", "both"), help="implementation(s) to time")

@@ -12,7 +12,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     from avlib.models.config import PRECISIONS
 
     parser.add_argument("--env", required=True, help="Gymnasium id, e.g. avlib/VistaLaneObstacle-v0")
-    parser.add_argument("--algo", required=True, help="reinforce, a2c or ppo")
+    parser.add_argument("--algo", required=True, help="reinforce, a2c, ppo (on-policy), sac, td3 or ddpg (off-policy)")
     parser.add_argument("--model", required=True, help="cnn, vit or resnet50")
     parser.add_argument("--seed", type=int, required=True, help="the run's seed")
     parser.add_argument("--episodes", type=int, default=None, help="training episodes (default: the profile's budget)")

@@ -71,9 +71,15 @@ def create_policy(name: str, obs_space: object, action_space: object, cfg: Model
 
     if name not in POLICIES:
         raise ValueError(f"unknown model {name!r}; choose one of {', '.join(POLICIES)}")
+    action_dim = check_action_space(name, action_space)
+    cfg = cfg or ModelsConfig()
+    encoder, hidden, act = POLICIES[name](*image_shape(obs_space, name), cfg)
+    return ActorCritic(encoder, action_dim, hidden, cfg.init_sigma, cfg.min_sigma, act=act, precision=cfg.precision)
+
+
+def check_action_space(name: str, action_space: object) -> int:
+    """The action dimension of a 1-D Box, or a clear error naming the network."""
     shape = getattr(action_space, "shape", None)
     if shape is None or len(shape) != 1:
         raise ValueError(f"{name}: needs a 1-D Box action space, got {action_space}")
-    cfg = cfg or ModelsConfig()
-    encoder, hidden, act = POLICIES[name](*image_shape(obs_space, name), cfg)
-    return ActorCritic(encoder, int(shape[0]), hidden, cfg.init_sigma, cfg.min_sigma, act=act, precision=cfg.precision)
+    return int(shape[0])

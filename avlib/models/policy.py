@@ -52,6 +52,10 @@ class ActorCritic(nn.Module):
             features = self.encoder(obs)
         return self.forward_head(features.float())
 
+    def mean_action(self, obs: torch.Tensor) -> torch.Tensor:
+        """The evaluation action (Algorithm 1 line 17): the Gaussian's mean."""
+        return self.forward(obs)[0]
+
 
 def _softplus_inverse(y: float) -> float:
     return y + math.log(-math.expm1(-y))

@@ -20,8 +20,10 @@ KEYS: dict[str, type | tuple[type, ...]] = {
     "spec": dict, "episode": int, "env_steps": int, "updates": int, "elapsed": (int, float), "rows": list,
     "policy": dict, "optimizer": dict, "rng": dict}
 """The keys of a format-1 checkpoint and their types."""
-OPTIONAL: dict[str, type] = {"rollout": dict}
-"""Keys that checkpoints written before PPO carried rollouts across episodes lack."""
+OPTIONAL: dict[str, type] = {"rollout": dict, "replay": dict, "algorithm": dict}
+"""Keys only some checkpoints hold: the on-policy collector's carried rollout (absent from checkpoints written
+before PPO carried rollouts across episodes), the off-policy collector's replay buffer, an algorithm's further
+state (SAC's temperature)."""
 
 
 class UnusableCheckpoint(ValueError):

@@ -1,4 +1,5 @@
-"""Lines 4-16 of Algorithm 1: collect one training episode, updating the policy as the algorithm asks."""
+"""Lines 4-16 of Algorithm 1 for the on-policy family: collect one training episode with the current policy,
+updating it from the rollout as the algorithm asks."""
 
 from __future__ import annotations
 
@@ -9,9 +10,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from avlib.algos.base import Algorithm, TrainingDiverged
 from avlib.algos.buffer import RolloutBuffer
-from avlib.models.policy import log_prob_entropy
+from avlib.algos.on_policy import OnPolicyAlgorithm
 from avlib.seeding import train_seeds
 from avlib.train.envs import ActionScaler
 
@@ -30,8 +30,8 @@ class EpisodeStats:
     diagnostics: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
 
 
-class Collector:
-    """Steps the training workers with batched inference and calls the algorithm's update.
+class RolloutCollector:
+    """Steps the training workers with batched inference and calls the algorithm's update on the rollout.
 
     A protocol episode lasts until every worker has finished one episode; a worker that finishes early is
     reset (same step) and keeps collecting, and the episodes still running at the end are cut and treated as
@@ -43,10 +43,18 @@ class Collector:
     episode boundary needs no simulator state.
     """
 
-    def __init__(self, envs: object, algo: Algorithm, seed: int, device: torch.device) -> None:
+    def __init__(self, envs: object, algo: OnPolicyAlgorithm, seed: int, device: torch.device) -> None:
         self.envs, self.algo, self.seed, self.device = envs, algo, seed, device
         self.scaler = ActionScaler(envs.single_action_space)
         self.buffer = RolloutBuffer()
+
+    def state_dict(self) -> dict[str, dict[str, torch.Tensor]]:
+        """The checkpoint's share: the rollout carried into the next protocol episode (empty when none is)."""
+        return {"rollout": self.buffer.state_dict()}
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        """Restore what :meth:`state_dict` returned (a checkpoint without a rollout carries none)."""
+        self.buffer.load_state_dict(state.get("rollout", {}), self.device)
 
     def run_episode(self, episode: int, max_steps: int | None = None, continuous: bool = False) -> EpisodeStats:
         """Collect protocol episode ``episode`` (0-based) and update along the way.
@@ -98,16 +106,10 @@ class Collector:
         self.buffer.cut(running, values)
 
     def _step(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        policy = self.algo.policy
-        with torch.no_grad():
-            obs_t = torch.from_numpy(obs).to(self.device)
-            mu, sigma, value = policy(obs_t)
-            action = mu + sigma * torch.randn_like(mu)
-            logp, _ = log_prob_entropy(mu, sigma, action)
+        obs_t = torch.from_numpy(obs).to(self.device)
+        action, logp, value = self.algo.act(obs_t)
+        self.algo.check_actions(action)
         action_np = action.cpu().numpy()
-        if not np.isfinite(action_np).all():
-            raise TrainingDiverged(f"{self.algo.name}: the policy produced a NaN/inf action after {self.algo.updates} "
-                                   f"updates; lower the learning rate (the last good checkpoint is kept)")
         next_obs, rewards, terminated, truncated, info = self.envs.step(self.scaler(action_np))
         final_values = np.zeros(len(rewards))
         cut = truncated & ~terminated
@@ -121,8 +123,7 @@ class Collector:
         return next_obs, terminated | truncated, np.asarray(rewards, np.float64)
 
     def _values(self, obs: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            return self.algo.policy(torch.from_numpy(np.ascontiguousarray(obs)).to(self.device))[2].cpu().numpy()
+        return self.algo.values(torch.from_numpy(np.ascontiguousarray(obs)).to(self.device)).cpu().numpy()
 
     def _update(self, obs: np.ndarray) -> dict[str, float]:
         # Rows that did not end bootstrap from the state the rollout stopped in (a protocol-episode cut too).

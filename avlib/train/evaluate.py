@@ -15,7 +15,7 @@ def evaluate_episode(factory: Callable[[], Any], policy: torch.nn.Module, seed: 
     """One evaluation episode until termination or the time limit.
 
     The environment is built for this episode and closed after it (the paper's "new instance"), reset with
-    an evaluation seed, and driven by the Gaussian's mean (no exploration noise).
+    an evaluation seed, and driven by the policy's ``mean_action`` (no exploration noise).
 
     Returns:
         See :func:`drive_episode`.
@@ -29,7 +29,7 @@ def evaluate_episode(factory: Callable[[], Any], policy: torch.nn.Module, seed: 
 
 def drive_episode(env: Any, policy: torch.nn.Module, seed: int, device: torch.device,
                   observe: Callable[[Any, int], None] | None = None) -> dict[str, Any]:
-    """Drive ``env`` (reset with ``seed``) by the policy's mean action until termination or the time limit.
+    """Drive ``env`` (reset with ``seed``) by ``policy.mean_action`` until termination or the time limit.
 
     Args:
         observe: called as ``observe(env, step)`` before every step and once after the last one (``step`` then
@@ -48,7 +48,7 @@ def drive_episode(env: Any, policy: torch.nn.Module, seed: int, device: torch.de
         if observe is not None:
             observe(env, steps)
         with torch.no_grad():
-            mu = policy(torch.from_numpy(np.ascontiguousarray(obs)[None]).to(device))[0][0]
+            mu = policy.mean_action(torch.from_numpy(np.ascontiguousarray(obs)[None]).to(device))[0]
         obs, reward, terminated, truncated, info = env.step(scaler(mu.cpu().numpy()))
         total += float(reward)
         steps += 1

@@ -26,8 +26,6 @@ from avlib.train.evaluate import evaluate_episode
 from avlib.train.lock import RunLock
 from avlib.train.spec import RunSpec
 
-DIAGNOSTICS = ("policy_loss", "value_loss", "entropy", "grad_norm", "approx_kl", "clip_frac")
-
 
 def resolve_device(device: str) -> torch.device:
     """``auto`` -> CUDA when present, else CPU; ``cpu`` / ``cuda`` as asked (``cuda`` must exist)."""
@@ -72,6 +70,7 @@ class Trainer:
         self.csv_path, self.meta_path = self.out / "episodes.csv", self.out / "run.json"
         self.ckpt_path = Path(checkpoint_path) if checkpoint_path else self.out / "checkpoint.pt"
         self.factory, self.algo = build_learner(spec, self.device)  # before the lock: bad settings write nothing
+        self.columns = records.columns(self.algo.diagnostics)
         self.rows: list[dict[str, Any]] = []
         self.episode, self.env_steps, self.elapsed = 0, 0, 0.0
         self._saved_episode = -1  # the episode checkpoint.pt holds (none yet)
@@ -80,16 +79,21 @@ class Trainer:
             avio.remove_temporaries(self.out)
             if self.ckpt_path.parent != self.out:
                 avio.remove_temporaries(self.ckpt_path.parent)
-            rollout = self._open(resume)
+            restored = self._open(resume)
             self.collector = build_collector(spec, self.factory, self.algo, self.device)
         except BaseException:
             self.lock.release()
             raise
-        self.collector.buffer.load_state_dict(rollout, self.device)  # a carried rollout continues after a resume
+        try:
+            self.collector.load_state_dict(restored)  # a carried rollout or a replay buffer continues after a resume
+        except ValueError as exc:
+            self.collector.envs.close()
+            self.lock.release()
+            raise checkpoint.UnusableCheckpoint(f"{self.ckpt_path}: {exc}; {checkpoint.DAMAGED}") from None
         self._last = self._snapshot()
 
-    def _open(self, resume: bool) -> dict[str, torch.Tensor]:
-        """Check the folder and restore its checkpoint when resuming; returns the carried rollout."""
+    def _open(self, resume: bool) -> dict[str, Any]:
+        """Check the folder and restore its checkpoint when resuming; returns the checkpoint (empty when none)."""
         has_ckpt = self.ckpt_path.exists()
         if not resume and (has_ckpt or self.csv_path.exists()):
             raise ValueError(f"{self.out}: already holds a run; pass --resume to continue it or choose another --out")
@@ -101,13 +105,15 @@ class Trainer:
             raise ValueError(f"{self.csv_path}: holds {records.count_rows(self.csv_path)} episodes but "
                              f"{'its checkpoint only ' + str(held) if state else 'checkpoint.pt is missing, so none'} "
                              f"can be resumed; move the run folder aside (or restore its checkpoint.pt) and train again")
-        return self._restore(state) if state else {}
+        if state:
+            self._restore(state)
+        return state or {}
 
     def _state(self) -> dict[str, Any]:
         return {"spec": self.spec.to_data(), "episode": self.episode, "env_steps": self.env_steps,
                 "updates": self.algo.updates, "elapsed": self.elapsed, "rows": self.rows,
-                "policy": self.algo.policy.state_dict(), "optimizer": self.algo.optimizer.state_dict(),
-                "rollout": self.collector.buffer.state_dict(), "rng": seeding.rng_state()}
+                **{key: target.state_dict() for key, target in self.algo.state_targets().items()},
+                **self.collector.state_dict(), "rng": seeding.rng_state()}
 
     def _snapshot(self) -> dict[str, Any]:
         """A copy of the state now (an episode boundary), safe from the training that goes on after it."""
@@ -127,10 +133,12 @@ class Trainer:
                                                 f"({', '.join(diff)}); resume with the same parameters or choose "
                                                 f"another --out")
 
-    def _restore(self, state: dict[str, Any]) -> dict[str, torch.Tensor]:
+    def _restore(self, state: dict[str, Any]) -> None:
         try:
-            checkpoint.load_into(self.algo.policy, state["policy"])
-            checkpoint.load_into(self.algo.optimizer, state["optimizer"])
+            for key, target in self.algo.state_targets().items():
+                if key not in state:
+                    raise ValueError(f"key {key!r} is missing")
+                checkpoint.load_into(target, state[key])
         except ValueError as exc:
             raise checkpoint.UnusableCheckpoint(f"{self.ckpt_path}: {exc}") from None
         self.algo.updates = state["updates"]
@@ -138,7 +146,6 @@ class Trainer:
         self.rows = list(state["rows"])
         self._saved_episode = self.episode
         seeding.set_rng_state(state["rng"])  # last: building the policy above drew from the streams
-        return state.get("rollout", {})
 
     def run(self, progress: bool | str = True) -> Path:
         """Train until ``spec.episodes``; returns the path of ``episodes.csv``. Releases the folder's lock.
@@ -183,7 +190,7 @@ class Trainer:
         if self.episode == 0:
             self._save(self._last)
         else:  # a kill between the checkpoint's and the CSV's rename leaves the CSV behind; the checkpoint rules
-            records.write_csv(self.csv_path, self.rows)
+            records.write_csv(self.csv_path, self.rows, self.columns)
         start = time.perf_counter() - self.elapsed
         with tqdm(total=self.spec.episodes, initial=self.episode, disable=progress is not True, unit="ep",
                   desc=f"{self.spec.algo}-{self.spec.model} seed {self.spec.seed}") as bar:
@@ -235,7 +242,7 @@ class Trainer:
             "eval_terminal": "|".join(e["terminal"] for e in evals),
             "eval_distance_m": float(np.mean([e["distance_m"] for e in evals])), "env_steps": self.env_steps,
             "updates": self.algo.updates, "train_s": stats.collect_s + stats.update_s, "eval_s": time.perf_counter() - t0}
-        for key in DIAGNOSTICS:
+        for key in self.algo.diagnostics:
             values = stats.diagnostics.get(key)
             row[key] = float(np.mean(values)) if values else None
         return row
@@ -243,7 +250,7 @@ class Trainer:
     def _save(self, state: dict[str, Any]) -> None:
         # Checkpoint first: it holds the rows, and a resume rewrites the CSV from it.
         checkpoint.save(self.ckpt_path, state)
-        records.write_csv(self.csv_path, state["rows"])
+        records.write_csv(self.csv_path, state["rows"], self.columns)
         self._saved_episode = state["episode"]
 
     def _write_meta(self, status: str, error: str | None = None) -> None:

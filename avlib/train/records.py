@@ -13,12 +13,16 @@ from typing import Any
 
 from avlib import io as avio
 
-COLUMNS = ("episode", "train_return", "train_steps", "train_episodes", "eval_return", "eval_steps", "eval_completion",
-           "eval_terminal", "eval_distance_m", "env_steps", "updates", "policy_loss", "value_loss", "entropy", "grad_norm",
-           "approx_kl", "clip_frac", "train_s", "eval_s", "wall_s")
-"""``episodes.csv`` columns, one row per protocol episode (1-based ``episode``)."""
+PROTOCOL_COLUMNS = ("episode", "train_return", "train_steps", "train_episodes", "eval_return", "eval_steps",
+                    "eval_completion", "eval_terminal", "eval_distance_m", "env_steps", "updates")
+"""The first ``episodes.csv`` columns, the same for every algorithm (1-based ``episode``)."""
 TIME_COLUMNS = ("train_s", "eval_s", "wall_s")
-"""Wall-clock columns: the only ones that differ between two runs of the same seed."""
+"""Wall-clock columns, last: the only ones that differ between two runs of the same seed."""
+
+
+def columns(diagnostics: tuple[str, ...]) -> tuple[str, ...]:
+    """``episodes.csv`` columns of a run whose algorithm reports ``diagnostics`` (its ``Algorithm.diagnostics``)."""
+    return PROTOCOL_COLUMNS + tuple(diagnostics) + TIME_COLUMNS
 
 
 def _cell(value: Any) -> str:
@@ -29,7 +33,7 @@ def _cell(value: Any) -> str:
     return str(value)
 
 
-def csv_text(rows: list[dict[str, Any]], columns: tuple[str, ...] = COLUMNS) -> str:
+def csv_text(rows: list[dict[str, Any]], columns: tuple[str, ...]) -> str:
     """The CSV text of ``rows`` (missing values and NaN are empty cells, floats exact)."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
@@ -39,9 +43,9 @@ def csv_text(rows: list[dict[str, Any]], columns: tuple[str, ...] = COLUMNS) -> 
     return buf.getvalue()
 
 
-def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+def write_csv(path: Path, rows: list[dict[str, Any]], columns: tuple[str, ...]) -> None:
     """Rewrite ``episodes.csv`` atomically."""
-    avio.write_text(path, csv_text(rows))
+    avio.write_text(path, csv_text(rows, columns))
 
 
 def count_rows(path: Path) -> int:

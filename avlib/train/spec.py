@@ -62,7 +62,7 @@ class RunSpec(RunIdentity):
         if self.episodes < 1:
             raise ValueError(f"--episodes {self.episodes} must be at least 1")
         self.protocol = self.protocol or Protocol()
-        workers = self.algos.a2c.num_envs if self.algo == "a2c" else 1
+        workers = getattr(self.algos, self.algo).num_envs
         if self.episodes * workers > self.protocol.eval_seed_offset:
             raise ValueError(f"{self.episodes} episodes x {workers} workers would reuse evaluation seeds; raise "
                              f"protocol.eval_seed_offset above {self.episodes * workers}")
