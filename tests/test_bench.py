@@ -41,6 +41,21 @@ def test_bench_train_measures_both_implementations(impl: str) -> None:
     assert result["precision"] == ("bf16" if impl == "avlib" else "fp32")  # SB3 has no mixed precision
 
 
+@pytest.mark.parametrize(("algo", "impl"), [(a, i) for a in ("sac", "td3") for i in ("avlib", "sb3")])
+def test_bench_train_times_off_policy_algorithms_in_both_implementations(tmp_path: Path, algo: str, impl: str) -> None:
+    from avlib import config
+
+    params = config.Params()
+    params.models.cnn.head_hidden = 32
+    cfg = getattr(params.algos, algo)
+    cfg.buffer_size, cfg.learning_starts, cfg.batch_size = 100, 10, 16
+    (tmp_path / "params.yaml").write_text(config.dump(params))
+    args = _args(train_speed, algo=algo, steps=30, params=str(tmp_path / "params.yaml"))
+    result = train_speed._measure(args, impl)
+    assert result["steps"] >= 30 and result["steps_per_s"] > 0
+    assert result["updates"] == 30 - 10 + (impl == "avlib")  # avlib updates at the 10th step already, SB3 after it
+
+
 def test_bench_train_records_precision_rows_side_by_side(tmp_path: Path) -> None:
     base = {"env": ENV_ID, "obs": "64x64x3", "algo": "ppo", "model": "cnn", "impl": "avlib", "schedule": "steps",
             "steps": 40, "seconds": 2.0, "steps_per_s": 20.0, "cpu_s": 2.0, "steps_per_cpu_s": 20.0, "updates": 5,

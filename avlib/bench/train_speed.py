@@ -1,9 +1,10 @@
 """``avlib bench train``: environment steps/s of training and peak memory, optionally against SB3.
 
 ``--impl avlib`` times avlib's collector and update (the protocol's evaluation episodes excluded, as SB3's
-``learn`` has none); ``--impl sb3`` runs Stable-Baselines3's PPO/A2C with the same encoder as its features
-extractor, the same heads' width, the same hyperparameters and the same environment. ``--impl both`` runs
-each in its own subprocess (so each peak RSS is its own), alternating ``--repeat`` times, and reports the
+``learn`` has none); ``--impl sb3`` runs Stable-Baselines3's PPO/A2C/SAC/TD3 with the same encoder as its features
+extractor, the same heads' width, the same hyperparameters and the same environment (off-policy: one encoder shared
+by actor and critics, as avlib's, though SB3 trains it through the actor's loss and avlib through the critics').
+``--impl both`` runs each in its own subprocess (so each peak RSS is its own), alternating ``--repeat`` times, and reports the
 median. Results are upserted into ``bench/train_speed.csv`` and ``bench/train_speed.md``.
 """
 
@@ -149,8 +150,8 @@ def _time_sb3(spec, args: argparse.Namespace) -> dict[str, Any]:
     import math
     import time
 
-    if spec.algo not in ("ppo", "a2c"):
-        raise ValueError(f"--impl sb3 supports ppo and a2c, not {spec.algo!r}")
+    if spec.algo not in ("ppo", "a2c", "sac", "td3"):
+        raise ValueError(f"--impl sb3 supports ppo, a2c, sac and td3, not {spec.algo!r}")
     model, hwc = sb3_model(spec, args)
     start, cpu0 = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=args.steps)
@@ -166,7 +167,7 @@ def _time_sb3(spec, args: argparse.Namespace) -> dict[str, Any]:
 
 
 def sb3_model(spec, args: argparse.Namespace) -> tuple[Any, Any]:
-    """SB3's PPO/A2C with avlib's encoder as features extractor and avlib's hyperparameters."""
+    """SB3's PPO/A2C/SAC/TD3 with avlib's encoder as features extractor and avlib's hyperparameters."""
     import math
 
     import gymnasium
@@ -200,10 +201,12 @@ def sb3_model(spec, args: argparse.Namespace) -> tuple[Any, Any]:
         return gymnasium.wrappers.RescaleAction(factory(), -one, one)
 
     cfg = getattr(spec.algos, spec.algo)
-    n_envs = cfg.num_envs if spec.algo == "a2c" else 1
-    vec_cls = SubprocVecEnv if spec.algo == "a2c" and cfg.vector == "async" and n_envs > 1 else DummyVecEnv
+    n_envs = cfg.num_envs
+    vec_cls = SubprocVecEnv if cfg.vector == "async" and n_envs > 1 else DummyVecEnv
     env = make_vec_env(make_env, n_envs=n_envs, seed=spec.seed, vec_env_cls=vec_cls)
     head = reference.actor[0].out_features
+    if spec.algo in ("sac", "td3"):
+        return _sb3_off_policy(spec, cfg, env, AvlibEncoder, head, type(reference.actor[1]), args.device), hwc
     policy_kwargs = {"features_extractor_class": AvlibEncoder, "net_arch": {"pi": [head], "vf": [head]},
                      "activation_fn": type(reference.actor[1]), "normalize_images": False,
                      "log_std_init": math.log(spec.models.init_sigma), "optimizer_class": torch.optim.Adam}
@@ -214,6 +217,28 @@ def sb3_model(spec, args: argparse.Namespace) -> tuple[Any, Any]:
         return PPO("MlpPolicy", env, batch_size=cfg.minibatch_size, n_epochs=cfg.epochs, clip_range=cfg.clip,
                    normalize_advantage=cfg.normalize_advantage, **common), hwc
     return A2C("MlpPolicy", env, use_rms_prop=False, normalize_advantage=False, **common), hwc
+
+
+def _sb3_off_policy(spec, cfg, env, encoder: type, head: int, activation: type, device: str) -> Any:
+    """SB3's SAC or TD3 on ``env`` with avlib's replay settings, one shared encoder and heads of width ``head``."""
+    import numpy as np
+    from stable_baselines3 import SAC, TD3
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    policy_kwargs = {"features_extractor_class": encoder, "net_arch": [head], "activation_fn": activation,
+                     "normalize_images": False, "share_features_extractor": True, "n_critics": 2}
+    common = {"learning_rate": spec.lr, "buffer_size": cfg.buffer_size, "learning_starts": cfg.learning_starts,
+              "batch_size": cfg.batch_size, "tau": cfg.tau, "gamma": cfg.gamma, "train_freq": cfg.train_freq,
+              "gradient_steps": cfg.gradient_steps, "seed": spec.seed, "device": device,
+              "policy_kwargs": policy_kwargs, "verbose": 0}
+    if spec.algo == "sac":
+        ent = f"auto_{cfg.alpha}" if cfg.autotune else cfg.alpha
+        target = "auto" if cfg.target_entropy is None else cfg.target_entropy
+        return SAC("MlpPolicy", env, ent_coef=ent, target_entropy=target, **common)
+    dim = env.action_space.shape[0]
+    noise = NormalActionNoise(np.zeros(dim), cfg.exploration_noise * np.ones(dim))
+    return TD3("MlpPolicy", env, action_noise=noise, policy_delay=cfg.policy_delay,
+               target_policy_noise=cfg.target_policy_noise, target_noise_clip=cfg.target_noise_clip, **common)
 
 
 def _record(results: list[dict[str, Any]], out_dir: Path | None) -> None:
