@@ -41,16 +41,23 @@ def test_bench_train_measures_both_implementations(impl: str) -> None:
     assert result["precision"] == ("bf16" if impl == "avlib" else "fp32")  # SB3 has no mixed precision
 
 
-@pytest.mark.parametrize(("algo", "impl"), [(a, i) for a in ("sac", "td3") for i in ("avlib", "sb3")])
-def test_bench_train_times_off_policy_algorithms_in_both_implementations(tmp_path: Path, algo: str, impl: str) -> None:
+def _tiny_replay_params(tmp_path: Path, algo: str) -> str | None:
+    """A params file with a small replay buffer, warm-up and batch for an off-policy ``algo`` (None for others)."""
     from avlib import config
 
+    if algo not in ("sac", "td3", "ddpg"):
+        return None
     params = config.Params()
     params.models.cnn.head_hidden = 32
     cfg = getattr(params.algos, algo)
     cfg.buffer_size, cfg.learning_starts, cfg.batch_size = 100, 10, 16
     (tmp_path / "params.yaml").write_text(config.dump(params))
-    args = _args(train_speed, algo=algo, steps=30, params=str(tmp_path / "params.yaml"))
+    return str(tmp_path / "params.yaml")
+
+
+@pytest.mark.parametrize(("algo", "impl"), [(a, i) for a in ("sac", "td3") for i in ("avlib", "sb3")])
+def test_bench_train_times_off_policy_algorithms_in_both_implementations(tmp_path: Path, algo: str, impl: str) -> None:
+    args = _args(train_speed, algo=algo, steps=30, params=_tiny_replay_params(tmp_path, algo))
     result = train_speed._measure(args, impl)
     assert result["steps"] >= 30 and result["steps_per_s"] > 0
     assert result["updates"] == 30 - 10 + (impl == "avlib")  # avlib updates at the 10th step already, SB3 after it
@@ -66,9 +73,9 @@ def test_bench_train_records_precision_rows_side_by_side(tmp_path: Path) -> None
     assert "| avlib | fp32 |" in table and "| avlib | bf16 |" in table and "| 30.0 |" in table
 
 
-@pytest.mark.parametrize("impl", ["avlib", "sb3"])
-def test_bench_learning_evaluates_after_every_training_episode(impl: str) -> None:
-    args = _args(learning, episodes=3)
+@pytest.mark.parametrize(("algo", "impl"), [("ppo", "avlib"), ("ppo", "sb3"), ("sac", "avlib"), ("sac", "sb3")])
+def test_bench_learning_evaluates_after_every_training_episode(tmp_path: Path, algo: str, impl: str) -> None:
+    args = _args(learning, algo=algo, episodes=3, params=_tiny_replay_params(tmp_path, algo))
     train = learning._run_avlib if impl == "avlib" else learning._run_sb3
     rows = train(args, 5)
     assert [r["episode"] for r in rows] == [1, 2, 3]

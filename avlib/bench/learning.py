@@ -4,7 +4,7 @@ Each (implementation, seed) run trains ``--episodes`` episodes and evaluates the
 fresh environment after each, with the protocol's evaluation seeds:
 
 - ``avlib``: ``avlib train`` itself (Algorithm 1), at the chosen ``--precision``;
-- ``sb3``: Stable-Baselines3's PPO/A2C with avlib's encoder as its features extractor and the same
+- ``sb3``: Stable-Baselines3's PPO/A2C/SAC/TD3 with avlib's encoder as its features extractor and the same
   hyperparameters (see :mod:`avlib.bench.train_speed`), float32, its own update schedule (every ``n_steps``),
   and a callback that runs the evaluation episode whenever the training environment finishes one.
 
@@ -40,7 +40,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from avlib.models.config import PRECISIONS
 
     parser.add_argument("--env", required=True, help="Gymnasium id, e.g. avlib/VistaLane-v0")
-    parser.add_argument("--algo", required=True, choices=("ppo", "a2c"))
+    parser.add_argument("--algo", required=True, choices=("ppo", "a2c", "sac", "td3", "ddpg"),
+                        help="the algorithm (SB3's side: ppo, a2c, sac, td3)")
     parser.add_argument("--model", required=True, help="cnn, vit or resnet50")
     parser.add_argument("--episodes", type=int, default=60, help="training episodes per run")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])

@@ -20,6 +20,8 @@ from typing import Any
 
 from avlib.bench.common import bench_spec, child_command, optional_flags
 
+SB3_ALGORITHMS = ("ppo", "a2c", "sac", "td3")
+"""The algorithms with a Stable-Baselines3 counterpart configured like avlib's."""
 FIELDS = ("env", "obs", "algo", "model", "impl", "precision", "schedule", "steps", "seconds", "steps_per_s", "cpu_s",
           "steps_per_cpu_s", "updates", "peak_rss_mb", "threads", "device", "repeats")
 
@@ -150,8 +152,6 @@ def _time_sb3(spec, args: argparse.Namespace) -> dict[str, Any]:
     import math
     import time
 
-    if spec.algo not in ("ppo", "a2c", "sac", "td3"):
-        raise ValueError(f"--impl sb3 supports ppo, a2c, sac and td3, not {spec.algo!r}")
     model, hwc = sb3_model(spec, args)
     start, cpu0 = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=args.steps)
@@ -167,7 +167,11 @@ def _time_sb3(spec, args: argparse.Namespace) -> dict[str, Any]:
 
 
 def sb3_model(spec, args: argparse.Namespace) -> tuple[Any, Any]:
-    """SB3's PPO/A2C/SAC/TD3 with avlib's encoder as features extractor and avlib's hyperparameters."""
+    """SB3's PPO/A2C/SAC/TD3 with avlib's encoder as features extractor and avlib's hyperparameters.
+
+    Raises:
+        ValueError: an algorithm SB3 has no counterpart of here (REINFORCE, DDPG).
+    """
     import math
 
     import gymnasium
@@ -181,6 +185,8 @@ def sb3_model(spec, args: argparse.Namespace) -> tuple[Any, Any]:
     from avlib.models import create_policy
     from avlib.train.envs import env_factory, probe_spaces
 
+    if spec.algo not in SB3_ALGORITHMS:
+        raise ValueError(f"--impl sb3 supports {', '.join(SB3_ALGORITHMS)}, not {spec.algo!r}")
     factory = env_factory(spec.env_id, spec.env_kwargs, spec.max_episode_steps)
     hwc, act_space = probe_spaces(factory)
     reference = create_policy(spec.model, hwc, act_space, spec.models)
