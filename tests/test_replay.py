@@ -89,3 +89,21 @@ def test_a_buffer_larger_than_the_memory_is_refused_in_one_line(tmp_path) -> Non
     line = out.stderr.strip().splitlines()[-1]
     assert "algos.sac.buffer_size 9000000" in line and "GiB available; lower buffer_size" in line
     assert "Traceback" not in out.stderr
+
+
+def test_a_mark_gives_the_state_of_its_moment_after_later_steps_overwrote_it() -> None:
+    rng = np.random.default_rng(4)
+    buffer = ReplayBuffer(capacity=16, obs_shape=(4, 5, 3), action_dim=1)
+    _fill(buffer, [7, 6], rng)
+    then = buffer.state_dict()
+    mark = buffer.mark()
+    _fill(buffer, [9], rng)  # wraps: overwrites frames and transitions the mark's moment held
+    assert buffer.frames_added > 16 and buffer.added > 16
+    at_mark = buffer.state_dict(at_mark=mark)
+    assert at_mark.keys() == then.keys()
+    for key, value in then.items():
+        assert torch.equal(at_mark[key], value) if isinstance(value, torch.Tensor) else at_mark[key] == value, key
+    assert not torch.equal(buffer.state_dict()["frames"], then["frames"])
+    buffer.mark()
+    with pytest.raises(ValueError, match="not the latest"):
+        buffer.state_dict(at_mark=mark)

@@ -128,25 +128,29 @@ def _interrupt(cmd: list[str], out: Path, after_rows: int) -> subprocess.Complet
     return subprocess.CompletedProcess(cmd, proc.returncode, "", err)
 
 
-def test_ctrl_c_checkpoints_marks_the_run_and_resumes_identically(tmp_path: Path) -> None:
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_ctrl_c_checkpoints_marks_the_run_and_resumes_identically(tmp_path: Path, algo: str) -> None:
+    """Between two checkpoints, so the trainer saves the last episode boundary it marked: for SAC, the replay
+    buffer as it was there (capacity 30: it wraps within the run, so later steps overwrite what the mark holds)."""
     params = params_file(tmp_path, checkpoint_every=3)
     full, stopped = tmp_path / "full", tmp_path / "stopped"
-    subprocess.run(command(full, params, episodes=9), env=env(), check=True, capture_output=True, timeout=300)
+    subprocess.run(command(full, params, episodes=9, algo=algo), env=env(), check=True, capture_output=True,
+                   timeout=300)
 
-    done = _interrupt(command(stopped, params, episodes=9), stopped, after_rows=3)
+    done = _interrupt(command(stopped, params, episodes=9, algo=algo), stopped, after_rows=3)
     assert done.returncode == 130
     line = _one_line(done.stderr)
     assert line.startswith("avlib train: interrupted; ") and " holds episode " in line
     resume = shlex.split(line.split("resume with: ", 1)[1])
-    assert resume == ["avlib", *command(stopped, params, episodes=9)[3:], "--resume"]
+    assert resume == ["avlib", *command(stopped, params, episodes=9, algo=algo)[3:], "--resume"]
     meta = json.loads((stopped / "run.json").read_text())
     state = ckpt.load(stopped / "checkpoint.pt", torch.device("cpu"))
     assert meta["status"] == "interrupted" and meta["episodes_done"] == state["episode"] >= 3
     assert len(rows(stopped / "episodes.csv")) == state["episode"]
     assert not (stopped / "train.lock").exists()
 
-    subprocess.run(command(stopped, params, episodes=9, resume=True), env=env(), check=True, capture_output=True,
-                   timeout=300)
+    subprocess.run(command(stopped, params, episodes=9, resume=True, algo=algo), env=env(), check=True,
+                   capture_output=True, timeout=300)
     assert rows(stopped / "episodes.csv") == rows(full / "episodes.csv")
 
 

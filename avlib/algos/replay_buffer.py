@@ -73,6 +73,10 @@ class ReplayBuffer:
         """Transitions stored so far (absolute; slot ``added % capacity`` is next)."""
         self.oldest = 0
         """The oldest transition still sampled (absolute)."""
+        self._current = -1
+        self._mark: dict[str, int] | None = None
+        self._undo_frames: dict[int, torch.Tensor] = {}
+        self._undo_steps: dict[int, tuple[torch.Tensor, ...]] = {}
 
     def __len__(self) -> int:
         """Transitions that can be sampled."""
@@ -80,7 +84,10 @@ class ReplayBuffer:
 
     def _push_frame(self, obs: np.ndarray) -> int:
         number = self.frames_added
-        self.frames[number % self.capacity] = torch.from_numpy(np.ascontiguousarray(obs))
+        slot = number % self.capacity
+        if self._mark and number >= self.capacity and number - self.capacity < self._mark["frames_added"]:
+            self._undo_frames.setdefault(slot, self.frames[slot].clone())
+        self.frames[slot] = torch.from_numpy(np.ascontiguousarray(obs))
         self.frames_added += 1
         lost = self.frames_added - self.capacity  # frames numbered below this are gone
         while self.oldest < self.added and int(self.obs_frame[self.oldest % self.capacity]) < lost:
@@ -94,6 +101,8 @@ class ReplayBuffer:
     def add(self, action: np.ndarray, reward: float, terminated: bool, next_obs: np.ndarray) -> None:
         """The step from the current observation by ``action`` to ``next_obs``."""
         slot = self.added % self.capacity
+        if self._mark and self.added >= self.capacity and self.added - self.capacity < self._mark["added"]:
+            self._undo_steps.setdefault(slot, tuple(t[slot].clone() for t in self._step_arrays()))
         self.obs_frame[slot] = self._current
         self.actions[slot] = torch.from_numpy(np.asarray(action, np.float32))
         self.rewards[slot] = float(reward)
@@ -113,13 +122,44 @@ class ReplayBuffer:
                            next_obs=self.frames[(frame + 1) % self.capacity].to(device),
                            terminated=self.terminated[slots].float().to(device))
 
-    def state_dict(self) -> dict[str, torch.Tensor | int]:
-        """The filled part of the rings and the counters (for a checkpoint; a resumed run samples identically)."""
-        frames, steps = min(self.frames_added, self.capacity), min(self.added, self.capacity)
-        return {"frames": self.frames[:frames].clone(), "actions": self.actions[:steps].clone(),
-                "rewards": self.rewards[:steps].clone(), "terminated": self.terminated[:steps].clone(),
-                "obs_frame": self.obs_frame[:steps].clone(), "frames_added": self.frames_added, "added": self.added,
-                "oldest": self.oldest, "current": getattr(self, "_current", -1)}
+    def _step_arrays(self) -> tuple[torch.Tensor, ...]:
+        return self.actions, self.rewards, self.terminated, self.obs_frame
+
+    def mark(self) -> int:
+        """Remember this moment (an episode boundary): :meth:`state_dict` can give the state as it was here later.
+
+        What the steps after it overwrite is kept aside (at most the frames and transitions of the steps since), so
+        a mark costs nothing like a copy of the buffer. Returns the mark's number; a new mark replaces the old one.
+        """
+        number = (self._mark["number"] + 1) if self._mark else 1
+        self._mark = {"number": number, "frames_added": self.frames_added, "added": self.added, "oldest": self.oldest,
+                      "current": self._current}
+        self._undo_frames, self._undo_steps = {}, {}
+        return number
+
+    def state_dict(self, at_mark: int | None = None) -> dict[str, torch.Tensor | int]:
+        """The filled part of the rings and the counters (for a checkpoint; a resumed run samples identically).
+
+        Args:
+            at_mark: the state as it was at this :meth:`mark` (it must be the latest), instead of now.
+        """
+        counters = {"frames_added": self.frames_added, "added": self.added, "oldest": self.oldest,
+                    "current": self._current}
+        if at_mark is not None:
+            if not self._mark or self._mark["number"] != at_mark:
+                raise ValueError(f"replay buffer: mark {at_mark} is not the latest one")
+            counters = {k: self._mark[k] for k in counters}
+        frames, steps = min(counters["frames_added"], self.capacity), min(counters["added"], self.capacity)
+        state: dict[str, torch.Tensor | int] = {"frames": self.frames[:frames].clone()}
+        for key, array in zip(("actions", "rewards", "terminated", "obs_frame"), self._step_arrays(), strict=True):
+            state[key] = array[:steps].clone()
+        if at_mark is not None:
+            for slot, frame in self._undo_frames.items():
+                state["frames"][slot] = frame
+            for slot, values in self._undo_steps.items():
+                for key, value in zip(("actions", "rewards", "terminated", "obs_frame"), values, strict=True):
+                    state[key][slot] = value
+        return {**state, **counters}
 
     def load_state_dict(self, state: dict[str, torch.Tensor | int]) -> None:
         """Restore what :meth:`state_dict` returned.

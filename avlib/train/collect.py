@@ -3,6 +3,7 @@ updating it from the rollout as the algorithm asks."""
 
 from __future__ import annotations
 
+import copy
 import time
 from collections import defaultdict
 from dataclasses import dataclass, field
@@ -55,6 +56,14 @@ class RolloutCollector:
     def load_state_dict(self, state: dict[str, object]) -> None:
         """Restore what :meth:`state_dict` returned (a checkpoint without a rollout carries none)."""
         self.buffer.load_state_dict(state.get("rollout", {}), self.device)
+
+    def snapshot(self) -> dict[str, dict[str, torch.Tensor]]:
+        """The state at this episode boundary, safe from the collection that goes on (a copy: rollouts are small)."""
+        return copy.deepcopy(self.state_dict())
+
+    def snapshot_state(self, snapshot: dict[str, dict[str, torch.Tensor]]) -> dict[str, dict[str, torch.Tensor]]:
+        """The checkpoint keys of a :meth:`snapshot`."""
+        return snapshot
 
     def run_episode(self, episode: int, max_steps: int | None = None, continuous: bool = False) -> EpisodeStats:
         """Collect protocol episode ``episode`` (0-based) and update along the way.

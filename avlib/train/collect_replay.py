@@ -56,6 +56,14 @@ class ReplayCollector:
         if "replay" in state:
             self.buffer.load_state_dict(state["replay"])
 
+    def snapshot(self) -> int:
+        """Mark this episode boundary in the buffer (it keeps what later steps overwrite, instead of a full copy)."""
+        return self.buffer.mark()
+
+    def snapshot_state(self, snapshot: int) -> dict[str, dict]:
+        """The checkpoint keys as they were at the :meth:`snapshot` ``snapshot``."""
+        return {"replay": self.buffer.state_dict(at_mark=snapshot)}
+
     def run_episode(self, episode: int, max_steps: int | None = None, continuous: bool = False) -> EpisodeStats:
         """Collect protocol episode ``episode`` (0-based), updating along the way.
 
@@ -83,7 +91,8 @@ class ReplayCollector:
             if done:
                 stats.returns.append(ep_return)
                 ep_return = 0.0
-                self.buffer.start(next_obs[0])  # same-step autoreset: next_obs is the new episode's first
+                if continuous:  # same-step autoreset: next_obs is the next episode's first
+                    self.buffer.start(next_obs[0])
             if self.buffer.added >= max(cfg.learning_starts, 1) and self.buffer.added % cfg.train_freq == 0:
                 t1 = time.perf_counter()
                 stats.collect_s += t1 - t0

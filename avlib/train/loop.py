@@ -38,6 +38,10 @@ def resolve_device(device: str) -> torch.device:
     return torch.device(device)
 
 
+COLLECTOR_SNAPSHOT = "collector_snapshot"
+"""Key of the collector's own snapshot in :meth:`Trainer._snapshot` (never written to a checkpoint)."""
+
+
 class TrainingInterrupted(KeyboardInterrupt):
     """Ctrl-C stopped a run; its checkpoint holds the last completed episode (the message says which)."""
 
@@ -113,13 +117,18 @@ class Trainer:
         return {"spec": self.spec.to_data(), "episode": self.episode, "env_steps": self.env_steps,
                 "updates": self.algo.updates, "elapsed": self.elapsed, "rows": self.rows,
                 **{key: target.state_dict() for key, target in self.algo.state_targets().items()},
-                **self.collector.state_dict(), "rng": seeding.rng_state()}
+                "rng": seeding.rng_state()}
 
     def _snapshot(self) -> dict[str, Any]:
-        """A copy of the state now (an episode boundary), safe from the training that goes on after it."""
+        """A copy of the state now (an episode boundary), safe from the training that goes on after it.
+
+        The collector's share is its own snapshot (:meth:`_save` turns it into checkpoint keys): a replay buffer
+        marks the boundary instead of copying gigabytes at every episode end.
+        """
         state = self._state()
         rows = state.pop("rows")
-        return {**copy.deepcopy(state), "rows": list(rows)}  # rows are never changed once appended
+        # Rows are never changed once appended.
+        return {**copy.deepcopy(state), "rows": list(rows), COLLECTOR_SNAPSHOT: self.collector.snapshot()}
 
     def _check_settings(self, state: dict[str, Any]) -> None:
         """Refuse a checkpoint written with other settings than :attr:`spec` (the budget aside)."""
@@ -247,7 +256,9 @@ class Trainer:
             row[key] = float(np.mean(values)) if values else None
         return row
 
-    def _save(self, state: dict[str, Any]) -> None:
+    def _save(self, snapshot: dict[str, Any]) -> None:
+        state = {k: v for k, v in snapshot.items() if k != COLLECTOR_SNAPSHOT}
+        state.update(self.collector.snapshot_state(snapshot[COLLECTOR_SNAPSHOT]))
         # Checkpoint first: it holds the rows, and a resume rewrites the CSV from it.
         checkpoint.save(self.ckpt_path, state)
         records.write_csv(self.csv_path, state["rows"], self.columns)
