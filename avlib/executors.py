@@ -30,6 +30,8 @@ LOCK_WAIT_S = 120.0
 """How long a (retried) trial waits for the previous attempt's process to let go of the run folder."""
 STOP_WAIT_S = 120.0
 """How long an interrupted trial gets to checkpoint its last completed episode before it is killed."""
+STARTED = "started on "
+"""How a trial's log header begins (the runner times the trial from it)."""
 _PR_SET_PDEATHSIG = 1
 
 
@@ -81,7 +83,7 @@ def run_stage(root: str | Path, name: str, cmds: list[str], out: str | Path, env
     shutil.rmtree(out, ignore_errors=True)
     log.parent.mkdir(parents=True, exist_ok=True)
     with log.open("a") as fh:
-        fh.write(f"started on {_where()}\n")
+        fh.write(f"{STARTED}{_where()}\n")
         fh.flush()
         for cmd in cmds:
             proc = subprocess.Popen(cmd, shell=True, cwd=root, env=env, stdout=fh, stderr=subprocess.STDOUT,

@@ -38,7 +38,7 @@ from pathlib import Path
 
 from avlib import paths
 from avlib.estimate import Estimate, estimate
-from avlib.executors import LocalExecutor, RayExecutor
+from avlib.executors import STARTED, LocalExecutor, RayExecutor
 from avlib.train.loop import format_duration
 
 PROGRESS = re.compile(r": episode \d+/\d+")
@@ -191,8 +191,10 @@ def describe(plan: Plan, rest: bool = True) -> list[str]:
     return lines
 
 
-def follow(stage: TrainingStage, log: Path, done: threading.Event, say: Callable[[str], None]) -> None:
-    """Print the progress lines of ``stage``'s log (which its trial appends to, wherever it runs) until ``done``."""
+def follow(stage: TrainingStage, log: Path, done: threading.Event, say: Callable[[str], None],
+           on_start: Callable[[], None] | None = None) -> None:
+    """Print the progress lines of ``stage``'s log (which its trial appends to, wherever it runs) until ``done``;
+    call ``on_start`` when the log says the trial started (on a queueing executor, long after its submission)."""
     pos = 0
     while True:
         finished = done.wait(0.5)
@@ -207,11 +209,13 @@ def follow(stage: TrainingStage, log: Path, done: threading.Event, say: Callable
             text = line.rstrip().split(" - ", 1)[-1]
             if PROGRESS.search(text) or any(k in text for k in SHOWN):
                 say(f"[{stage.name}] {text}")
+            if on_start is not None and text.startswith(STARTED):
+                on_start()
         if finished:
             return
 
 
-SHOWN = ("Error", "Moved it to", "resumed from", "started on ", "Ray gave up")
+SHOWN = ("Error", "Moved it to", "resumed from", STARTED, "Ray gave up")
 """Besides progress lines, the log lines the console shows."""
 
 
@@ -225,6 +229,8 @@ class Runner:
         self.executor = executor or LocalExecutor(plan.jobs)
         self.lock = threading.Lock()
         self.logs = root / "data" / "logs"
+        self.began: dict[str, float] = {}
+        """When each trial's log first said it started (its first attempt, on a retrying executor)."""
 
     def say(self, text: str) -> None:
         with self.lock:
@@ -235,7 +241,8 @@ class Runner:
         log = self.logs / f"{stage.name}.log"
         log.write_text("")
         done = threading.Event()
-        shower = threading.Thread(target=follow, args=(stage, log, done, self.say), daemon=True)
+        began = lambda: self.began.setdefault(stage.name, time.monotonic())  # noqa: E731
+        shower = threading.Thread(target=follow, args=(stage, log, done, self.say, began), daemon=True)
         shower.start()
         try:
             return self.executor.run(self.root, stage.name, stage.cmd, stage.out.relative_to(self.root), self.env,
@@ -271,7 +278,7 @@ class Runner:
                         stage, t0 = running.pop(future)
                         code = future.result()
                         done += 1
-                        took = format_duration(time.monotonic() - t0)
+                        took = format_duration(time.monotonic() - self.began.get(stage.name, t0))
                         if code == 0:
                             try:
                                 self.commit([stage.name])
