@@ -39,7 +39,6 @@ class Algorithm:
         self.cfg = cfg
         self.clip_grad = clip_grad
         """Clip the gradient norm at ``cfg.max_grad_norm`` (the paper: only for the AC-ViT)."""
-        self.num_envs: int = cfg.num_envs
         self.updates = 0
         """Gradient steps so far (the ``updates`` column)."""
 

@@ -47,12 +47,8 @@ class ReplayCollector:
               + (f" ({free / 2**30:.1f} GiB available)" if free is not None else ""), flush=True)
         self.buffer = ReplayBuffer(cfg.buffer_size, obs_shape, action_dim)
 
-    def state_dict(self) -> dict[str, dict]:
-        """The checkpoint's share: the replay buffer with its position."""
-        return {"replay": self.buffer.state_dict()}
-
     def load_state_dict(self, state: dict[str, object]) -> None:
-        """Restore what :meth:`state_dict` returned; a checkpoint before the first step holds an empty buffer."""
+        """Restore the buffer a checkpoint holds (:meth:`snapshot_state`); one before the first step holds none."""
         if "replay" in state:
             self.buffer.load_state_dict(state["replay"])
 
