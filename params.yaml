@@ -64,6 +64,27 @@ envs:
     min_steps_ahead: 150              # starts leave 5 s of road: room for the convergence bar of 100
     synthesis: vista                  # differs from the code default (exact): the paper's views came from VISTA 2.0.6 (README)
     max_episode_steps: 1000
+  vista_overtake:                     # beyond the paper (its future work): pass a slower lead car (README)
+    id: avlib/VistaOvertake-v0
+    lane_width: 4.0                   # the recorded roads' two lanes; the passing lane is left of the recorded one
+    lead_gap_m: [15.0, 25.0]          # lead ahead at the start, centre to centre: 2-5 s before contact
+    lead_speed_fraction: [0.4, 0.7]   # of the trace speed (8-12 m/s): the ego closes in at 2.4-7.2 m/s
+    lead_speed_noise: 0.03            # relative, Ornstein-Uhlenbeck with a 2 s time constant
+    pass_margin_m: 10.0               # won when 10 m ahead centre to centre (5 m of clear road behind the ego) ...
+    back_in_lane_m: 1.0               # ... and back within 1 m of the own lane's centre
+    reward:
+      lane_weight: 1.0                # eq. 4 to the nearest lane centre: the passing lane is road, not a failure
+      progress_weight: 1.0            # per m gained on the lead until the pass is won (25-35 m in all)
+      pass_bonus: 100.0               # worth more than any detour's lost lane reward
+      crash_penalty: 100.0            # a failure never pays: it costs more than the lane reward it saves
+      failure_penalty: 100.0          # off the road or beyond the steering limit
+    max_rotation_deg: 130.0
+    rotation_limit: steering_wheel
+    max_heading_deg: 18.0
+    action_box: controller
+    min_steps_ahead: 600              # 20 s of road: a pass at the slowest closing speed takes ~15 s
+    max_episode_steps: 1000
+    synthesis: vista                  # differs from the code default (exact): as the paper's VISTA task
   racecar:
     id: avlib/RacecarLane-v0
     track: austria                    # generated: austria, oval, hairpin, ring; or a Racecar-Gym scene folder

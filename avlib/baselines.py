@@ -5,6 +5,7 @@
   ignores the obstacle, so on the obstacle task it shows what lane keeping alone earns.
 - ``avoider`` (VISTA obstacle task only): the same pure pursuit on a path that swerves around the obstacle to
   the side with more room and comes back — what passing earns under a reward variant.
+- ``overtaker`` (overtaking task only): pure pursuit into the passing lane, past the lead car and back.
 
 Baselines are evaluated on the protocol's evaluation seeds (:func:`avlib.seeding.eval_seed` of every seed of the
 active profile), through the same episode loop as the learners' evaluation, and written one row per episode
@@ -91,6 +92,36 @@ class VistaPursuit:
         """Nothing to forget between episodes."""
 
 
+class VistaOvertaker:
+    """The overtaking task's scripted driver: pure pursuit into the passing lane at once, past the lead car, and
+    back once its rear clears the lead's front by ``clearance_m``; its curvature stays within ``steer_share`` of
+    the steering limit, so a lane change never ends the episode by ``max_rotation``.
+    """
+
+    def __init__(self, lookahead_s: float = 1.2, clearance_m: float = 2.0, steer_share: float = 0.9) -> None:
+        self.lookahead_s, self.clearance_m, self.steer_share = lookahead_s, clearance_m, steer_share
+        self._returning = False
+
+    def reset(self, env: Any) -> None:
+        """Start each episode heading for the passing lane."""
+        self._returning = False
+
+    def __call__(self, env: Any) -> np.ndarray:
+        from avlib.envs.vista.dynamics import compose
+
+        task = env.unwrapped
+        state: DriverState = task.driver_state()
+        path = state.path
+        arc = float(path.arc[state.index] + state.relative[1])
+        lead_arc = state.obstacle[0]
+        self._returning = self._returning or lead_arc - arc <= -(task.car.length + self.clearance_m)
+        offset = 0.0 if self._returning else -task.config.lane_width
+        ahead = arc + max(5.0, self.lookahead_s * state.speed)
+        target = compose(path.pose_at_arc(ahead), offset, 0.0, 0.0)
+        bound = min(state.max_curvature, self.steer_share * task.rules.steering.curvature_limit)
+        return np.array([min(max(pursuit_curvature(state.ego, target[:2]), -bound), bound)], np.float32)
+
+
 class ZeroAction:
     """The zero action of the env's Box."""
 
@@ -114,19 +145,20 @@ class RacecarPursuit:
         return self.driver()
 
 
-def policy_for(name: str, env_id: str) -> ZeroAction | VistaPursuit | RacecarPursuit:
-    """The baseline ``name`` (``zero``, ``scripted``, ``avoider``) for an avlib environment id."""
+SCRIPTED = {"vista": {"scripted": VistaPursuit, "avoider": lambda: VistaPursuit(avoid=True)},
+            "vista_overtake": {"scripted": VistaPursuit, "overtaker": VistaOvertaker},
+            "racecar": {"scripted": RacecarPursuit}}
+"""The scripted drivers of each task (by its ``params.envs`` entry), besides the zero action."""
+
+
+def policy_for(name: str, env_id: str) -> ZeroAction | VistaPursuit | VistaOvertaker | RacecarPursuit:
+    """The baseline ``name`` (``zero``, or a scripted driver of :data:`SCRIPTED`) for an avlib environment id."""
     from avlib.envs import suite_of
 
-    suite = suite_of(env_id)
-    if name == "zero":
-        return ZeroAction()
-    if name == "scripted":
-        return VistaPursuit() if suite == "vista" else RacecarPursuit()
-    if name == "avoider" and suite == "vista":
-        return VistaPursuit(avoid=True)
-    raise ValueError(f"baseline {name!r} is not defined for {env_id}; choose zero, scripted"
-                     f"{', avoider' if suite == 'vista' else ''}")
+    drivers = {"zero": ZeroAction, **SCRIPTED[suite_of(env_id)]}
+    if name not in drivers:
+        raise ValueError(f"baseline {name!r} is not defined for {env_id}; choose {', '.join(drivers)}")
+    return drivers[name]()
 
 
 def drive_baseline(env: Any, policy: ZeroAction | VistaPursuit | RacecarPursuit, seed: int) -> dict[str, Any]:

@@ -23,7 +23,7 @@ from avlib import paths
 from avlib.algos.config import AlgosConfig
 from avlib.analysis.config import AnalysisConfig
 from avlib.envs.racecar.config import RacecarEnvConfig
-from avlib.envs.vista.config import TracesConfig, VistaEnvConfig
+from avlib.envs.vista.config import OvertakeConfig, TracesConfig, VistaEnvConfig
 from avlib.models.config import ModelsConfig
 from avlib.schema import ParamsError, bounded, compose_yaml, from_data, quote, read_yaml, to_data
 
@@ -48,6 +48,8 @@ class Profile:
 
     def episodes(self, suite: str) -> int:
         """Training episodes per run of ``suite`` (a key of :data:`SUITES`)."""
+        if not hasattr(self, f"{suite}_episodes"):
+            raise ParamsError(f"profiles: no episode budget for {quote(suite)} runs; give the episodes explicitly")
         return getattr(self, f"{suite}_episodes")
 
 
@@ -130,6 +132,8 @@ class Envs:
 
     vista: VistaEnvConfig = field(default_factory=VistaEnvConfig)
     racecar: RacecarEnvConfig = field(default_factory=RacecarEnvConfig)
+    vista_overtake: OvertakeConfig = field(default_factory=OvertakeConfig)
+    """Beyond the paper: the overtaking task (``avlib/VistaOvertake-v0``)."""
 
 
 @dataclass

@@ -1,5 +1,5 @@
-"""Pictures for ``notebooks/explore.ipynb``: a trace, synthesized views at chosen offsets, the obstacle, the
-Racecar track, and a rollout of a trained policy — what a researcher looks at first.
+"""Pictures for ``notebooks/explore.ipynb``: a trace, synthesized views at chosen offsets, the obstacle, an
+overtaking episode, the Racecar track, and a rollout of a trained policy — what a researcher looks at first.
 
 Each function returns images (uint8 RGB arrays) or a matplotlib figure, so the notebook holds no logic. The
 notebook needs no pipeline output: :func:`trace_folder` records a short stand-in when a trace is missing, and
@@ -130,6 +130,56 @@ def _straight_drive(env, seed: int, max_steps: int) -> tuple[int, str | None]:
         if terminated or truncated:
             return step, (info["terminal"] or "time limit").replace("_", " ")
     return max_steps, None
+
+
+def overtaking(trace_dir: str | Path, seed: int = 0, n: int = 4, min_steps_ahead: int = 300):
+    """The scripted overtaker's episode on ``avlib/VistaOvertake-v0``: ``n`` rendered frames spread over it, and a
+    figure of the lead car's gap and the ego's lateral offset (lanes shaded) over time.
+
+    ``min_steps_ahead`` (10 s) is below the task's 20 s so the 12 s stand-in trace has starts; the first label
+    says how the episode ended.
+    """
+    import gymnasium
+    import matplotlib.pyplot as plt
+
+    import avlib  # noqa: F401
+    from avlib.baselines import VistaOvertaker
+
+    env = gymnasium.make("avlib/VistaOvertake-v0", trace_paths=[str(trace_dir)], render_mode="rgb_array",
+                         min_steps_ahead=min_steps_ahead)
+    driver = VistaOvertaker()
+    try:
+        _, info = env.reset(seed=seed)
+        driver.reset(env)
+        frames, gaps, laterals = [env.render()], [info["lead_gap_m"]], [info["lateral_m"]]
+        while True:
+            _, _, terminated, truncated, info = env.step(driver(env))
+            frames.append(env.render())
+            gaps.append(info["lead_gap_m"])
+            laterals.append(info["lateral_m"])
+            if terminated or truncated:
+                break
+        lane_width = env.unwrapped.config.lane_width
+    finally:
+        env.close()
+    end = (info["terminal"] or "time limit").replace("_", " ")
+    picks = np.linspace(0, len(frames) - 1, n).round().astype(int)
+    views = [(f"{'scripted overtaker: ' + end + ' at step ' + str(len(frames) - 1) + ' | ' if k == 0 else ''}"
+              f"step {i}: lead {gaps[i]:+.0f} m", frames[i]) for k, i in enumerate(picks)]
+    t = np.arange(len(gaps)) / 30.0
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 4.5), sharex=True)
+    top.plot(t, gaps)
+    top.axhline(0.0, color="grey", lw=0.8)
+    top.set_ylabel("lead gap (m)")
+    bottom.axhspan(-lane_width / 2, lane_width / 2, color="tab:green", alpha=0.15, label="own lane")
+    bottom.axhspan(-1.5 * lane_width, -lane_width / 2, color="tab:blue", alpha=0.15, label="passing lane")
+    bottom.plot(t, laterals, color="black")
+    bottom.set_ylabel("lateral (m, + right)")
+    bottom.set_xlabel("time (s)")
+    bottom.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    plt.close(fig)
+    return views, fig
 
 
 def racecar_views(track: str = "austria", seed: int = 0, image_size: int = 128) -> list[tuple[str, np.ndarray]]:

@@ -21,8 +21,9 @@ if TYPE_CHECKING:
 def env_kwargs(env_id: str, model: str, params: Params, traces: list[str | Path] | None = None) -> dict[str, Any]:
     """Keyword arguments of ``gymnasium.make(env_id, ...)`` for training ``model`` on it.
 
-    VISTA renders the ViT's 144x144 crop for ``vit`` and the 70x310 ROI for the CNNs, and takes the task
-    settings of ``params.envs.vista``; Racecar's camera size comes from ``params.envs.racecar.image_size``.
+    The VISTA-style tasks render the ViT's 144x144 crop for ``vit`` and the 70x310 ROI for the CNNs, and take
+    their task settings from ``params.envs`` (``vista``, ``vista_overtake``); Racecar's camera size comes from
+    ``params.envs.racecar.image_size``.
     Other ids (user or test environments) get none.
 
     Args:
@@ -43,8 +44,9 @@ def env_kwargs(env_id: str, model: str, params: Params, traces: list[str | Path]
     # included (Racecar derives its distance reward from it); the id picks the env. The profile's cap on episode
     # length goes to the TimeLimit wrapper instead (see max_episode_steps), so it shortens episodes without
     # changing the reward scale.
-    task = {k: v for k, v in to_data(getattr(params.envs, suite)).items() if k != "id"}
-    if suite == "vista":
+    settings = getattr(params.envs, suite)
+    task = {k: v for k, v in to_data(settings).items() if k != "id"}
+    if getattr(settings, "trace_driven", False):
         folders = traces or [paths.SYNTHETIC_TRACES / params.traces.hard_trace]
         return {"trace_paths": [paths.portable(t) for t in folders], "obs": "vit" if model == "vit" else "cnn", **task}
     return task  # includes image_size, the camera resolution the ResNet50 sees

@@ -110,7 +110,7 @@ def experiment_lr(params: Params, env_id: str, algo: str, model: str) -> float:
     except ValueError:
         suites = ["vista", "racecar"]
     for suite in suites:
-        for exp in getattr(params.experiments, suite):
+        for exp in getattr(params.experiments, suite, []):
             if (exp.algo, exp.model) == (algo, model):
                 return exp.lr
     return Experiment(algo, model).lr  # type: ignore[arg-type]
@@ -139,7 +139,8 @@ def run_spec(params: Params, env_id: str, algo: str, model: str, seed: int, epis
         try:
             episodes = params.budget.episodes(suite_of(env_id))  # type: ignore[arg-type]
         except ValueError:
-            raise ValueError(f"--episodes is required for the non-avlib environment {env_id!r}") from None
+            raise ValueError(f"--episodes is required for {env_id!r}: the profile {params.profile!r} sets no "
+                             "episode budget for it") from None
     kwargs = portable_env_kwargs({**model_env_kwargs(env_id, model, params, traces), **(env_kwargs or {})})
     return RunSpec(env_id=env_id, algo=algo, model=model, seed=seed, episodes=episodes,
                    lr=lr if lr is not None else experiment_lr(params, env_id, algo, model), env_kwargs=kwargs,

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import ClassVar, Literal
 
-from avlib.schema import ParamsError, bounded
+from avlib.schema import ParamsError, bounded, quote
 
 
 @dataclass
@@ -26,16 +26,12 @@ class WellPosedReward:
 
 
 @dataclass
-class VistaEnvConfig:
-    """The paper's VISTA task: lane following with a static obstacle car (paper eq. 3-5)."""
+class VistaDriving:
+    """What every VISTA-style task shares: the ego's steering, its limit, episode starts and view synthesis."""
 
-    id: Literal["avlib/VistaLaneObstacle-v0", "avlib/VistaLane-v0"] = "avlib/VistaLaneObstacle-v0"
-    """Gymnasium id of the environment the VISTA experiments train on."""
-    road_width: float = bounded(4.0, 1.0, 20.0, doc="road width in m; Z_lat of eq. 4 is half of it")
-    obstacle_distance_m: tuple[float, float] = bounded((50.0, 60.0), 1.0, 500.0, doc="obstacle distance ahead, U[a, b] m")
-    obstacle_lateral_m: tuple[float, float] = bounded((-3.0, 3.0), -10.0, 10.0, doc="obstacle lateral noise, U[a, b] m")
-    collision_buffer_m: float = bounded(5.0, 0.0, 50.0, doc="ego polygon dilation of eq. 5, in m")
-    collision_scale: float = bounded(10.0, 0.0, 1000.0, doc="factor on the overlap fraction of eq. 5")
+    trace_driven: ClassVar[bool] = True
+    """The task drives on recorded traces: its environment takes ``trace_paths`` and an ``obs`` kind."""
+
     max_rotation_deg: float = bounded(130.0, 0.0, 180.0, lo_open=True, doc="steering-angle limit that ends an episode")
     rotation_limit: Literal["steering_wheel", "heading"] = "steering_wheel"
     """What "the steering angle exceeds 130 degrees" limits: ``steering_wheel`` = the steering-wheel angle
@@ -47,11 +43,6 @@ class VistaEnvConfig:
     """Curvature range of the action space: ``controller`` = what VISTA's controller realizes (+-0.3354 1/m, of
     which 83 % ends the episode at once under the steering-wheel limit); ``steering_limit`` = +-the curvature of
     the steering-wheel limit (0.0559 1/m at 130 degrees), so no action ends the episode by itself."""
-    reward: Literal["paper", "well_posed"] = "paper"
-    """``paper``: eq. 3-5 with the authors' 5 m buffer x 10 (for reproduction); ``well_posed``: see
-    :class:`WellPosedReward`."""
-    well_posed: WellPosedReward = field(default_factory=WellPosedReward)
-    """Settings of the ``well_posed`` reward variant."""
     min_steps_ahead: int = bounded(150, 1, 100_000, doc="episode starts leave at least this many steps (1/30 s) of "
                                    "recorded road ahead (the convergence bar of 100 needs 100 steps)")
     max_episode_steps: int = bounded(1000, 1, 1_000_000, doc="time limit (reported as truncated)")
@@ -59,6 +50,75 @@ class VistaEnvConfig:
     """View-synthesis convention: ``exact`` = the pinhole geometry of the calibration (the physically true view);
     ``vista`` = what VISTA 2.0.6's renderer computes (its principal point, depth scale, quaternion and pixel
     conventions), so views match the simulator the paper used (see :mod:`avlib.envs.vista.synthesis`)."""
+
+
+@dataclass
+class VistaEnvConfig(VistaDriving):
+    """The paper's VISTA task: lane following with a static obstacle car (paper eq. 3-5)."""
+
+    id: Literal["avlib/VistaLaneObstacle-v0", "avlib/VistaLane-v0"] = "avlib/VistaLaneObstacle-v0"
+    """Gymnasium id of the environment the VISTA experiments train on."""
+    road_width: float = bounded(4.0, 1.0, 20.0, doc="road width in m; Z_lat of eq. 4 is half of it")
+    obstacle_distance_m: tuple[float, float] = bounded((50.0, 60.0), 1.0, 500.0, doc="obstacle distance ahead, U[a, b] m")
+    obstacle_lateral_m: tuple[float, float] = bounded((-3.0, 3.0), -10.0, 10.0, doc="obstacle lateral noise, U[a, b] m")
+    collision_buffer_m: float = bounded(5.0, 0.0, 50.0, doc="ego polygon dilation of eq. 5, in m")
+    collision_scale: float = bounded(10.0, 0.0, 1000.0, doc="factor on the overlap fraction of eq. 5")
+    reward: Literal["paper", "well_posed"] = "paper"
+    """``paper``: eq. 3-5 with the authors' 5 m buffer x 10 (for reproduction); ``well_posed``: see
+    :class:`WellPosedReward`."""
+    well_posed: WellPosedReward = field(default_factory=WellPosedReward)
+    """Settings of the ``well_posed`` reward variant."""
+
+
+@dataclass
+class OvertakeReward:
+    """The overtaking task's reward: every term, and why it is there.
+
+    Per step (not terminal): ``lane_weight x (1 - (d / (lane_width / 2))^2)`` with ``d`` the distance from the
+    nearest lane centre (eq. 4 with either lane allowed: the passing lane is road, not a failure), plus
+    ``progress_weight`` per metre the ego gains on the lead car until it is ``pass_margin_m`` ahead (the ego's
+    speed is the trace's, so this pays for staying on the road while closing in, and stops once the pass is
+    won). The step that ends the episode pays ``pass_bonus`` for a completed pass, ``-crash_penalty`` for a
+    crash and ``-failure_penalty`` for leaving the road or the steering limit, so no failure is ever cheaper
+    than driving on (the flaw of the paper's obstacle reward, see ``WellPosedReward``).
+    """
+
+    lane_weight: float = bounded(1.0, 0.0, 1e3, doc="weight of the lane-keeping term (per step, at most 1)")
+    progress_weight: float = bounded(1.0, 0.0, 1e3, doc="reward per metre gained on the lead car before the pass")
+    pass_bonus: float = bounded(100.0, 0.0, 1e6, doc="reward of the step that completes the pass")
+    crash_penalty: float = bounded(100.0, 0.0, 1e6, doc="reward of a crash into the lead car, negated")
+    failure_penalty: float = bounded(100.0, 0.0, 1e6, doc="reward of leaving the road or the steering limit, negated")
+
+
+@dataclass
+class OvertakeConfig(VistaDriving):
+    """Beyond the paper: overtake a slower lead car by its second (passing) lane, and come back (README)."""
+
+    id: Literal["avlib/VistaOvertake-v0"] = "avlib/VistaOvertake-v0"
+    """Gymnasium id of the overtaking environment."""
+    lane_width: float = bounded(4.0, 1.0, 20.0, doc="width of each of the two lanes in m (the recorded roads': 4)")
+    lead_gap_m: tuple[float, float] = bounded((15.0, 25.0), 6.0, 200.0, doc="lead car ahead at the start, centre to "
+                                              "centre along the route, U[a, b] m")
+    lead_speed_fraction: tuple[float, float] = bounded((0.4, 0.7), 0.0, 1.0, doc="lead speed / trace speed, U[a, b] "
+                                                       "per episode")
+    lead_speed_noise: float = bounded(0.03, 0.0, 0.5, doc="standard deviation of the lead's relative speed noise "
+                                      "(Ornstein-Uhlenbeck, 2 s time constant)")
+    pass_margin_m: float = bounded(10.0, 5.0, 100.0, doc="the pass is won when the ego's centre is this far ahead "
+                                   "of the lead's (5 m: the cars touch)")
+    back_in_lane_m: float = bounded(1.0, 0.0, 2.0, doc="... and the ego is back within this of its lane centre")
+    min_steps_ahead: int = bounded(600, 1, 100_000, doc="episode starts leave at least this many steps (1/30 s) "
+                                   "of recorded road ahead (a pass at the slowest closing speed takes ~15 s)")
+    reward: OvertakeReward = field(default_factory=OvertakeReward)
+    """The reward's terms and weights."""
+
+    def __post_init__(self) -> None:
+        for name in ("lead_gap_m", "lead_speed_fraction"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise ParamsError(f"{name}: {quote([lo, hi])} must be a range [a, b] with a <= b")
+        if self.lead_speed_fraction[1] >= 1.0:
+            raise ParamsError(f"lead_speed_fraction: {quote(list(self.lead_speed_fraction))} must stay below 1 "
+                              "(the ego drives at the trace speed, so a lead as fast can never be passed)")
 
 
 @dataclass

@@ -12,6 +12,7 @@ to the left, all of the ego expressed in the frame of a reference (human) pose.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -143,6 +144,7 @@ class RecordedPath:
         self._xy = self.poses[:, :2].tolist()
         self._pose = [tuple(p) for p in self.poses.tolist()]
         self._t, self._v = self.times.tolist(), self.speeds.tolist()
+        self._arc = self.arc.tolist()
 
     def __len__(self) -> int:
         return len(self._t)
@@ -153,11 +155,12 @@ class RecordedPath:
 
     def pose_at_arc(self, s: float) -> tuple[float, float, float]:
         """Recorded pose at arc length ``s`` (m), linearly interpolated between frames."""
-        i = int(np.clip(np.searchsorted(self.arc, s) - 1, 0, len(self) - 2))
-        w = (s - self.arc[i]) / max(self.arc[i + 1] - self.arc[i], 1e-12)
+        arc = self._arc
+        i = min(max(bisect.bisect_left(arc, s) - 1, 0), len(arc) - 2)
+        w = (s - arc[i]) / max(arc[i + 1] - arc[i], 1e-12)
         w = min(max(w, 0.0), 1.0)
-        p, q = self.poses[i], self.poses[i + 1]
-        return (float(p[0] + w * (q[0] - p[0])), float(p[1] + w * (q[1] - p[1])), float(p[2] + w * (q[2] - p[2])))
+        p, q = self._pose[i], self._pose[i + 1]
+        return (p[0] + w * (q[0] - p[0]), p[1] + w * (q[1] - p[1]), p[2] + w * (q[2] - p[2]))
 
     def _dist2(self, ego: tuple[float, float, float], i: int) -> float:
         x, y = self._xy[i]

@@ -16,7 +16,7 @@ import numpy as np
 from gymnasium import spaces
 
 from avlib.envs.episode import ends_episodes
-from avlib.envs.vista.config import VistaEnvConfig
+from avlib.envs.vista.config import VistaDriving, VistaEnvConfig
 from avlib.envs.vista.dynamics import CarGeometry, Localization, RecordedPath, arc_step, compose
 from avlib.envs.vista.obstacle import PAINTS, ObstacleCar
 from avlib.envs.vista.reward import EgoCollider, StepState, TaskRules, on_road_part, road_strip
@@ -26,8 +26,10 @@ from avlib.envs.vista.synthesis import CameraModel, Region, cnn_region, full_reg
 OBS_KINDS = ("cnn", "vit")
 
 
-def task_config(env: gym.Env, obs: str, render_mode: str | None, task: dict[str, Any]) -> tuple[VistaEnvConfig, int | None]:
-    """Validate an environment's constructor arguments: the task settings and the env's own time limit.
+def task_config(env: gym.Env, obs: str, render_mode: str | None, task: dict[str, Any],
+                config_class: type[VistaDriving] = VistaEnvConfig) -> tuple[Any, int | None]:
+    """Validate an environment's constructor arguments: the task settings (a ``config_class``) and the env's own
+    time limit.
 
     ``gymnasium.make`` consumes ``max_episode_steps`` for its TimeLimit wrapper; the env applies it itself only
     when given directly, so a limit set through ``make`` is never cut short by the default here.
@@ -40,7 +42,7 @@ def task_config(env: gym.Env, obs: str, render_mode: str | None, task: dict[str,
         raise ValueError(f"render_mode={render_mode!r} is not supported; use None or 'rgb_array'")
     if "id" in task:
         raise ParamsError("id: not an environment argument (it picks the environment in gymnasium.make)")
-    config: VistaEnvConfig = from_data(VistaEnvConfig, task, type(env).__name__)
+    config = from_data(config_class, task, type(env).__name__)
     return config, config.max_episode_steps if "max_episode_steps" in task else None
 
 
@@ -127,7 +129,7 @@ class DriverState:
     """The action bound, 1/m."""
 
 
-def curvature_bound(config: VistaEnvConfig, car: CarGeometry) -> float:
+def curvature_bound(config: VistaDriving, car: CarGeometry) -> float:
     """The largest curvature of the action box ``config.action_box`` (see :class:`VistaEnvConfig`), 1/m."""
     if config.action_box == "controller":
         return car.max_curvature
@@ -162,16 +164,22 @@ def action_curvature(action: np.ndarray, bound: float) -> float:
     return min(max(float(a[0]), -bound), bound)
 
 
-def start_sampler(routes: list[Route], config: VistaEnvConfig, car: CarGeometry, with_obstacle: bool) -> StartSampler:
-    """Episode starts that leave room for the obstacle (if any) and ``min_steps_ahead`` steps of road."""
-    ahead_m = config.obstacle_distance_m[1] + car.length if with_obstacle else 2.0 * car.length
+def start_sampler(routes: list[Route], config: VistaDriving, car: CarGeometry, ahead_m: float,
+                  room: str) -> StartSampler:
+    """Episode starts that leave ``ahead_m`` metres (what the task places ahead, named by the setting ``room``)
+    and ``config.min_steps_ahead`` steps of recorded road."""
     ahead_s = config.min_steps_ahead * car.dt
     starts = StartSampler(routes, ahead_m, ahead_s)
     if not starts:
         names = ", ".join(r.name for r in routes)
         raise ValueError(f"traces {names}: no good segment has {ahead_m:.0f} m and {ahead_s:.1f} s of road ahead of any "
-                         "frame; record longer traces, or lower obstacle_distance_m or min_steps_ahead")
+                         f"frame; record longer traces, or lower {room} or min_steps_ahead")
     return starts
+
+
+def obstacle_room_m(config: VistaEnvConfig, car: CarGeometry, with_obstacle: bool) -> float:
+    """Road the obstacle task needs ahead of a start: past the farthest obstacle (or two car lengths)."""
+    return config.obstacle_distance_m[1] + car.length if with_obstacle else 2.0 * car.length
 
 
 class VistaLaneEnv(gym.Env):
@@ -179,25 +187,32 @@ class VistaLaneEnv(gym.Env):
                           no_obstacle="; 0 here, there is no obstacle", obstacle="")
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
     with_obstacle = False
+    config_class: type[VistaDriving] = VistaEnvConfig
+    """The task settings this environment takes (``**task``)."""
 
     def __init__(self, trace_paths: list[str | Path] | None = None, obs: str = "cnn", render_mode: str | None = None,
                  **task: Any) -> None:
-        self.config, self._time_limit = task_config(self, obs, render_mode, task)
+        self.config, self._time_limit = task_config(self, obs, render_mode, task, self.config_class)
         self.obs_kind, self.render_mode = obs, render_mode
         self.car = CarGeometry()
         self.routes: list[Route] = [load_route(p) for p in find_traces(trace_paths)]
-        self._starts = start_sampler(self.routes, self.config, self.car, self.with_obstacle)
         self._models = [CameraModel(r.camera, r.source_camera, convention=self.config.synthesis) for r in self.routes]
         # One window per trace (calibrations may differ); every window renders at the same observation shape.
         self._regions = [cnn_region(r.camera) if obs == "cnn" else vit_region(r.camera) for r in self.routes]
         self._region: Region = self._regions[0]
-        self.rules = TaskRules(self.config, self.car)
         self._max_curvature = curvature_bound(self.config, self.car)
         self.action_space = spaces.Box(-self._max_curvature, self._max_curvature, (1,), np.float32)
         self.observation_space = spaces.Box(0, 255, (*self._region.shape, 3), np.uint8)
         self.step_timings = dict.fromkeys(TIMING_KEYS, 0.0)
-        self._collider = EgoCollider(self.car.length, self.car.width, self.rules.buffer_m)
         self._route = self._path = self._loc = self._obstacle = None
+        self._setup_task()
+
+    def _setup_task(self) -> None:
+        """The task's own parts: episode starts with room for the obstacle, the rules, the collider."""
+        self._starts = start_sampler(self.routes, self.config, self.car,
+                                     obstacle_room_m(self.config, self.car, self.with_obstacle), "obstacle_distance_m")
+        self.rules = TaskRules(self.config, self.car)
+        self._collider = EgoCollider(self.car.length, self.car.width, self.rules.buffer_m)
         self._penalized: list[np.ndarray] = []
 
     # -- episode -------------------------------------------------------------------------------------------
@@ -213,9 +228,13 @@ class VistaLaneEnv(gym.Env):
         self._ego = self._path.pose(start)
         self._loc: Localization = self._path.relocalize(self._ego, start)
         self._kappa, self._steps = 0.0, 0
+        self._reset_task()
+        return self._observe(), self._info(None)
+
+    def _reset_task(self) -> None:
+        """Place the episode's other car (the static obstacle, if any) once the ego's start is known."""
         self._obstacle = self._spawn_obstacle() if self.with_obstacle else None
         self._penalized = self._penalized_shapes()
-        return self._observe(), self._info(None)
 
     def _spawn_obstacle(self) -> ObstacleCar:
         """VISTA's ado-car placement: on the recorded road U[a, b] m ahead, shifted sideways by U[c, d] m."""
@@ -249,6 +268,7 @@ class VistaLaneEnv(gym.Env):
         self._ego = arc_step(self._ego, kappa, self._loc.speed * self.car.dt)
         self._loc = self._path.relocalize(self._ego, self._loc.index)
         self._steps += 1
+        self._move_others()
         t1 = clock()
         self.step_timings["dynamics"] += t1 - t0
         obs = self._observe()
@@ -257,6 +277,9 @@ class VistaLaneEnv(gym.Env):
         self.step_timings["reward"] += clock() - t2
         truncated = terminal is None and self._time_limit is not None and self._steps >= self._time_limit
         return obs, reward, terminal is not None, truncated, self._info(terminal)
+
+    def _move_others(self) -> None:
+        """Advance the other cars by one step (the obstacle is static)."""
 
     def _outcome(self, kappa: float) -> tuple[str | None, float]:
         lateral, _, yaw = self._loc.relative

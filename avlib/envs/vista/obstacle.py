@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from avlib.envs.vista.reward import footprint_local
 from avlib.envs.vista.synthesis import CameraModel, Region
 
 PAINTS = np.array([[20, 20, 22], [30, 60, 160], [30, 120, 50], [170, 25, 25], [225, 225, 225], [220, 190, 30],
@@ -99,12 +100,11 @@ def footprint(pose: tuple[float, float, float], length: float, width: float) -> 
     """Corners (4, 2) of a car's ground rectangle at ``pose`` (counter-clockwise)."""
     x, y, h = pose
     c, s = math.cos(h), math.sin(h)
-    local = np.array([[-length / 2, -width / 2], [length / 2, -width / 2], [length / 2, width / 2], [-length / 2, width / 2]])
-    return local @ np.array([[c, s], [-s, c]]) + (x, y)
+    return footprint_local(length, width) @ np.array([[c, s], [-s, c]]) + (x, y)
 
 
 class ObstacleCar:
-    """A static car at a world pose, with its faces, normals and shading fixed at spawn time.
+    """A car at a world pose (static, or moved by :meth:`move_to`), with its faces, normals and shading.
 
     Args:
         pose: ``(x, y, heading)`` of the footprint centre.
@@ -115,23 +115,30 @@ class ObstacleCar:
 
     def __init__(self, pose: tuple[float, float, float], paint: np.ndarray, length: float = 5.0, width: float = 2.0,
                  wheel_base: float = 2.78, recoloring_factor: float = 0.5) -> None:
-        self.pose, self.length, self.width = pose, length, width
+        self.length, self.width = length, width
         self.recoloring_factor = recoloring_factor
+        (self._verts, self.faces, self._padded, self._normals, fixed, painted, self._group, self._centres,
+         self._wheels) = _car_model(length, width, wheel_base)
+        self.colours = np.where(painted[:, None], np.asarray(paint, np.float64), fixed)
+        self._homogeneous = np.ones((len(self._verts), 4))
+        self._local_footprint = footprint_local(length, width)
+        self.move_to(pose)
+
+    def move_to(self, pose: tuple[float, float, float]) -> None:
+        """Place the car at ``pose`` (a moving car is moved every step; its shading follows its heading)."""
+        self.pose = pose
         x, y, h = pose
         c, s = math.cos(h), math.sin(h)
-        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        verts, self.faces, self._padded, normals, fixed, painted, self._group, centres, wheels = _car_model(
-            length, width, wheel_base)
+        rot_t = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # the rotation, transposed
         offset = np.array([x, y, 0.0])
-        self.vertices = verts @ rot.T + offset
-        self.normals = normals @ rot.T
-        self.centres = centres @ rot.T + offset
-        self.colours = np.where(painted[:, None], np.asarray(paint, np.float64), fixed)
-        self.shade = AMBIENT + DIFFUSE * np.clip(self.normals @ LIGHT, 0.0, None)
-        self._wheel_centres = wheels @ rot.T + offset
-        self._homogeneous = np.concatenate([self.vertices, np.ones((len(self.vertices), 1))], 1)
+        self.vertices = self._verts @ rot_t + offset
+        self.normals = self._normals @ rot_t
+        self.centres = self._centres @ rot_t + offset
+        self.shade = AMBIENT + DIFFUSE * np.maximum(self.normals @ LIGHT, 0.0)
+        self._wheel_centres = self._wheels @ rot_t + offset
+        self._homogeneous[:, :3] = self.vertices
         self._normal_dot_centre = np.einsum("ij,ij->i", self.normals, self.centres)
-        self.footprint = footprint(pose, length, width)
+        self.footprint = self._local_footprint @ rot_t[:2, :2] + (x, y)
 
     def _order(self, cam_pos: np.ndarray) -> np.ndarray:
         """Painter's order: wheels far to near, then the body, then the cabin."""

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from avlib.envs.vista.config import VistaEnvConfig
+    from avlib.envs.vista.config import VistaDriving, VistaEnvConfig
     from avlib.envs.vista.dynamics import CarGeometry, RecordedPath
 
 CRASH_OVERLAP = 0.05
@@ -92,6 +92,20 @@ def footprint_local(length: float, width: float) -> np.ndarray:
     return np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
 
 
+class SteeringLimit:
+    """The paper's "steering angle beyond 130 degrees", in the reading ``config.rotation_limit`` picks."""
+
+    def __init__(self, config: VistaDriving, car: CarGeometry) -> None:
+        self.by_heading = config.rotation_limit == "heading"
+        self.curvature_limit = car.curvature_at_steering_wheel(config.max_rotation_deg)
+        """``|kappa|`` beyond which the steering-wheel reading of the 130-degree limit ends the episode."""
+        self.heading_limit = math.radians(config.max_heading_deg)
+
+    def exceeded(self, curvature: float, yaw_rad: float) -> bool:
+        """Whether this step's curvature (or, by ``heading``, the ego's relative yaw) is beyond the limit."""
+        return abs(yaw_rad) > self.heading_limit if self.by_heading else abs(curvature) > self.curvature_limit
+
+
 FAILURES = ("crash", "out_of_lane", "max_rotation")
 """Terminal causes that are the agent's failure (``route_end`` is the recording running out)."""
 
@@ -126,9 +140,7 @@ class TaskRules:
     def __init__(self, config: VistaEnvConfig, car: CarGeometry) -> None:
         self.config = config
         self.half_width = config.road_width / 2.0
-        self.curvature_limit = car.curvature_at_steering_wheel(config.max_rotation_deg)
-        """``|kappa|`` beyond which the steering-wheel reading of the 130-degree limit ends the episode."""
-        self.heading_limit = math.radians(config.max_heading_deg)
+        self.steering = SteeringLimit(config, car)
         wp = config.well_posed
         self.well_posed = config.reward == "well_posed"
         self.buffer_m = wp.collision_buffer_m if self.well_posed else config.collision_buffer_m
@@ -138,19 +150,13 @@ class TaskRules:
         self.on_road_only = self.well_posed
         """Penalize only the part of the obstacle that stands on the road."""
 
-    def rotation_exceeded(self, curvature: float, yaw_rad: float) -> bool:
-        """The steering limit of the chosen reading (``rotation_limit``)."""
-        if self.config.rotation_limit == "heading":
-            return abs(yaw_rad) > self.heading_limit
-        return abs(curvature) > self.curvature_limit
-
     def judge(self, state: StepState) -> tuple[str | None, float]:
         """``(terminal cause or None, reward)`` of one step."""
         if state.crash_overlap > CRASH_OVERLAP:
             terminal = "crash"
         elif abs(state.lateral_m) > self.half_width:
             terminal = "out_of_lane"
-        elif self.rotation_exceeded(state.curvature, state.yaw_rad):
+        elif self.steering.exceeded(state.curvature, state.yaw_rad):
             terminal = "max_rotation"
         elif state.at_route_end:
             terminal = "route_end"

@@ -26,6 +26,7 @@ from avlib.envs.vista.env import (
     VistaLaneObstacleEnv,
     action_curvature,
     curvature_bound,
+    obstacle_room_m,
     pinned_start,
     start_sampler,
     task_config,
@@ -67,7 +68,8 @@ class VistaRealLaneObstacleEnv(gym.Env):
         if self.config.reward != "paper":
             raise ValueError(f"reward={self.config.reward!r} is not supported on the real VISTA (its footprints are not "
                              "clipped to the road); use reward='paper'")
-        self._starts = start_sampler(self.routes, self.config, self.car, with_obstacle=True)
+        self._starts = start_sampler(self.routes, self.config, self.car,
+                                     obstacle_room_m(self.config, self.car, with_obstacle=True), "obstacle_distance_m")
         camera = self.routes[0].source_camera.resized(*self.size)
         self._region: Region = cnn_region(camera) if obs == "cnn" else vit_region(camera)
         self.rules = TaskRules(self.config, self.car)
