@@ -18,21 +18,22 @@ stages:
       - data/traces/synthetic
       - data/notebooks/00_trace_prep.ipynb
 
-  # Training: one stage per (configuration, trial slot). `avlib reproduce` runs them one per core and records them
+  # Training: one stage group per task (envs entry), a matrix over its experiments (each in a suite) x trial slots.
+  # `avlib reproduce` runs them one per core and records them
   # with `dvc commit`; `dvc repro` runs them one at a time. Each depends on the modules it uses and on the active
   # profile's values only, so an edit elsewhere (the analysis, another profile) leaves trained runs up to date.
   train_vista:
     matrix:
       exp: ${experiments.vista}
       trial: ${protocol.trials}
-    cmd:
-      - mkdir -p data/runs/vista/${item.exp.algo}-${item.exp.model}/trial${item.trial}
+    cmd: &train_cmd
+      - mkdir -p data/runs/${item.exp.suite}/${item.exp.algo}-${item.exp.model}/trial${item.trial}
       - >-
         papermill --no-progress-bar --log-output notebooks/10_train.ipynb
-        data/runs/vista/${item.exp.algo}-${item.exp.model}/trial${item.trial}/train.ipynb
-        -p suite vista -p algo ${item.exp.algo} -p model ${item.exp.model} -p lr ${item.exp.lr} -p trial ${item.trial}
-        -p out_dir data/runs/vista/${item.exp.algo}-${item.exp.model}/trial${item.trial}
-    deps:
+        data/runs/${item.exp.suite}/${item.exp.algo}-${item.exp.model}/trial${item.trial}/train.ipynb
+        -p suite ${item.exp.suite} -p algo ${item.exp.algo} -p model ${item.exp.model} -p lr ${item.exp.lr} -p trial ${item.trial}
+        -p out_dir data/runs/${item.exp.suite}/${item.exp.algo}-${item.exp.model}/trial${item.trial}
+    deps: &vista_deps
       - notebooks/10_train.ipynb
       - avlib/__init__.py
       - avlib/config.py
@@ -71,6 +72,8 @@ stages:
     params:
       - profile
       - profiles.${profile}
+      - suites.${item.exp.suite}.episodes.${profile}
+      - suites.${item.exp.suite}.overrides
       - protocol
       - algos.${item.exp.algo}
       - models.${item.exp.model}
@@ -80,60 +83,21 @@ stages:
       - models.precision
       - envs.vista
       - traces.hard_trace
-    outs:  # committed with the source; the checkpoint lives in data/checkpoints (avlib.paths.pipeline_checkpoint)
-      - data/runs/vista/${item.exp.algo}-${item.exp.model}/trial${item.trial}:
+    outs: &train_outs  # committed with the source; the checkpoint lives in data/checkpoints (avlib.paths.pipeline_checkpoint)
+      - data/runs/${item.exp.suite}/${item.exp.algo}-${item.exp.model}/trial${item.trial}:
           cache: false
 
-  train_vista_well_posed:
+  train_vista_overtake:  # the same stage on the overtaking task (beyond the paper): its own settings
     matrix:
-      exp: ${experiments.vista_well_posed}
+      exp: ${experiments.vista_overtake}
       trial: ${protocol.trials}
-    cmd:
-      - mkdir -p data/runs/vista_well_posed/${item.exp.algo}-${item.exp.model}/trial${item.trial}
-      - >-
-        papermill --no-progress-bar --log-output notebooks/10_train.ipynb
-        data/runs/vista_well_posed/${item.exp.algo}-${item.exp.model}/trial${item.trial}/train.ipynb
-        -p suite vista_well_posed -p algo ${item.exp.algo} -p model ${item.exp.model} -p lr ${item.exp.lr} -p trial ${item.trial}
-        -p out_dir data/runs/vista_well_posed/${item.exp.algo}-${item.exp.model}/trial${item.trial}
-    deps:
-      - notebooks/10_train.ipynb
-      - avlib/__init__.py
-      - avlib/config.py
-      - avlib/schema.py
-      - avlib/paths.py
-      - avlib/io.py
-      - avlib/folders.py
-      - avlib/seeding.py
-      - avlib/pipeline.py
-      - avlib/rollout.py
-      - avlib/video.py
-      - avlib/analysis/__init__.py  # the schema of params.yaml's analysis block, read by every stage
-      - avlib/analysis/config.py
-      - avlib/train
-      - avlib/algos/__init__.py
-      - avlib/algos/base.py
-      - avlib/algos/buffer.py
-      - avlib/algos/config.py
-      - avlib/algos/returns.py
-      - avlib/algos/on_policy.py
-      - avlib/algos/off_policy.py
-      - avlib/algos/replay_buffer.py
-      - avlib/algos/${item.exp.algo}.py
-      - avlib/models/__init__.py
-      - avlib/models/config.py
-      - avlib/models/layers.py
-      - avlib/models/actor_q.py
-      - avlib/models/policy.py
-      - avlib/models/${item.exp.model}.py
-      - avlib/envs/__init__.py
-      - avlib/envs/episode.py
-      - avlib/envs/vista
-      - avlib/envs/racecar/__init__.py
-      - avlib/envs/racecar/config.py
-      - data/traces/synthetic/${traces.hard_trace}
+    cmd: *train_cmd
+    deps: *vista_deps
     params:
       - profile
       - profiles.${profile}
+      - suites.${item.exp.suite}.episodes.${profile}
+      - suites.${item.exp.suite}.overrides
       - protocol
       - algos.${item.exp.algo}
       - models.${item.exp.model}
@@ -141,23 +105,21 @@ stages:
       - models.min_sigma
       - models.clip_grad
       - models.precision
-      - envs.vista
+      - envs.vista_overtake
       - traces.hard_trace
-    outs:  # committed with the source; the checkpoint lives in data/checkpoints (avlib.paths.pipeline_checkpoint)
-      - data/runs/vista_well_posed/${item.exp.algo}-${item.exp.model}/trial${item.trial}:
-          cache: false
+    outs: *train_outs
 
   train_racecar:
     matrix:
       exp: ${experiments.racecar}
       trial: ${protocol.trials}
     cmd:
-      - mkdir -p data/runs/racecar/${item.exp.algo}-${item.exp.model}/trial${item.trial}
+      - mkdir -p data/runs/${item.exp.suite}/${item.exp.algo}-${item.exp.model}/trial${item.trial}
       - >-
         papermill --no-progress-bar --log-output notebooks/10_train.ipynb
-        data/runs/racecar/${item.exp.algo}-${item.exp.model}/trial${item.trial}/train.ipynb
-        -p suite racecar -p algo ${item.exp.algo} -p model ${item.exp.model} -p lr ${item.exp.lr} -p trial ${item.trial}
-        -p out_dir data/runs/racecar/${item.exp.algo}-${item.exp.model}/trial${item.trial}
+        data/runs/${item.exp.suite}/${item.exp.algo}-${item.exp.model}/trial${item.trial}/train.ipynb
+        -p suite ${item.exp.suite} -p algo ${item.exp.algo} -p model ${item.exp.model} -p lr ${item.exp.lr} -p trial ${item.trial}
+        -p out_dir data/runs/${item.exp.suite}/${item.exp.algo}-${item.exp.model}/trial${item.trial}
     deps:
       - notebooks/10_train.ipynb
       - avlib/__init__.py
@@ -197,6 +159,8 @@ stages:
     params:
       - profile
       - profiles.${profile}
+      - suites.${item.exp.suite}.episodes.${profile}
+      - suites.${item.exp.suite}.overrides
       - protocol
       - algos.${item.exp.algo}
       - models.${item.exp.model}
@@ -206,7 +170,7 @@ stages:
       - models.precision
       - envs.racecar
     outs:  # committed with the source; the checkpoint lives in data/checkpoints (avlib.paths.pipeline_checkpoint)
-      - data/runs/racecar/${item.exp.algo}-${item.exp.model}/trial${item.trial}:
+      - data/runs/${item.exp.suite}/${item.exp.algo}-${item.exp.model}/trial${item.trial}:
           cache: false
 
   baselines:  # reference lines of every figure and table: zero action and scripted drivers on the evaluation seeds
@@ -222,6 +186,8 @@ stages:
       - protocol.eval_episodes
       - protocol.eval_seed_offset
       - envs
+      - suites
+      - experiments
       - traces.hard_trace
     outs:  # committed with the source (small CSVs), so a fresh clone need not rerun them
       - data/baselines:
@@ -241,6 +207,7 @@ stages:
       - data/baselines
     params:
       - analysis
+      - suites
       - experiments
     outs:
       - data/analysis/tables

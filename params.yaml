@@ -5,26 +5,45 @@
 profile: paper
 profiles:
   paper:
-    vista_episodes: 250
-    racecar_episodes: 500
-    vista_well_posed_episodes: 100    # beyond the paper: the well-posed reward at a smaller budget beside Table 1
     seeds: [0, 1, 2, 3]
     trace_seconds: 60.0
     max_episode_steps: null           # the environments' own time limits (envs.*.max_episode_steps)
   quick:                              # every table and figure in well under an hour on a 2-core CPU
-    vista_episodes: 6
-    racecar_episodes: 3
-    vista_well_posed_episodes: 6
     seeds: [0, 1]
     trace_seconds: 20.0
     max_episode_steps: 100
   smoke:
-    vista_episodes: 2
-    racecar_episodes: 2
-    vista_well_posed_episodes: 2
     seeds: [0, 1]
     trace_seconds: 10.0               # the shortest drive that holds the obstacle 50-60 m ahead with room to pass it
     max_episode_steps: 60
+
+# The suites: sets of runs analysed together, each on one task (the envs entry its experiments are listed under)
+# with task overrides, an episode budget per profile and a convergence bar. Converged = the rolling mean stays at
+# or above the bar (paper: "consistently 100 or more", a VISTA return). Rule for other reward scales: the same
+# fraction of a scripted driver's return as 100 is of VISTA's scripted lane follower (mean 143.6 over 20
+# obstacle-task episodes): 100 / 143.6 = 0.696. Runs go to data/runs/<suite>; adding a suite here and its
+# configurations under experiments is all it takes to train and analyse it.
+suites:
+  vista:                              # the paper's VISTA rows (Table 1)
+    episodes: {paper: 250, quick: 6, smoke: 2}
+    convergence_bar: 100.0
+    overrides: {}
+  vista_well_posed:                   # beyond the paper: the CNN rows under the well-posed reward (README), not in Table 1
+    episodes: {paper: 100, quick: 6, smoke: 2}
+    convergence_bar: 177.2            # 0.696 x the lane follower's 254.6 under the well-posed reward
+    overrides: {reward: well_posed}
+  vista_overtake:                     # beyond the paper: overtaking a slower lead car (README)
+    # A pass needs 20 s of road ahead of a start and ~250 steps: the quick and smoke profiles' 20 s / 10 s traces
+    # and 100 / 60-step caps cannot hold one, so they skip the suite (0 episodes).
+    episodes: {paper: 100, quick: 0, smoke: 0}
+    convergence_bar: 115.3            # 0.696 x the scripted overtaker's 165.6 (50 evaluation seeds, hard trace)
+    overrides: {}
+  racecar:                            # the paper's Racecar run (Figure 3)
+    episodes: {paper: 500, quick: 3, smoke: 2}
+    # The pure-pursuit driver scores 56.65 on the default austria track (lap finished in 2487 of 3000 steps, same
+    # on every seed; at most 68.37 = track length), so 0.696 x 56.65 = 39.4. Re-derive it when the track changes.
+    convergence_bar: 39.4
+    overrides: {}
 
 # Algorithm 1: one training episode, then one evaluation episode on a fresh environment instance.
 protocol:
@@ -73,9 +92,10 @@ envs:
     pass_margin_m: 10.0               # won when 10 m ahead centre to centre (5 m of clear road behind the ego) ...
     back_in_lane_m: 1.0               # ... and back within 1 m of the own lane's centre
     reward:
-      lane_weight: 1.0                # eq. 4 to the nearest lane centre: the passing lane is road, not a failure
+      lane_weight: 1.0                # eq. 4 to the own lane's centre, per step
+      passing_lane_weight: 0.0        # the passing lane is road, not a failure, but earns nothing: lingering never pays
       progress_weight: 1.0            # per m gained on the lead until the pass is won (25-35 m in all)
-      pass_bonus: 100.0               # worth more than any detour's lost lane reward
+      pass_bonus: 100.0               # a pass ends the episode: worth more than the lane reward of the time it takes
       crash_penalty: 100.0            # a failure never pays: it costs more than the lane reward it saves
       failure_penalty: 100.0          # off the road or beyond the steering limit
     max_rotation_deg: 130.0
@@ -197,35 +217,30 @@ algos:
     max_grad_norm: 2.0
     exploration_noise: 0.1            # Gaussian instead of Ornstein-Uhlenbeck noise
 
-# The protocol's configurations; learning rates from the paper's Table 1.
+# The configurations to train, listed under the task (envs entry) they train on, each in its suite; learning rates
+# from the paper's Table 1. DVC stage train_<task> is a matrix over its list x protocol.trials.
 experiments:
   vista:
-    - {algo: reinforce, model: cnn, lr: 5.0e-5}
-    - {algo: a2c, model: cnn, lr: 5.0e-5}
-    - {algo: ppo, model: cnn, lr: 5.0e-5}
-    - {algo: a2c, model: vit, lr: 5.0e-6}
-    - {algo: ppo, model: vit, lr: 5.0e-6}
+    - {suite: vista, algo: reinforce, model: cnn, lr: 5.0e-5}
+    - {suite: vista, algo: a2c, model: cnn, lr: 5.0e-5}
+    - {suite: vista, algo: ppo, model: cnn, lr: 5.0e-5}
+    - {suite: vista, algo: a2c, model: vit, lr: 5.0e-6}
+    - {suite: vista, algo: ppo, model: vit, lr: 5.0e-6}
+    - {suite: vista_well_posed, algo: reinforce, model: cnn, lr: 5.0e-5}
+    - {suite: vista_well_posed, algo: a2c, model: cnn, lr: 5.0e-5}
+    - {suite: vista_well_posed, algo: ppo, model: cnn, lr: 5.0e-5}
+  vista_overtake:
+    - {suite: vista_overtake, algo: a2c, model: cnn, lr: 5.0e-5}
+    - {suite: vista_overtake, algo: ppo, model: cnn, lr: 5.0e-5}
+    - {suite: vista_overtake, algo: a2c, model: vit, lr: 5.0e-6}
+    - {suite: vista_overtake, algo: ppo, model: vit, lr: 5.0e-6}
   racecar:
-    - {algo: a2c, model: resnet50, lr: 5.0e-5}
-  vista_well_posed:                   # beyond the paper: the CNN rows under the well-posed reward (README), not in Table 1
-    - {algo: reinforce, model: cnn, lr: 5.0e-5}
-    - {algo: a2c, model: cnn, lr: 5.0e-5}
-    - {algo: ppo, model: cnn, lr: 5.0e-5}
+    - {suite: racecar, algo: a2c, model: resnet50, lr: 5.0e-5}
 
 # The analysis stage: Table 1 and the statistics beyond the paper.
 analysis:
   last_k: 20                          # final performance: mean eval return over the last 20 episodes of a run
   rolling_window: 20
-  # Converged = the rolling mean stays at or above the suite's bar (paper: "consistently 100 or more", a VISTA
-  # return). Rule for other reward scales: the same fraction of a scripted driver's return as 100 is of VISTA's
-  # scripted lane follower (mean 143.6 over 20 obstacle-task episodes): 100 / 143.6 = 0.696. Racecar's
-  # pure-pursuit driver scores 56.65 on the default austria track (lap finished in 2487 of 3000 steps, same on
-  # every seed; at most 68.37 = track length), so 0.696 x 56.65 = 39.4. Re-derive it when the track changes.
-  # A suite without an entry is an error unless a `default:` entry is added.
-  convergence_bar:
-    vista: 100.0
-    racecar: 39.4
-    vista_well_posed: 177.2           # same rule: 0.696 x the lane follower's 254.6 under the well-posed reward
   # Incomplete runs (fewer rows than run.json's episodes, or status diverged/running): `common` analyses all
   # runs of the configuration on their common episodes (a diverged run still counts: no survivorship bias);
   # `exclude` drops them. Table 1's basis column says which was done.

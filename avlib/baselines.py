@@ -5,7 +5,8 @@
   ignores the obstacle, so on the obstacle task it shows what lane keeping alone earns.
 - ``avoider`` (VISTA obstacle task only): the same pure pursuit on a path that swerves around the obstacle to
   the side with more room and comes back — what passing earns under a reward variant.
-- ``overtaker`` (overtaking task only): pure pursuit into the passing lane, past the lead car and back.
+- on the overtaking task ``scripted`` is the overtaker (pure pursuit into the passing lane, past the lead car and
+  back) and ``lane_follower`` the lane follower, which ignores the lead car.
 
 Baselines are evaluated on the protocol's evaluation seeds (:func:`avlib.seeding.eval_seed` of every seed of the
 active profile), through the same episode loop as the learners' evaluation, and written one row per episode
@@ -146,9 +147,10 @@ class RacecarPursuit:
 
 
 SCRIPTED = {"vista": {"scripted": VistaPursuit, "avoider": lambda: VistaPursuit(avoid=True)},
-            "vista_overtake": {"scripted": VistaPursuit, "overtaker": VistaOvertaker},
+            "vista_overtake": {"scripted": VistaOvertaker, "lane_follower": VistaPursuit},
             "racecar": {"scripted": RacecarPursuit}}
-"""The scripted drivers of each task (by its ``params.envs`` entry), besides the zero action."""
+"""The scripted drivers of each task (by its ``params.envs`` entry), besides the zero action; ``scripted`` is the
+one drawn beside every learning curve (on the overtaking task: the overtaker)."""
 
 
 def policy_for(name: str, env_id: str) -> ZeroAction | VistaPursuit | VistaOvertaker | RacecarPursuit:
@@ -187,20 +189,19 @@ def evaluation_seeds(params: Params, episodes: int) -> list[tuple[int, int, int]
 
 
 def baseline_episodes(params: Params, suite: str, baselines: tuple[str, ...] = BASELINES, episodes: int = 10,
-             env_overrides: dict[str, Any] | None = None, traces: list[str | Path] | None = None,
-             label: str | None = None) -> list[dict[str, Any]]:
-    """Rows of :data:`COLUMNS`: each baseline on the evaluation seeds of ``suite``'s task (``params.envs.<suite>``).
+                      env_overrides: dict[str, Any] | None = None,
+                      traces: list[str | Path] | None = None) -> list[dict[str, Any]]:
+    """Rows of :data:`COLUMNS`: each baseline on the evaluation seeds of ``suite``'s task, with its overrides.
 
     Args:
-        suite: ``vista`` or ``racecar``.
+        suite: a key of ``params.suites`` with experiments (its task is where they are listed).
         episodes: evaluation episodes per profile seed.
-        env_overrides: task settings merged over ``params.envs.<suite>`` (e.g. ``{"reward": "well_posed"}``).
-        label: the ``suite`` column (default ``suite``; e.g. ``vista_well_posed`` for the well-posed variant).
+        env_overrides: task settings merged over the suite's (e.g. a smaller camera in tests).
     """
     from avlib.train.envs import env_kwargs, make_env, max_episode_steps
 
-    env_id = getattr(params.envs, suite).id
-    kwargs = {**env_kwargs(env_id, "cnn", params, traces), **(env_overrides or {})}
+    env_id, overrides = params.suite_env(suite)
+    kwargs = {**env_kwargs(env_id, "cnn", params, traces), **overrides, **(env_overrides or {})}
     reward = kwargs.get("reward", "default")
     env = make_env(env_id, kwargs, max_episode_steps(env_id, params))
     rows = []
@@ -209,7 +210,7 @@ def baseline_episodes(params: Params, suite: str, baselines: tuple[str, ...] = B
             policy = policy_for(name, env_id)
             for seed, episode, env_seed in evaluation_seeds(params, episodes):
                 result = drive_baseline(env, policy, env_seed)
-                rows.append({"suite": label or suite, "env_id": env_id, "reward": reward, "baseline": name,
+                rows.append({"suite": suite, "env_id": env_id, "reward": reward, "baseline": name,
                              "episode": episode, "seed": seed, **result})
     finally:
         env.close()

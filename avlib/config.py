@@ -7,13 +7,13 @@ Every experiment parameter lives in ``params.yaml`` (pure data, DVC tracks it); 
 Example:
     >>> from avlib import config
     >>> params = config.load()                      # paths.ROOT / "params.yaml"
-    >>> params.budget.episodes("vista"), params.budget.seeds
+    >>> params.episodes("vista"), params.budget.seeds
     (250, [0, 1, 2, 3])
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Literal
 
@@ -30,12 +30,9 @@ from avlib.schema import ParamsError, bounded, compose_yaml, from_data, quote, r
 
 @dataclass
 class Profile:
-    """Episode budget and seeds of one protocol profile."""
+    """Seeds, trace length and episode cap of one protocol profile (each suite's episode budget per profile lives
+    in ``suites.<suite>.episodes``)."""
 
-    vista_episodes: int = bounded(250, 1, 100000, doc="training episodes per VISTA run")
-    racecar_episodes: int = bounded(500, 1, 100000, doc="training episodes per Racecar run")
-    vista_well_posed_episodes: int = bounded(100, 1, 100000, doc="training episodes per run of the well-posed VISTA "
-                                             "reward (beyond the paper; a smaller budget beside Table 1's)")
     seeds: list[int] = bounded([0, 1, 2, 3], 0, 2**31 - 1, doc="seeds (trials) per configuration")
     trace_seconds: float = bounded(60.0, 1.0, 3600.0, doc="length of each recorded trace in s")
     max_episode_steps: int | None = bounded(None, 1, 1_000_000, doc="cap on every env's time limit (null: the env's own)")
@@ -46,47 +43,44 @@ class Profile:
         if len(set(self.seeds)) != len(self.seeds):
             raise ParamsError(f"seeds: {quote(self.seeds)} lists a seed twice")
 
-    def episodes(self, suite: str) -> int:
-        """Training episodes per run of ``suite`` (a key of :data:`SUITES`)."""
-        if not hasattr(self, f"{suite}_episodes"):
-            raise ParamsError(f"profiles: no episode budget for {quote(suite)} runs; give the episodes explicitly")
-        return getattr(self, f"{suite}_episodes")
-
 
 def _default_profiles() -> dict[str, Profile]:
     return {
         "paper": Profile(),
-        "quick": Profile(vista_episodes=6, racecar_episodes=3, vista_well_posed_episodes=6, seeds=[0, 1],
-                         trace_seconds=20.0, max_episode_steps=100),
-        "smoke": Profile(vista_episodes=2, racecar_episodes=2, vista_well_posed_episodes=2, seeds=[0, 1],
-                         trace_seconds=10.0, max_episode_steps=60),
+        "quick": Profile(seeds=[0, 1], trace_seconds=20.0, max_episode_steps=100),
+        "smoke": Profile(seeds=[0, 1], trace_seconds=10.0, max_episode_steps=60),
     }
 
 
-@dataclass(frozen=True)
-class Suite:
-    """A set of runs analysed together: the simulator whose ``params.envs`` entry it uses, and task overrides."""
+@dataclass
+class SuiteConfig:
+    """A set of runs analysed together: one task (the ``envs`` entry its experiments are listed under) with task
+    overrides, an episode budget per profile and a convergence bar. Runs go to ``data/runs/<suite>``, baselines to
+    ``data/baselines/<suite>.csv``."""
 
-    envs: Literal["vista", "racecar"]
-    """Which ``params.envs`` entry (and environment id) the suite's runs use."""
+    episodes: dict[str, int] = bounded({"paper": 250, "quick": 6, "smoke": 2}, 0, 100_000,
+                                       doc="training episodes per run, per profile (0: the profile skips the suite)")
+    convergence_bar: float = bounded(100.0, None, None, doc="cumulative eval reward that counts as converged (the "
+                                     "same fraction of a scripted driver's return as the paper's 100 on VISTA)")
     overrides: dict[str, Any] = field(default_factory=dict)
-    """Task settings merged over ``params.envs.<envs>`` for this suite's runs."""
+    """Task settings merged over the ``envs`` entry for this suite's runs (e.g. ``{reward: well_posed}``)."""
 
 
-SUITES: dict[str, Suite] = {
-    "vista": Suite("vista"),
-    "vista_well_posed": Suite("vista", {"reward": "well_posed"}),
-    "racecar": Suite("racecar"),
-}
-"""The suites: runs go to ``data/runs/<suite>``, configurations to ``experiments.<suite>``, budgets to
-``profiles.*.<suite>_episodes``, baselines to ``data/baselines/<suite>.csv``. ``vista_well_posed`` is the obstacle
-task under the well-posed reward (README, "Readings of the paper"): beyond the paper, so never in Table 1's rows."""
+def _default_suites() -> dict[str, SuiteConfig]:
+    return {
+        "vista": SuiteConfig(),
+        "vista_well_posed": SuiteConfig({"paper": 100, "quick": 6, "smoke": 2}, 177.2, {"reward": "well_posed"}),
+        "vista_overtake": SuiteConfig({"paper": 100, "quick": 0, "smoke": 0}, 115.3),
+        "racecar": SuiteConfig({"paper": 500, "quick": 3, "smoke": 2}, 39.4),
+    }
 
 
 @dataclass
 class Experiment:
-    """One configuration of the protocol: an (algorithm, network) pair and its learning rate (Table 1)."""
+    """One configuration of the protocol in one suite: an (algorithm, network) pair and its learning rate."""
 
+    suite: str
+    """The ``suites`` entry the configuration's runs belong to."""
     algo: Literal["reinforce", "a2c", "ppo", "sac", "td3", "ddpg"]
     model: Literal["cnn", "vit", "resnet50"]
     lr: float = bounded(5e-5, 0.0, 1.0, lo_open=True, doc="Adam learning rate")
@@ -97,33 +91,19 @@ class Experiment:
         return f"{self.algo}-{self.model}"
 
 
-def _table1(*rows: tuple[str, str, float]) -> list[Experiment]:
-    return [Experiment(algo, model, lr) for algo, model, lr in rows]  # type: ignore[arg-type]
+def _table1(suite: str, *rows: tuple[str, str, float]) -> list[Experiment]:
+    return [Experiment(suite, algo, model, lr) for algo, model, lr in rows]  # type: ignore[arg-type]
 
 
-@dataclass
-class Experiments:
-    """The protocol's configurations per suite (paper: 5 on VISTA, 1 on Racecar).
-
-    Lists of mappings, so DVC's ``matrix`` hands each stage its entry (``${item.exp.algo}``) and the stage can
-    declare exactly the algorithm and model parameters it reads (``algos.${item.exp.algo}``).
-    """
-
-    vista: list[Experiment] = field(default_factory=lambda: _table1(
-        ("reinforce", "cnn", 5e-5), ("a2c", "cnn", 5e-5), ("ppo", "cnn", 5e-5), ("a2c", "vit", 5e-6), ("ppo", "vit", 5e-6)))
-    """VISTA configurations (paper Table 1)."""
-    racecar: list[Experiment] = field(default_factory=lambda: _table1(("a2c", "resnet50", 5e-5)))
-    """Racecar configurations (paper Figure 3)."""
-    vista_well_posed: list[Experiment] = field(default_factory=lambda: _table1(
-        ("reinforce", "cnn", 5e-5), ("a2c", "cnn", 5e-5), ("ppo", "cnn", 5e-5)))
-    """The CNN configurations again under the well-posed reward (beyond the paper)."""
-
-    def __post_init__(self) -> None:
-        for suite in SUITES:
-            names = [exp.name for exp in getattr(self, suite)]
-            twice = sorted({n for n in names if names.count(n) > 1})
-            if twice:
-                raise ParamsError(f"{suite}: configuration {quote(twice[0])} is listed twice")
+def _default_experiments() -> dict[str, list[Experiment]]:
+    cnn_rows = (("reinforce", "cnn", 5e-5), ("a2c", "cnn", 5e-5), ("ppo", "cnn", 5e-5))
+    return {
+        "vista": [*_table1("vista", *cnn_rows, ("a2c", "vit", 5e-6), ("ppo", "vit", 5e-6)),
+                  *_table1("vista_well_posed", *cnn_rows)],
+        "vista_overtake": _table1("vista_overtake", ("a2c", "cnn", 5e-5), ("ppo", "cnn", 5e-5), ("a2c", "vit", 5e-6),
+                                  ("ppo", "vit", 5e-6)),
+        "racecar": _table1("racecar", ("a2c", "resnet50", 5e-5)),
+    }
 
 
 @dataclass
@@ -161,7 +141,12 @@ class Params:
     envs: Envs = field(default_factory=Envs)
     models: ModelsConfig = field(default_factory=ModelsConfig)
     algos: AlgosConfig = field(default_factory=AlgosConfig)
-    experiments: Experiments = field(default_factory=Experiments)
+    suites: dict[str, SuiteConfig] = field(default_factory=_default_suites)
+    """The suites, in the order tables list them."""
+    experiments: dict[str, list[Experiment]] = field(default_factory=_default_experiments)
+    """The configurations to train, listed under the ``envs`` entry (the task) they train on; each names its
+    suite. Lists of mappings, so DVC's ``matrix`` hands each stage its entry (``${item.exp.algo}``) and the stage
+    can declare exactly the parameters it reads."""
     analysis: AnalysisConfig = field(default_factory=AnalysisConfig)
     """Final-performance window, bootstrap settings and figure band of the analysis stage."""
 
@@ -177,27 +162,92 @@ class Params:
         if self.traces.hard_trace not in names:
             raise ParamsError(f"traces.hard_trace: {quote(self.traces.hard_trace)} is not one of the recordings "
                               f"{quote(names)}")
+        for name, suite in self.suites.items():
+            missing = [p for p in self.profiles if p not in suite.episodes]
+            if missing:
+                raise ParamsError(f"suites.{name}.episodes: no budget for profile {quote(missing[0])}; give one per "
+                                  f"profile ({', '.join(self.profiles)})")
+        self.analysis.convergence_bar = {name: suite.convergence_bar for name, suite in self.suites.items()}
+        self._suite_tasks: dict[str, str] = {}
+        tasks = [f.name for f in fields(Envs)]
+        for task, experiments in self.experiments.items():
+            if task not in tasks:
+                raise ParamsError(f"experiments.{task}: not a task of envs ({', '.join(tasks)}); list each "
+                                  "configuration under the task it trains on")
+            seen: set[tuple[str, str]] = set()
+            for k, exp in enumerate(experiments):
+                where = f"experiments.{task}[{k}]"
+                if exp.suite not in self.suites:
+                    raise ParamsError(f"{where}.suite: {quote(exp.suite)} is not defined in suites "
+                                      f"({', '.join(self.suites)}); add it there")
+                other = self._suite_tasks.setdefault(exp.suite, task)
+                if other != task:
+                    raise ParamsError(f"{where}.suite: {quote(exp.suite)} already has runs on task {other!r}; a "
+                                      f"suite is one task, so give the {task} runs a suite of their own")
+                if (exp.suite, exp.name) in seen:
+                    raise ParamsError(f"{where}: configuration {quote(exp.name)} is listed twice in suite "
+                                      f"{quote(exp.suite)}")
+                seen.add((exp.suite, exp.name))
 
     @property
     def budget(self) -> Profile:
         """The active profile."""
         return self.profiles[self.profile]
 
+    def seed_of_run(self, suite: str, trial: int) -> int | None:
+        """The seed of ``suite``'s trial slot ``trial`` under the active profile, or ``None`` if the profile leaves
+        the slot unused (fewer seeds than slots, or no episodes for the suite)."""
+        return self.seed_of_trial(trial) if self.episodes(suite) > 0 else None
+
     def seed_of_trial(self, trial: int) -> int | None:
         """The seed the active profile gives trial slot ``trial``, or ``None`` if the profile runs fewer trials."""
         seeds = self.budget.seeds
         return seeds[trial] if 0 <= trial < len(seeds) else None
 
+    def episodes(self, suite: str) -> int:
+        """Training episodes per run of ``suite`` under the active profile."""
+        if suite not in self.suites:
+            raise ParamsError(f"suites: {quote(suite)} is not defined; choose one of {', '.join(self.suites)}")
+        return self.suites[suite].episodes[self.profile]
+
+    def task_of(self, suite: str) -> str:
+        """The ``envs`` entry ``suite``'s runs train on (the ``experiments`` list that names it)."""
+        if suite not in self._suite_tasks:
+            listed = ", ".join(self._suite_tasks) or "none"
+            raise ParamsError(f"suites: {quote(suite)} has no experiments (suites with runs: {listed}); list its "
+                              "configurations under experiments.<task>")
+        return self._suite_tasks[suite]
+
+    def suite_env(self, suite: str) -> tuple[str, dict[str, Any]]:
+        """``(env id, task overrides)`` of ``suite``'s runs."""
+        return getattr(self.envs, self.task_of(suite)).id, dict(self.suites[suite].overrides)
+
+    def suite_experiments(self, suite: str) -> list[Experiment]:
+        """The configurations of ``suite``, in ``params.yaml`` order."""
+        return [exp for exp in self.all_experiments() if exp.suite == suite]
+
+    def all_experiments(self) -> list[Experiment]:
+        """Every configuration of every suite."""
+        return [exp for exps in self.experiments.values() for exp in exps]
+
     def experiment(self, suite: str, name: str) -> Experiment:
         """The configuration ``name`` (e.g. ``"ppo-cnn"``) of ``suite``; a clear error if it is not defined."""
-        table = {exp.name: exp for exp in getattr(self.experiments, suite)}
+        table = {exp.name: exp for exp in self.suite_experiments(suite)}
         if name not in table:
-            raise ParamsError(f"experiments.{suite}: {quote(name)} is not defined; choose one of {', '.join(table)}")
+            raise ParamsError(f"suite {suite}: configuration {quote(name)} is not defined; choose one of "
+                              f"{', '.join(table) or 'none'}")
         return table[name]
+
+
+DERIVED = ("analysis", "convergence_bar")
+"""The one schema key a params file never holds: the analysis takes each suite's bar from ``suites``."""
 
 
 def parse(data: object, source: str = "params.yaml") -> Params:
     """Validate plain data (a parsed YAML document) into :class:`Params`; errors name ``source``."""
+    section, key = DERIVED
+    if isinstance(data, dict) and isinstance(data.get(section), dict) and key in data[section]:
+        raise ParamsError(f"{source}: {section}.{key}: set each suite's bar in suites.<suite>.{key} instead")
     try:
         return from_data(Params, data)
     except ParamsError as exc:
@@ -262,4 +312,6 @@ def undocumented_differences(text: str) -> list[str]:
 
 def dump(params: Params) -> str:
     """The YAML text of ``params`` (round-trips through :func:`parse`)."""
-    return yaml.safe_dump(to_data(params), sort_keys=False)
+    data = to_data(params)
+    data[DERIVED[0]].pop(DERIVED[1], None)
+    return yaml.safe_dump(data, sort_keys=False)

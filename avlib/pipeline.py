@@ -38,14 +38,15 @@ def trace_table(traces: list[Path]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-# --- train_vista / train_racecar --------------------------------------------------------------------------------
+# --- train_<task> ------------------------------------------------------------------------------------
 
 def train_trial(params: Params, suite: str, algo: str, model: str, lr: float, trial: int, out_dir: str | Path,
                 device: str = "auto") -> Path | None:
-    """Stages ``train_<suite>``: trial slot ``trial`` of configuration ``<algo>-<model>``.
+    """Stages ``train_<task>``: trial slot ``trial`` of configuration ``<algo>-<model>`` of ``suite``.
 
-    Slot ``k`` trains with the active profile's ``k``-th seed. A profile with fewer seeds than slots leaves the
-    remaining slots as a ``skipped.json`` marker (DVC's matrix is fixed; the analysis ignores such folders).
+    Slot ``k`` trains with the active profile's ``k``-th seed. A profile with fewer seeds than slots, or with no
+    episodes for the suite, leaves the unused slots as a ``skipped.json`` marker (DVC's matrix is fixed; the
+    analysis ignores such folders).
 
     The run folder ``out_dir`` (a stage output, committed) receives ``episodes.csv`` and ``run.json``, and in slot 0
     ``eval.mp4``, the final policy's evaluation video; the checkpoint lives beside it under ``data/checkpoints``
@@ -65,13 +66,14 @@ def train_trial(params: Params, suite: str, algo: str, model: str, lr: float, tr
     from avlib.train.checkpoint import UnusableCheckpoint
 
     out = Path(out_dir)
-    seed = params.seed_of_trial(trial)
+    seed = params.seed_of_run(suite, trial)
     if seed is None:
-        write_json(out / "skipped.json", {"trial": trial, "profile": params.profile,
-                                          "reason": f"profile {params.profile!r} runs {len(params.budget.seeds)} trials"})
+        reason = (f"profile {params.profile!r} runs no {suite} episodes" if params.episodes(suite) == 0
+                  else f"profile {params.profile!r} runs {len(params.budget.seeds)} trials")
+        write_json(out / "skipped.json", {"trial": trial, "profile": params.profile, "reason": reason})
         return None
     torch.set_num_threads(params.protocol.threads)
-    experiment = Experiment(algo, model, float(lr))  # type: ignore[arg-type]
+    experiment = Experiment(suite, algo, model, float(lr))  # type: ignore[arg-type]
     ckpt = paths.pipeline_checkpoint(out)
     # VISTA runs train on params.traces.hard_trace of the recorded traces (run_experiment's default).
     try:
@@ -161,18 +163,16 @@ class PaperOutputs:
 
 def copy_videos(params: Params, runs_dir: Path, out_dir: Path) -> list[Path]:
     """``<suite>-<config>.mp4`` in ``out_dir``: each configuration's evaluation video, from its trial slot 0."""
-    from avlib.config import SUITES
     from avlib.io import atomic_open
 
     videos = []
-    for suite in SUITES:
-        for exp in getattr(params.experiments, suite):
-            src = runs_dir / suite / exp.name / "trial0" / VIDEO
-            if src.is_file():
-                dst = out_dir / f"{suite}-{exp.name}.mp4"
-                with atomic_open(dst, "wb") as fh:
-                    fh.write(src.read_bytes())
-                videos.append(dst)
+    for exp in params.all_experiments():
+        src = runs_dir / exp.suite / exp.name / "trial0" / VIDEO
+        if src.is_file():
+            dst = out_dir / f"{exp.suite}-{exp.name}.mp4"
+            with atomic_open(dst, "wb") as fh:
+                fh.write(src.read_bytes())
+            videos.append(dst)
     return videos
 
 

@@ -151,12 +151,22 @@ def save_figure(fig, stem: Path) -> list[Path]:
 
 def plot_paper_figures(curve: pd.DataFrame, out_dir: str | Path, *, window: int, bars: Mapping[str, float],
                        spread: str = "minmax", baselines: pd.DataFrame | None = None) -> list[FigureResult]:
-    """All of :data:`FIGURES`; figures whose configurations are all missing are still written (with a note).
+    """All of :data:`FIGURES`, then :func:`suite_figures`; figures whose configurations are all missing are still
+    written (with a note).
 
-    ``bars`` is ``analysis.convergence_bar`` (per suite, see :func:`avlib.analysis.config.suite_bar`);
+    ``bars`` is the suites' convergence bars (``suites.<suite>.convergence_bar``, see
+    :func:`avlib.analysis.config.suite_bar`);
     ``baselines`` the baselines table, or ``None``.
     """
     from avlib.analysis.config import suite_bar
 
     return [plot_learning_curves(curve, spec, out_dir, window=window, bar=suite_bar(bars, spec.suite), spread=spread,
-                                 baselines=baselines) for spec in FIGURES]
+                                 baselines=baselines) for spec in (*FIGURES, *suite_figures(curve))]
+
+
+def suite_figures(curve: pd.DataFrame) -> list[FigureSpec]:
+    """A learning-curve figure for each suite of ``curve`` that no paper figure shows (beyond the paper: a suite
+    added in ``params.yaml`` gets one with every configuration it ran), named ``suite_<suite>``."""
+    shown = {spec.suite for spec in FIGURES}
+    return [FigureSpec(f"suite_{suite}", str(suite), tuple(dict.fromkeys(rows["config"])), f"Every configuration of {suite}",
+                       "beyond the paper") for suite, rows in curve.groupby("suite", sort=False) if suite not in shown]

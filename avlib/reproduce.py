@@ -144,7 +144,7 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
         out = root / outs[0]
         status, done = _run_status(out)
         has_ckpt = paths.pipeline_checkpoint(out, root).is_file()
-        unused_slot = params.seed_of_trial(int(slot[5:])) is None
+        unused_slot = params.seed_of_run(suite, int(slot[5:])) is None
         if stage.addressing in changed:
             reason = "out of date"
             if has_ckpt and done:
@@ -157,12 +157,12 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
             current += 1
             continue
         algo, model = cfg.split("-", 1)
-        env_id = getattr(params.envs, config.SUITES[suite].envs).id
+        env_id = params.suite_env(suite)[0]
         if unused_slot:
             left, reason = 0, "a slot this profile leaves unused (writes skipped.json)"
             est = Estimate(0.0, "nothing to train")
         else:
-            left = params.budget.episodes(suite) - (done if has_ckpt else 0)
+            left = params.episodes(suite) - (done if has_ckpt else 0)
             est = estimate(runs_dir, suite, env_id, algo, model, params.models.precision, device,
                            params.budget.max_episode_steps)
         cmds = stage.cmd if isinstance(stage.cmd, list) else [stage.cmd]

@@ -45,8 +45,7 @@ def test_evaluate_uses_the_protocols_evaluation_seeds(plane_cache: Path) -> None
     seeds = baselines.evaluation_seeds(params, 2)
     offset = params.protocol.eval_seed_offset
     assert seeds == [(s, e + 1, eval_seed(s, e, offset)) for s in params.budget.seeds for e in range(2)]
-    rows = baselines.baseline_episodes(params, "vista", episodes=2, traces=[plane_cache],
-                                       env_overrides={"reward": "well_posed"}, label="vista_well_posed")
+    rows = baselines.baseline_episodes(params, "vista_well_posed", episodes=2, traces=[plane_cache])
     assert [tuple(r) for r in rows] == [baselines.COLUMNS] * len(rows)
     assert {r["baseline"] for r in rows} == set(baselines.BASELINES) and len(rows) == 2 * len(seeds)
     assert {r["suite"] for r in rows} == {"vista_well_posed"} and {r["reward"] for r in rows} == {"well_posed"}

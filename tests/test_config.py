@@ -20,9 +20,9 @@ def data() -> dict:
 def test_repository_params_are_valid_and_match_the_paper(data: dict) -> None:
     params = config.parse(data)
     assert params.profile == "paper"
-    assert params.budget.vista_episodes == 250 and params.budget.racecar_episodes == 500
+    assert params.episodes("vista") == 250 and params.episodes("racecar") == 500
     assert len(params.budget.seeds) == 4
-    table1 = {(e.algo, e.model): e.lr for e in params.experiments.vista}
+    table1 = {(e.algo, e.model): e.lr for e in params.suite_experiments("vista")}
     assert table1 == {("reinforce", "cnn"): 5e-5, ("a2c", "cnn"): 5e-5, ("ppo", "cnn"): 5e-5,
                       ("a2c", "vit"): 5e-6, ("ppo", "vit"): 5e-6}
     assert params.algos.ppo.clip == 0.2 and params.algos.a2c.num_envs == 3
@@ -48,7 +48,7 @@ def test_round_trip(data: dict) -> None:
 def test_profile_selects_budget_without_other_edits(tmp_path: Path) -> None:
     smoke = config.load(profile="smoke")
     paper = config.load()
-    assert smoke.budget.vista_episodes < paper.budget.vista_episodes
+    assert smoke.episodes("vista") < paper.episodes("vista")
     assert smoke.algos == paper.algos and smoke.experiments == paper.experiments
 
 
@@ -85,6 +85,41 @@ def test_bad_values_name_the_key(data: dict, path: str, value: object, message: 
     assert "\n" not in str(err.value)
 
 
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda d: d["experiments"]["vista"][0].update(suite="nope"),
+         "experiments.vista[0].suite: 'nope' is not defined in suites (vista, vista_well_posed, vista_overtake"),
+        (lambda d: d["experiments"]["racecar"][0].update(suite="vista"),
+         "experiments.racecar[0].suite: 'vista' already has runs on task 'vista'"),
+        (lambda d: d["experiments"].update(nope=[]), "experiments.nope: not a task of envs"),
+        (lambda d: d["suites"]["vista"]["episodes"].pop("smoke"),
+         "suites.vista.episodes: no budget for profile 'smoke'"),
+    ],
+)
+def test_suites_and_experiments_are_checked_together(data: dict, edit, message: str) -> None:
+    bad = copy.deepcopy(data)
+    edit(bad)
+    with pytest.raises(ParamsError) as err:
+        config.parse(bad)
+    assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_suite_is_data(data: dict) -> None:
+    """A suite added in the file alone has its task, overrides, budget and bar."""
+    more = copy.deepcopy(data)
+    more["suites"]["vista_near"] = {"episodes": {"paper": 40, "quick": 3, "smoke": 1}, "convergence_bar": 80.0,
+                                    "overrides": {"obstacle_distance_m": [30.0, 35.0]}}
+    more["experiments"]["vista"].append({"suite": "vista_near", "algo": "ppo", "model": "cnn", "lr": 1e-4})
+    params = config.parse(more)
+    assert params.suite_env("vista_near") == ("avlib/VistaLaneObstacle-v0", {"obstacle_distance_m": [30.0, 35.0]})
+    assert params.episodes("vista_near") == 40 and params.experiment("vista_near", "ppo-cnn").lr == 1e-4
+    from avlib.analysis.config import from_params
+
+    cfg, lrs = from_params(params)
+    assert cfg.bar("vista_near") == 80.0 and lrs[("vista_near", "ppo-cnn")] == 1e-4
+
+
 def test_list_items_are_validated(data: dict) -> None:
     bad = copy.deepcopy(data)
     bad["profiles"]["quick"]["seeds"][1] = -1
@@ -95,11 +130,12 @@ def test_list_items_are_validated(data: dict) -> None:
 def test_experiment_keys_and_trials(data: dict) -> None:
     params = config.parse(data)
     assert params.experiment("vista", "ppo-vit").lr == 5e-6
-    with pytest.raises(ParamsError, match="experiments.vista: 'dqn-cnn' is not defined"):
+    with pytest.raises(ParamsError, match="suite vista: configuration 'dqn-cnn' is not defined"):
         params.experiment("vista", "dqn-cnn")
     bad = copy.deepcopy(data)
     bad["experiments"]["vista"][2]["algo"] = "a2c"
-    with pytest.raises(ParamsError, match="experiments.vista: configuration 'a2c-cnn' is listed twice"):
+    with pytest.raises(ParamsError, match=r"experiments\.vista\[2\]: configuration 'a2c-cnn' is listed twice in suite "
+                                          "'vista'"):
         config.parse(bad)
     bad["experiments"]["vista"][1]["algo"] = "dqn"
     with pytest.raises(ParamsError, match=r"experiments\.vista\[1\]\.algo: 'dqn' is not allowed"):

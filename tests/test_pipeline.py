@@ -87,8 +87,8 @@ def _stages_changed_by(root: Path, env: dict[str, str], file: str, old: str, new
         path.write_text(original)
 
 
-TRAINING = ({f"train_vista@exp{i}-{k}" for i in range(5) for k in range(4)}
-            | {f"train_vista_well_posed@exp{i}-{k}" for i in range(3) for k in range(4)}
+TRAINING = ({f"train_vista@exp{i}-{k}" for i in range(8) for k in range(4)}  # 5 Table 1 rows, then 3 well-posed
+            | {f"train_vista_overtake@exp{i}-{k}" for i in range(4) for k in range(4)}  # skipped by smoke: 0 episodes
             | {f"train_racecar@exp0-{k}" for k in range(4)})
 
 
@@ -108,17 +108,18 @@ def test_the_runner_trained_in_parallel_and_recorded_every_stage(repo: tuple[Pat
 def test_each_stage_depends_on_what_it_reads_and_nothing_else(repo: tuple[Path, dict[str, str]]) -> None:
     root, env = repo
     changed = _stages_changed_by(root, env, "params.yaml", "  reinforce:\n    gamma: 0.95", "  reinforce:\n    gamma: 0.9")
-    assert changed == {f"train_vista@exp0-{k}" for k in range(4)} | {f"train_vista_well_posed@exp0-{k}" for k in range(4)}
+    assert changed == {f"train_vista@exp{i}-{k}" for i in (0, 5) for k in range(4)}
     # A setting every network reads (the compute precision) invalidates every training stage, and nothing upstream.
     assert _stages_changed_by(root, env, "params.yaml", "  precision: fp32", "  precision: bf16") == TRAINING
     # Another profile's budget, and the analysis code, leave every training stage up to date.
-    assert _stages_changed_by(root, env, "params.yaml", "    vista_episodes: 6", "    vista_episodes: 7") == set()
+    assert _stages_changed_by(root, env, "params.yaml", "{paper: 250, quick: 6, smoke: 2}",
+                              "{paper: 250, quick: 7, smoke: 2}") == set()
     for module in ("avlib/analysis/stats.py", "avlib/analysis/summary.py", "avlib/plots.py"):
         changed = _stages_changed_by(root, env, module, '"""', '"""Edited. ')
         assert changed and not changed & TRAINING, (module, changed)
     # Editing the PPO update invalidates exactly the PPO stages.
-    ppo = ({f"train_vista@exp{i}-{k}" for i in (2, 4) for k in range(4)}
-           | {f"train_vista_well_posed@exp2-{k}" for k in range(4)})
+    ppo = ({f"train_vista@exp{i}-{k}" for i in (2, 4, 7) for k in range(4)}
+           | {f"train_vista_overtake@exp{i}-{k}" for i in (1, 3) for k in range(4)})
     assert _stages_changed_by(root, env, "avlib/algos/ppo.py", '"""', '"""Edited. ') == ppo
 
 
@@ -130,7 +131,7 @@ from avlib.train import run_experiment
 suite, algo, model = sys.argv[1:4]
 params = config.load(profile="smoke")
 work = Path(tempfile.mkdtemp())
-run_experiment(params, suite, config.Experiment(algo, model, 5e-5), 0, work / "run", episodes=1, progress=False,
+run_experiment(params, suite, config.Experiment(suite, algo, model, 5e-5), 0, work / "run", episodes=1, progress=False,
                checkpoint_path=work / "checkpoint.pt")
 pipeline.record_video(work / "checkpoint.pt", work / "eval.mp4", seed=9999)
 print(json.dumps(sorted({m.__file__ for n, m in sys.modules.items() if n.startswith("avlib") and m.__file__})))
@@ -139,7 +140,7 @@ print(json.dumps(sorted({m.__file__ for n, m in sys.modules.items() if n.startsw
 
 @pytest.mark.parametrize(("stage", "suite", "algo", "model"), [
     ("train_vista@exp2-0", "vista", "ppo", "cnn"), ("train_vista@exp3-0", "vista", "a2c", "vit"),
-    ("train_vista_well_posed@exp0-0", "vista_well_posed", "reinforce", "cnn"),
+    ("train_vista@exp5-0", "vista_well_posed", "reinforce", "cnn"),
     ("train_racecar@exp0-0", "racecar", "a2c", "resnet50")])
 def test_a_training_stage_declares_every_module_it_runs(repo: tuple[Path, dict[str, str]], stage: str, suite: str,
                                                         algo: str, model: str) -> None:
@@ -173,9 +174,9 @@ def test_a_killed_training_stage_resumes_to_the_uninterrupted_csv(repo: tuple[Pa
     ckpt = root / "data/checkpoints" / run / "checkpoint.pt"
     params = root / "params.yaml"
     original = params.read_text()
-    longer = original.replace("    vista_episodes: 2\n", "    vista_episodes: 6\n").replace(
+    longer = original.replace("{paper: 250, quick: 6, smoke: 2}", "{paper: 250, quick: 6, smoke: 6}").replace(
         "  checkpoint_every: 10\n", "  checkpoint_every: 2\n")
-    assert longer.count("vista_episodes: 6") == 2  # quick's and now smoke's
+    assert longer.count("smoke: 6}") == 1  # the vista suite's smoke budget
     params.write_text(longer)
     repro = [str(BIN / "dvc"), "repro", "--single-item", stage]
     try:
@@ -207,6 +208,44 @@ def test_a_killed_training_stage_resumes_to_the_uninterrupted_csv(repo: tuple[Pa
         pd.testing.assert_frame_equal(_episodes(root, run), uninterrupted)
     finally:
         params.write_text(original)
+
+
+def test_a_suite_added_in_params_alone_trains_and_is_analysed(repo: tuple[Path, dict[str, str]]) -> None:
+    """Suites are data: a suite and one configuration added to ``params.yaml`` (nothing else) become training stages
+    that train with the suite's overrides and budget, and a row of the analysis. The copy is restored afterwards."""
+    import shutil
+
+    root, env = repo
+    params = root / "params.yaml"
+    original, lock = params.read_text(), (root / "dvc.lock").read_bytes()
+    keep = root.parent / "kept-analysis"
+    shutil.copytree(root / "data/analysis", keep, dirs_exist_ok=True)
+    added = original.replace("suites:\n", "suites:\n  vista_near:\n    episodes: {paper: 5, quick: 3, smoke: 3}\n"
+                             "    convergence_bar: 50.0\n    overrides: {obstacle_distance_m: [30.0, 35.0]}\n", 1)
+    added = added.replace("  vista_overtake:\n    - {suite: vista_overtake",
+                          "    - {suite: vista_near, algo: reinforce, model: cnn, lr: 1.0e-4}\n"
+                          "  vista_overtake:\n    - {suite: vista_overtake", 1)
+    assert added.count("vista_near") == 2
+    params.write_text(added)
+    try:
+        assert {f"train_vista@exp8-{k}" for k in range(4)} <= _status(root, env)
+        _sh([str(BIN / "avlib"), "reproduce", "--jobs", "2", "--only", "vista_near/*"], root, env, timeout=1200)
+        for trial in (0, 1):
+            run = root / "data/runs/vista_near/reinforce-cnn" / f"trial{trial}"
+            meta = json.loads((run / "run.json").read_text())
+            assert meta["spec"]["env_kwargs"]["obstacle_distance_m"] == [30.0, 35.0] and meta["spec"]["lr"] == 1e-4
+            assert len(pd.read_csv(run / "episodes.csv")) == 3
+        _sh([str(BIN / "dvc"), "repro", "--single-item", "analysis"], root, env, timeout=1200)
+        table = pd.read_csv(root / "data/analysis/tables/table1.csv")
+        row = table[table.suite == "vista_near"]
+        assert list(row.config) == ["reinforce-cnn"] and int(row.trials.iloc[0]) == 2
+    finally:
+        params.write_text(original)
+        (root / "dvc.lock").write_bytes(lock)
+        shutil.rmtree(root / "data/analysis")
+        shutil.copytree(keep, root / "data/analysis")
+        for folder in ("data/runs/vista_near", "data/checkpoints/vista_near"):
+            shutil.rmtree(root / folder, ignore_errors=True)
 
 
 def test_a_fresh_clone_rebuilds_the_paper_from_the_committed_runs(clone: tuple[Path, dict[str, str]]) -> None:

@@ -69,7 +69,7 @@ def test_each_figure_draws_its_suites_bar_and_baselines(curve, tmp_path: Path) -
     plain = plots.plot_paper_figures(curve, tmp_path / "without", window=5, bars=BARS)
     assert [r.references for r in plain] == [["convergence bar (100)"]] * 2 + [["convergence bar (39.4)"]]
     assert (tmp_path / "with" / "figure3.png").read_bytes() != (tmp_path / "without" / "figure3.png").read_bytes()
-    with pytest.raises(KeyError, match="no bar for suite 'racecar'"):
+    with pytest.raises(KeyError, match="none for suite 'racecar'"):
         plots.plot_paper_figures(curve, tmp_path, window=5, bars={"vista": 100.0})
 
 

@@ -24,7 +24,9 @@ class AnalysisConfig:
     rolling_window: int = bounded(20, 1, 10000, doc="window of the trailing rolling mean (figures, convergence)")
     convergence_bar: dict[str, float] = bounded({"vista": 100.0, "racecar": 39.4, "vista_well_posed": 177.2}, None, None,
                                                 doc="cumulative eval reward that counts as converged, per suite")
-    """Convergence bar per suite (runs folder name); a ``default`` key, if given, serves every other suite.
+    """Convergence bar per suite (runs folder name); a ``default`` key, if given, serves every other suite. A
+    params file gives each suite's bar in ``suites.<suite>.convergence_bar`` (:class:`avlib.config.Params` fills
+    this field from them), never here.
 
     The paper's bar of 100 is a VISTA return. A bar on another reward scale is set to the same fraction of
     what a scripted driver scores on that suite: VISTA's scripted lane follower scores a mean of 143.6 on the
@@ -70,8 +72,8 @@ def suite_bar(bars: Mapping[str, float], suite: str) -> float:
         return float(bars[suite])
     if DEFAULT_BAR_KEY in bars:
         return float(bars[DEFAULT_BAR_KEY])
-    raise KeyError(f"analysis.convergence_bar: no bar for suite {suite!r} (bars for {', '.join(bars)}); "
-                   f"add '{suite}: <bar>' (on that suite's reward scale) or a '{DEFAULT_BAR_KEY}' key to params.yaml")
+    raise KeyError(f"convergence bar: none for suite {suite!r} (bars for {', '.join(bars)}); add suite {suite!r} "
+                   "with its convergence_bar (on that suite's reward scale) to params.yaml's suites")
 
 
 def bars_text(bars: Mapping[str, float]) -> str:
@@ -85,7 +87,8 @@ def bars_text(bars: Mapping[str, float]) -> str:
 def from_params(params: object | None = None, **overrides: object) -> tuple[AnalysisConfig, dict[tuple[str, str], float]]:
     """Analysis settings and Table 1 learning rates from :class:`avlib.config.Params`, with overrides.
 
-    ``params.analysis`` gives the settings, ``params.experiments`` the learning rate per ``(suite, config)``;
+    ``params.analysis`` gives the settings (its bars are the suites'), ``params.experiments`` the learning rate
+    per ``(suite, config)``;
     keyword ``overrides`` that are not ``None`` win over all of them, except ``convergence_bar``, whose
     entries are merged into the suites' bars (``{"racecar": 30.0}`` changes only Racecar's).
 
@@ -100,10 +103,7 @@ def from_params(params: object | None = None, **overrides: object) -> tuple[Anal
     lrs: dict[tuple[str, str], float] = {}
     if params is not None:
         values |= asdict(getattr(params, "analysis", AnalysisConfig()))
-        experiments = params.experiments  # type: ignore[attr-defined]
-        from avlib.config import SUITES
-
-        lrs = {(suite, exp.name): exp.lr for suite in SUITES for exp in getattr(experiments, suite, [])}
+        lrs = {(exp.suite, exp.name): exp.lr for exp in params.all_experiments()}  # type: ignore[attr-defined]
     bars = overrides.pop("convergence_bar", None)
     if bars:
         values["convergence_bar"] = dict(values.get("convergence_bar") or AnalysisConfig().convergence_bar) | dict(bars)

@@ -38,7 +38,8 @@ TABLES = {
     "improvement": ("beyond the paper", "probability of improvement P(X > Y) between configurations"),
     "trend": ("beyond the paper", "trend tests: Pearson (naive, effective n), Spearman, Mann-Kendall (Hamed-Rao)"),
     "convergence": ("beyond the paper", "first episode from which the rolling mean stays at or above the bar"),
-    "driving": ("beyond the paper", "track completion, terminal causes and collisions per km (eval episodes)"),
+    "driving": ("beyond the paper", "track completion, terminal causes (pass and crash rates), collisions per km and "
+                "steps to success (eval episodes)"),
     "claims": ("claims of the paper", "each claim of the paper checked against the runs: statistic, CI, verdict"),
     "baselines": ("beyond the paper", "zero-action and scripted baseline policies on the evaluation seeds "
                                       "(mean return with bootstrap CIs, steps, completion, terminal causes)"),

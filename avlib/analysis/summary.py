@@ -23,6 +23,8 @@ CONFIG_ORDER = ("reinforce-cnn", "a2c-cnn", "a2c-vit", "ppo-cnn", "ppo-vit", "a2
 """Paper order (Table 1 rows, then Figure 3); other configurations follow alphabetically."""
 SUITE_ORDER = ("vista", "racecar", "vista_well_posed")
 COLLISION_CAUSES = ("crash", "collision")
+SUCCESS_CAUSES = ("passed",)
+"""Terminal causes that end an episode in success (the overtaking task's completed pass)."""
 KEYS = ["suite", "config"]
 TRAINED = "trained"
 """``kind`` of a final-performance row of trained runs (baselines are ``baseline``)."""
@@ -184,7 +186,8 @@ def cause_shares(causes: pd.Series, all_causes: list[str]) -> dict[str, float]:
 
 
 def driving_table(runs: pd.DataFrame, final: pd.DataFrame) -> pd.DataFrame:
-    """Track completion, terminal-cause shares and collisions per km of the evaluation episodes."""
+    """Track completion, terminal-cause shares, collisions per km and (where episodes can succeed, as a pass
+    does) the mean steps of the successful evaluation episodes."""
     all_causes = sorted(terminal_causes(runs["eval_terminal"]).unique())
     rows = []
     for (suite, config), r in _groups(runs):
@@ -197,5 +200,7 @@ def driving_table(runs: pd.DataFrame, final: pd.DataFrame) -> pd.DataFrame:
         km = r["eval_distance_m"].sum() / 1000.0 if "eval_distance_m" in r and r["eval_distance_m"].notna().any() else np.nan
         crashes = int(causes.isin(COLLISION_CAUSES).sum())
         row |= {"km": km, "collisions": crashes, "collisions_per_km": crashes / km if km and km > 0 else np.nan}
+        won = r["eval_terminal"].astype(str).isin(SUCCESS_CAUSES)
+        row["success_steps"] = float(r.loc[won, "eval_steps"].mean()) if won.any() else np.nan
         rows.append(row)
     return pd.DataFrame(rows)

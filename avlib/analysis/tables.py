@@ -184,7 +184,9 @@ def driving_columns(df: pd.DataFrame) -> list[Column]:
     """Columns of the driving table; one share column per terminal cause present."""
     cols: list[Column] = [("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)), ("config", "Configuration", _cfg),
                           ("completion_mean", "Completion", fmt_num), ("completion_final", "Completion (last K)", fmt_num)]
-    return cols + share_columns(df) + [("collisions_per_km", "Collisions/km", fmt_num)]
+    success = [("success_steps", "Steps to success", lambda v: fmt_num(v, 0))] \
+        if "success_steps" in df and df["success_steps"].notna().any() else []
+    return cols + share_columns(df) + [("collisions_per_km", "Collisions/km", fmt_num)] + success
 
 
 def baselines_columns(df: pd.DataFrame) -> list[Column]:

@@ -21,9 +21,8 @@ def _check(args: argparse.Namespace) -> int:
     from avlib import config
 
     params = config.load(args.file)
-    budget = params.budget
-    print(f"{args.file or 'params.yaml'}: ok (profile {params.profile}: {budget.vista_episodes} VISTA / "
-          f"{budget.racecar_episodes} Racecar episodes, seeds {budget.seeds})")
+    budgets = " / ".join(f"{params.episodes(s)} {s}" for s in params.suites)
+    print(f"{args.file or 'params.yaml'}: ok (profile {params.profile}: {budgets} episodes, seeds {params.budget.seeds})")
     return 0
 
 

@@ -3,7 +3,7 @@
 Example (a pipeline notebook):
     >>> from avlib import config, train
     >>> params = config.load()
-    >>> exp = params.experiments.vista[2]                      # ppo-cnn, lr 5e-5
+    >>> exp = params.experiment("vista", "ppo-cnn")            # lr 5e-5
     >>> train.run_experiment(params, "vista", exp, seed=0, out_dir="data/runs/vista/ppo-cnn/seed0")  # doctest: +SKIP
 """
 
@@ -25,16 +25,16 @@ def run_experiment(params: Params, suite: str, experiment: Experiment, seed: int
                    device: str = "auto", resume: bool = True, traces: list[str | Path] | None = None,
                    episodes: int | None = None, env_overrides: dict[str, Any] | None = None,
                    progress: bool | str = True, checkpoint_path: str | Path | None = None) -> Path:
-    """Train one configuration of the protocol (an entry of ``params.experiments.<suite>``) for one seed.
+    """Train one configuration of the protocol (an entry of ``params.experiments``) of ``suite`` for one seed.
 
-    The environment is the suite's ``params.envs`` entry (:data:`avlib.config.SUITES`) with the suite's task
-    overrides and the observation ``experiment.model`` needs; the episode budget is the active profile's for the
-    suite unless ``episodes`` is given. Resumes a run already in
-    ``out_dir`` by default, so re-executing a notebook continues instead of failing.
+    The environment is the suite's task (the ``params.envs`` entry its experiments are listed under) with the
+    suite's overrides and the observation ``experiment.model`` needs; the episode budget is the suite's for the
+    active profile unless ``episodes`` is given. Resumes a run already in ``out_dir`` by default, so re-executing a
+    notebook continues instead of failing.
 
     Args:
         params: the experiment parameters.
-        suite: a key of :data:`avlib.config.SUITES` (``vista``, ``vista_well_posed``, ``racecar``).
+        suite: a key of ``params.suites`` (``vista``, ``vista_well_posed``, ``racecar``, ...).
         experiment: the (algo, model, lr) configuration.
         seed: the run's seed.
         out_dir: the run folder.
@@ -49,12 +49,8 @@ def run_experiment(params: Params, suite: str, experiment: Experiment, seed: int
     Returns:
         The path of the run's ``episodes.csv``.
     """
-    from avlib.config import SUITES
-
-    if suite not in SUITES:
-        raise ValueError(f"suite {suite!r} is not allowed; choose one of {', '.join(SUITES)}")
-    env_id = getattr(params.envs, SUITES[suite].envs).id
+    env_id, overrides = params.suite_env(suite)
     spec = run_spec(params, env_id, experiment.algo, experiment.model, seed,
-                    episodes=episodes or params.budget.episodes(suite), traces=traces, lr=experiment.lr,
-                    env_kwargs={**SUITES[suite].overrides, **(env_overrides or {})})
+                    episodes=episodes or params.episodes(suite), traces=traces, lr=experiment.lr,
+                    env_kwargs={**overrides, **(env_overrides or {})})
     return train(spec, out_dir, device=device, resume=resume, progress=progress, checkpoint_path=checkpoint_path)

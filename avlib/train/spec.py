@@ -101,19 +101,19 @@ class RunSpec(RunIdentity):
 
 
 def experiment_lr(params: Params, env_id: str, algo: str, model: str) -> float:
-    """Learning rate of (algo, model) from ``params.experiments`` (Table 1): the env's suite first, then any suite."""
+    """Learning rate of (algo, model) from ``params.experiments``: the env's task first, then any task."""
     from avlib.config import Experiment
     from avlib.envs import suite_of
 
     try:
-        suites = [suite_of(env_id), "vista", "racecar"]
+        task = suite_of(env_id)
     except ValueError:
-        suites = ["vista", "racecar"]
-    for suite in suites:
-        for exp in getattr(params.experiments, suite, []):
-            if (exp.algo, exp.model) == (algo, model):
-                return exp.lr
-    return Experiment(algo, model).lr  # type: ignore[arg-type]
+        task = None
+    ordered = [*params.experiments.get(task, []), *params.all_experiments()]
+    for exp in ordered:
+        if (exp.algo, exp.model) == (algo, model):
+            return exp.lr
+    return Experiment("", algo, model).lr  # type: ignore[arg-type]  (the schema default)
 
 
 def run_spec(params: Params, env_id: str, algo: str, model: str, seed: int, episodes: int | None = None,
@@ -126,7 +126,7 @@ def run_spec(params: Params, env_id: str, algo: str, model: str, seed: int, epis
         env_id: Gymnasium id.
         algo, model: registry names.
         seed: the run's seed.
-        episodes: training episodes; default the active profile's budget for the env's suite.
+        episodes: training episodes; default the budget of the suite named after the env's task.
         traces: VISTA trace folders (default the hard trace).
         lr: learning rate; default from ``params.experiments``.
         env_kwargs: extra ``gymnasium.make`` arguments, merged over the model's observation settings.
@@ -137,10 +137,10 @@ def run_spec(params: Params, env_id: str, algo: str, model: str, seed: int, epis
 
     if episodes is None:
         try:
-            episodes = params.budget.episodes(suite_of(env_id))  # type: ignore[arg-type]
+            episodes = params.episodes(suite_of(env_id))
         except ValueError:
-            raise ValueError(f"--episodes is required for {env_id!r}: the profile {params.profile!r} sets no "
-                             "episode budget for it") from None
+            raise ValueError(f"--episodes is required for {env_id!r}: no suite named after its task sets an "
+                             f"episode budget for profile {params.profile!r}") from None
     kwargs = portable_env_kwargs({**model_env_kwargs(env_id, model, params, traces), **(env_kwargs or {})})
     return RunSpec(env_id=env_id, algo=algo, model=model, seed=seed, episodes=episodes,
                    lr=lr if lr is not None else experiment_lr(params, env_id, algo, model), env_kwargs=kwargs,

@@ -74,16 +74,22 @@ class VistaEnvConfig(VistaDriving):
 class OvertakeReward:
     """The overtaking task's reward: every term, and why it is there.
 
-    Per step (not terminal): ``lane_weight x (1 - (d / (lane_width / 2))^2)`` with ``d`` the distance from the
-    nearest lane centre (eq. 4 with either lane allowed: the passing lane is road, not a failure), plus
-    ``progress_weight`` per metre the ego gains on the lead car until it is ``pass_margin_m`` ahead (the ego's
-    speed is the trace's, so this pays for staying on the road while closing in, and stops once the pass is
-    won). The step that ends the episode pays ``pass_bonus`` for a completed pass, ``-crash_penalty`` for a
-    crash and ``-failure_penalty`` for leaving the road or the steering limit, so no failure is ever cheaper
-    than driving on (the flaw of the paper's obstacle reward, see ``WellPosedReward``).
+    Per step (not terminal): eq. 4 to the centre of the lane the ego is in, ``1 - (d / (lane_width / 2))^2``,
+    times ``lane_weight`` in its own lane and ``passing_lane_weight`` in the passing lane, plus
+    ``progress_weight`` per metre gained on the lead car until the ego is ``pass_margin_m`` ahead. The step that
+    ends the episode pays ``pass_bonus`` for a completed pass, ``-crash_penalty`` for a crash and
+    ``-failure_penalty`` for leaving the road or the steering limit.
+
+    Why: the ego keeps the trace speed, so it cannot wait behind the lead car; it passes or fails. A completed
+    pass ends the episode (its step count is the time to pass), so time in the passing lane must not pay: with
+    ``passing_lane_weight`` 0 lingering there earns at most the progress terms, which a pass earns too, plus the
+    bonus. No failure is ever cheaper than driving on (the flaw of the paper's obstacle reward, see
+    ``WellPosedReward``): a crash costs more than the lane reward it could save.
     """
 
-    lane_weight: float = bounded(1.0, 0.0, 1e3, doc="weight of the lane-keeping term (per step, at most 1)")
+    lane_weight: float = bounded(1.0, 0.0, 1e3, doc="weight of eq. 4 in the ego's own lane (per step, at most 1)")
+    passing_lane_weight: float = bounded(0.0, 0.0, 1e3, doc="weight of eq. 4 in the passing lane (0: the passing "
+                                         "lane is road, not a failure, but earns nothing)")
     progress_weight: float = bounded(1.0, 0.0, 1e3, doc="reward per metre gained on the lead car before the pass")
     pass_bonus: float = bounded(100.0, 0.0, 1e6, doc="reward of the step that completes the pass")
     crash_penalty: float = bounded(100.0, 0.0, 1e6, doc="reward of a crash into the lead car, negated")

@@ -118,7 +118,8 @@ class OvertakeRules:
         margin = -cfg.pass_margin_m
         gained = max(state.gap_before_m, margin) - max(state.gap_m, margin)
         lane = 1.0 - (self.off_centre_m(lateral) / self.half_lane) ** 2
-        return None, weights.lane_weight * lane + weights.progress_weight * gained
+        weight = weights.lane_weight if self.lane_index(lateral) == OWN_LANE else weights.passing_lane_weight
+        return None, weight * lane + weights.progress_weight * gained
 
 
 _DOC = """Overtaking a slower lead car by the road's second lane (beyond the paper: its future work).
@@ -140,10 +141,11 @@ _DOC = """Overtaking a slower lead car by the road's second lane (beyond the pap
     As the paper's task: ``obs="cnn"`` the 70x310 ROI, ``obs="vit"`` 144x144, uint8 RGB.
 
     ## Rewards
-    :class:`avlib.envs.vista.config.OvertakeReward`: per step ``lane_weight * (1 - (d / (lane_width / 2))^2)``
-    (``d``: distance from the nearest lane centre) plus ``progress_weight`` per metre gained on the lead car
-    until ``pass_margin_m`` ahead; ``pass_bonus`` on a completed pass, ``-crash_penalty`` on a crash,
-    ``-failure_penalty`` on leaving the road or the steering limit.
+    :class:`avlib.envs.vista.config.OvertakeReward`: per step ``1 - (d / (lane_width / 2))^2`` (``d``: distance
+    from the centre of the lane the ego is in) times ``lane_weight`` in the own lane and ``passing_lane_weight``
+    in the passing lane, plus ``progress_weight`` per metre gained on the lead car until ``pass_margin_m``
+    ahead; ``pass_bonus`` on a completed pass, ``-crash_penalty`` on a crash, ``-failure_penalty`` on leaving
+    the road or the steering limit.
 
     ## Starting State
     As the paper's task (VISTA's start draw), among frames with ``lead_gap_m`` plus a car length and
