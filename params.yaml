@@ -32,6 +32,11 @@ suites:
     episodes: {paper: 100, quick: 6, smoke: 2}
     convergence_bar: 177.2            # 0.696 x the lane follower's 254.6 under the well-posed reward
     overrides: {reward: well_posed}
+  vista_off_policy:                   # beyond the paper (its future work): SAC, TD3, DDPG on the well-posed obstacle task
+    # A gradient step on a batch of 256 images takes seconds on a CPU: a GPU job, skipped by quick and smoke.
+    episodes: {paper: 100, quick: 0, smoke: 0}
+    convergence_bar: 177.2            # the well-posed reward's (vista_well_posed)
+    overrides: {reward: well_posed}
   vista_overtake:                     # beyond the paper: overtaking a slower lead car (README)
     # A pass needs 20 s of road ahead of a start and ~250 steps: the quick and smoke profiles' 20 s / 10 s traces
     # and 100 / 60-step caps cannot hold one, so they skip the suite (0 episodes).
@@ -229,6 +234,9 @@ experiments:
     - {suite: vista_well_posed, algo: reinforce, model: cnn, lr: 5.0e-5}
     - {suite: vista_well_posed, algo: a2c, model: cnn, lr: 5.0e-5}
     - {suite: vista_well_posed, algo: ppo, model: cnn, lr: 5.0e-5}
+    - {suite: vista_off_policy, algo: sac, model: cnn, lr: 5.0e-5}
+    - {suite: vista_off_policy, algo: td3, model: cnn, lr: 5.0e-5}
+    - {suite: vista_off_policy, algo: ddpg, model: cnn, lr: 5.0e-5}
   vista_overtake:
     - {suite: vista_overtake, algo: a2c, model: cnn, lr: 5.0e-5}
     - {suite: vista_overtake, algo: ppo, model: cnn, lr: 5.0e-5}

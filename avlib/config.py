@@ -70,6 +70,7 @@ def _default_suites() -> dict[str, SuiteConfig]:
     return {
         "vista": SuiteConfig(),
         "vista_well_posed": SuiteConfig({"paper": 100, "quick": 6, "smoke": 2}, 177.2, {"reward": "well_posed"}),
+        "vista_off_policy": SuiteConfig({"paper": 100, "quick": 0, "smoke": 0}, 177.2, {"reward": "well_posed"}),
         "vista_overtake": SuiteConfig({"paper": 100, "quick": 0, "smoke": 0}, 115.3),
         "racecar": SuiteConfig({"paper": 500, "quick": 3, "smoke": 2}, 39.4),
     }
@@ -99,7 +100,8 @@ def _default_experiments() -> dict[str, list[Experiment]]:
     cnn_rows = (("reinforce", "cnn", 5e-5), ("a2c", "cnn", 5e-5), ("ppo", "cnn", 5e-5))
     return {
         "vista": [*_table1("vista", *cnn_rows, ("a2c", "vit", 5e-6), ("ppo", "vit", 5e-6)),
-                  *_table1("vista_well_posed", *cnn_rows)],
+                  *_table1("vista_well_posed", *cnn_rows),
+                  *_table1("vista_off_policy", ("sac", "cnn", 5e-5), ("td3", "cnn", 5e-5), ("ddpg", "cnn", 5e-5))],
         "vista_overtake": _table1("vista_overtake", ("a2c", "cnn", 5e-5), ("ppo", "cnn", 5e-5), ("a2c", "vit", 5e-6),
                                   ("ppo", "vit", 5e-6)),
         "racecar": _table1("racecar", ("a2c", "resnet50", 5e-5)),

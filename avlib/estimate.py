@@ -56,20 +56,22 @@ def from_runs(runs_dir: Path, suite: str, config: str) -> Estimate | None:
 
 
 def bench_rate(env_id: str, algo: str, model: str, precision: str, device: str,
-               table: Path = paths.BENCH / "train_speed.csv") -> float | None:
-    """Steps/s of avlib's protocol schedule in ``bench/train_speed.csv`` (one thread), or ``None``."""
+               table: Path = paths.BENCH / "train_speed.csv") -> tuple[float, str] | None:
+    """Steps/s of avlib's protocol schedule in ``bench/train_speed.csv`` (one thread) and the env it was measured
+    on: ``env_id``'s row, else the same configuration on another env (the network's cost dominates); ``None``."""
     try:
         with table.open(newline="") as fh:
             rows = list(csv.DictReader(fh))
     except OSError:
         return None
-    for row in rows:
-        if (row.get("env"), row.get("algo"), row.get("model"), row.get("impl"), row.get("precision"),
-                row.get("schedule"), row.get("device")) == (env_id, algo, model, "avlib", precision, "protocol", device):
-            try:
-                return float(row["steps_per_s"])
-            except (KeyError, ValueError):
-                return None
+    wanted = (algo, model, "avlib", precision, "protocol", device)
+    same = [r for r in rows if (r.get("algo"), r.get("model"), r.get("impl"), r.get("precision"), r.get("schedule"),
+                                r.get("device")) == wanted]
+    for row in sorted(same, key=lambda r: r.get("env") != env_id):
+        try:
+            return float(row["steps_per_s"]), str(row.get("env"))
+        except (KeyError, ValueError):
+            continue
     return None
 
 
@@ -80,9 +82,11 @@ def estimate(runs_dir: Path, suite: str, env_id: str, algo: str, model: str, pre
     recorded = from_runs(runs_dir, suite, f"{algo}-{model}")
     if recorded:
         return recorded
-    rate = bench_rate(env_id, algo, model, precision, device)
-    if rate:
+    measured = bench_rate(env_id, algo, model, precision, device)
+    if measured and measured[0] > 0:
+        rate, where = measured
         steps = ASSUMED_STEPS.get(suite, ASSUMED_STEPS["vista"])
         steps = min(steps, 2 * max_episode_steps) if max_episode_steps else steps
-        return Estimate(steps / rate, f"bench/train_speed.csv {rate:.1f} steps/s x {steps} steps/episode")
+        on = "" if where == env_id else f" on {where}"
+        return Estimate(steps / rate, f"bench/train_speed.csv {rate:.1f} steps/s{on} x {steps} steps/episode")
     return Estimate(None, "no measurement")

@@ -89,7 +89,7 @@ def test_bad_values_name_the_key(data: dict, path: str, value: object, message: 
     ("edit", "message"),
     [
         (lambda d: d["experiments"]["vista"][0].update(suite="nope"),
-         "experiments.vista[0].suite: 'nope' is not defined in suites (vista, vista_well_posed, vista_overtake"),
+         "experiments.vista[0].suite: 'nope' is not defined in suites (vista, vista_well_posed, vista_off_policy"),
         (lambda d: d["experiments"]["racecar"][0].update(suite="vista"),
          "experiments.racecar[0].suite: 'vista' already has runs on task 'vista'"),
         (lambda d: d["experiments"].update(nope=[]), "experiments.nope: not a task of envs"),

@@ -87,7 +87,7 @@ def _stages_changed_by(root: Path, env: dict[str, str], file: str, old: str, new
         path.write_text(original)
 
 
-TRAINING = ({f"train_vista@exp{i}-{k}" for i in range(8) for k in range(4)}  # 5 Table 1 rows, then 3 well-posed
+TRAINING = ({f"train_vista@exp{i}-{k}" for i in range(11) for k in range(4)}  # Table 1, well-posed, off-policy
             | {f"train_vista_overtake@exp{i}-{k}" for i in range(4) for k in range(4)}  # skipped by smoke: 0 episodes
             | {f"train_racecar@exp0-{k}" for k in range(4)})
 
@@ -228,7 +228,7 @@ def test_a_suite_added_in_params_alone_trains_and_is_analysed(repo: tuple[Path, 
     assert added.count("vista_near") == 2
     params.write_text(added)
     try:
-        assert {f"train_vista@exp8-{k}" for k in range(4)} <= _status(root, env)
+        assert {f"train_vista@exp11-{k}" for k in range(4)} <= _status(root, env)
         _sh([str(BIN / "avlib"), "reproduce", "--jobs", "2", "--only", "vista_near/*"], root, env, timeout=1200)
         for trial in (0, 1):
             run = root / "data/runs/vista_near/reinforce-cnn" / f"trial{trial}"

@@ -65,6 +65,25 @@ def test_an_untrained_policy_with_the_shipped_params_drives_at_least_50_steps(tr
     assert np.median(lengths) >= 50, (lengths, info["terminal"])
 
 
+def test_uniform_warm_up_ends_most_episodes_at_their_first_step(trace: Path) -> None:
+    """SB3's off-policy warm-up (uniform over the controller box) mostly asks for a curvature beyond the steering
+    limit, so its episodes end at once: why ``algos.sac.warmup`` defaults to ``policy``."""
+    from avlib.bench.readings import UniformPolicy
+
+    env = make(VISTA_OBSTACLE, trace)
+    policy = UniformPolicy(env, 0)
+    lengths = []
+    for seed in range(20):
+        obs, _ = env.reset(seed=seed)
+        for t in range(1, 400):  # noqa: B007 - t is the episode length after the loop
+            obs, _, term, trunc, info = env.step(policy(env, obs))
+            if term or trunc:
+                break
+        lengths.append(t)
+        assert info["terminal"] in ("max_rotation", "out_of_lane", "crash"), info["terminal"]
+    assert np.median(lengths) <= 2 and lengths.count(1) >= 10, lengths
+
+
 def test_steering_wheel_reading_ends_at_once_beyond_the_limit_and_heading_reading_does_not(trace: Path) -> None:
     _, info = drive(make(VISTA_LANE, trace), STRAIGHT_KAPPA_OVER_LIMIT, steps=1)
     assert info["terminal"] == "max_rotation"

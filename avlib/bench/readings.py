@@ -2,8 +2,9 @@
 
 For every setting (a reading of the paper where it is silent or ambiguous, as ``params.yaml: envs.vista``
 overrides) it drives, on the same evaluation seeds: an untrained policy (the network at its initialization, at
-``models.init_sigma`` and at the alternative sigma, sampling its Gaussian as training does), the zero action, the
-scripted lane follower and the scripted avoider (:mod:`avlib.baselines`). It reports the median episode length,
+``models.init_sigma`` and at the alternative sigma, sampling its Gaussian as training does: the on-policy start
+and the off-policy ``warmup: policy``), uniform actions over the box (``warmup: uniform``, SB3's), the zero action,
+the scripted lane follower and the scripted avoider (:mod:`avlib.baselines`). It reports the median episode length,
 the mean return, the mean discounted return (gamma of PPO) and the terminal-cause shares: whether an untrained
 agent can learn at all, and whether the reward ranks driving past the obstacle above crashing into it.
 """
@@ -64,6 +65,22 @@ class UntrainedPolicy:
         return self.scaler(action.numpy()[0])
 
 
+class UniformPolicy:
+    """Uniform draws over the action box: Stable-Baselines3's warm-up for SAC and TD3 (``algos.*.warmup: uniform``)."""
+
+    def __init__(self, env: Any, seed: int) -> None:
+        import numpy as np
+
+        self.low, self.high = env.action_space.low, env.action_space.high
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, env: Any) -> None:
+        """Nothing to forget between episodes."""
+
+    def __call__(self, env: Any, obs: Any) -> Any:
+        return self.rng.uniform(self.low, self.high).astype(self.low.dtype)
+
+
 class Scripted:
     """A baseline of :mod:`avlib.baselines` behind the ``(env, obs) -> action`` call of this benchmark."""
 
@@ -112,6 +129,7 @@ def measure(traces: list[str], episodes: int, sigmas: list[float]) -> list[dict[
         env = make_env(env_id, {**env_kwargs(env_id, "cnn", params, traces), **overrides}, None)
         try:
             policies = [(f"untrained (sigma {sigma:g})", UntrainedPolicy(sigma, env, 0)) for sigma in sigmas]
+            policies.append(("uniform over the box (SB3's off-policy warm-up)", UniformPolicy(env, 0)))
             policies += [(name, Scripted(baselines.policy_for(name, env_id))) for name in ("zero", "scripted", "avoider")]
             for name, policy in policies:
                 results = [_episode(env, policy, s, gamma) for s in seeds]
