@@ -111,9 +111,11 @@ def test_each_stage_depends_on_what_it_reads_and_nothing_else(repo: tuple[Path, 
     assert changed == {f"train_vista@exp{i}-{k}" for i in (0, 5) for k in range(4)}
     # A setting every network reads (the compute precision) invalidates every training stage, and nothing upstream.
     assert _stages_changed_by(root, env, "params.yaml", "  precision: fp32", "  precision: bf16") == TRAINING
-    # Another profile's budget, and the analysis code, leave every training stage up to date.
-    assert _stages_changed_by(root, env, "params.yaml", "{paper: 250, quick: 6, smoke: 2}",
-                              "{paper: 250, quick: 7, smoke: 2}") == set()
+    # Another profile's budget, and the analysis code, leave every training stage up to date (the baselines and the
+    # analysis read every suite's entry, so they may rerun: minutes).
+    changed = _stages_changed_by(root, env, "params.yaml", "{paper: 250, quick: 6, smoke: 2}",
+                                 "{paper: 250, quick: 7, smoke: 2}")
+    assert changed <= {"baselines", "analysis", "paper"}, changed
     for module in ("avlib/analysis/stats.py", "avlib/analysis/summary.py", "avlib/plots.py"):
         changed = _stages_changed_by(root, env, module, '"""', '"""Edited. ')
         assert changed and not changed & TRAINING, (module, changed)
