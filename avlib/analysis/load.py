@@ -102,11 +102,13 @@ def load_runs(root: str | Path, lrs: dict[tuple[str, str], float] | None = None)
     Returns:
         The table (sorted by suite, config, seed, episode) and loading notes.
     """
+    from avlib.paths import portable
+
     frames, notes, seen, states = [], [], {}, []
     for run_dir in discover(root):
         df = read_run(run_dir)
         if df.empty:
-            notes.append(f"{run_dir}: episodes.csv has no rows; run skipped")
+            notes.append(f"{portable(run_dir)}: episodes.csv has no rows; run skipped")
             continue
         key = tuple(df[["suite", "config", "seed"]].iloc[0])
         if key in seen:
@@ -116,11 +118,11 @@ def load_runs(root: str | Path, lrs: dict[tuple[str, str], float] | None = None)
             df["lr"] = lrs.get((key[0], key[1]), np.nan)
         state = run_state(run_dir, len(df))
         if state["planned"] is not None and len(df) < state["planned"]:
-            notes.append(f"{run_dir}: {len(df)} of {state['planned']} planned episodes (run incomplete)")
+            notes.append(f"{portable(run_dir)}: {len(df)} of {state['planned']} planned episodes (run incomplete)")
         states.append({"suite": key[0], "config": key[1], "seed": key[2]} | state)
         frames.append(df)
     if not frames:
-        raise FileNotFoundError(f"{root}: every run is empty; train first (dvc repro train_vista train_racecar)")
+        raise FileNotFoundError(f"{root}: every run is empty; train first (make reproduce)")
     table = pd.concat(frames, ignore_index=True).sort_values(["suite", "config", "seed", "episode"], kind="stable")
     return Runs(table.reset_index(drop=True), notes, pd.DataFrame(states))
 
