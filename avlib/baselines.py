@@ -81,7 +81,7 @@ class VistaPursuit:
 
         state: DriverState = env.unwrapped.driver_state()
         path = state.path
-        arc = float(path.arc[state.index] + state.relative[1])
+        arc = state.arc_m
         ahead = arc + max(5.0, self.lookahead_s * state.speed)
         offset = avoid_offset(ahead, state.obstacle, env.unwrapped.rules.half_width) if self.avoid else 0.0
         target = compose(path.pose_at_arc(ahead), offset, 0.0, 0.0)
@@ -113,7 +113,7 @@ class VistaOvertaker:
         task = env.unwrapped
         state: DriverState = task.driver_state()
         path = state.path
-        arc = float(path.arc[state.index] + state.relative[1])
+        arc = state.arc_m
         lead_arc = state.obstacle[0]
         self._returning = self._returning or lead_arc - arc <= -(task.car.length + self.clearance_m)
         offset = 0.0 if self._returning else -task.config.lane_width

@@ -128,6 +128,11 @@ class DriverState:
     max_curvature: float
     """The action bound, 1/m."""
 
+    @property
+    def arc_m(self) -> float:
+        """The ego's place along the recorded path: the closest pose's arc length plus its longitudinal offset."""
+        return float(self.path.arc[self.index] + self.relative[1])
+
 
 def curvature_bound(config: VistaDriving, car: CarGeometry) -> float:
     """The largest curvature of the action box ``config.action_box`` (see :class:`VistaEnvConfig`), 1/m."""
@@ -177,9 +182,10 @@ def start_sampler(routes: list[Route], config: VistaDriving, car: CarGeometry, a
     return starts
 
 
-def obstacle_room_m(config: VistaEnvConfig, car: CarGeometry, with_obstacle: bool) -> float:
-    """Road the obstacle task needs ahead of a start: past the farthest obstacle (or two car lengths)."""
-    return config.obstacle_distance_m[1] + car.length if with_obstacle else 2.0 * car.length
+def obstacle_starts(routes: list[Route], config: VistaEnvConfig, car: CarGeometry, with_obstacle: bool) -> StartSampler:
+    """The obstacle task's starts: road past the farthest obstacle (or two car lengths) and ``min_steps_ahead``."""
+    ahead_m = config.obstacle_distance_m[1] + car.length if with_obstacle else 2.0 * car.length
+    return start_sampler(routes, config, car, ahead_m, "obstacle_distance_m")
 
 
 class VistaLaneEnv(gym.Env):
@@ -209,8 +215,7 @@ class VistaLaneEnv(gym.Env):
 
     def _setup_task(self) -> None:
         """The task's own parts: episode starts with room for the obstacle, the rules, the collider."""
-        self._starts = start_sampler(self.routes, self.config, self.car,
-                                     obstacle_room_m(self.config, self.car, self.with_obstacle), "obstacle_distance_m")
+        self._starts = obstacle_starts(self.routes, self.config, self.car, self.with_obstacle)
         self.rules = TaskRules(self.config, self.car)
         self._collider = EgoCollider(self.car.length, self.car.width, self.rules.buffer_m)
         self._penalized: list[np.ndarray] = []

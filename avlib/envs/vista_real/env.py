@@ -26,9 +26,8 @@ from avlib.envs.vista.env import (
     VistaLaneObstacleEnv,
     action_curvature,
     curvature_bound,
-    obstacle_room_m,
+    obstacle_starts,
     pinned_start,
-    start_sampler,
     task_config,
 )
 from avlib.envs.vista.obstacle import PAINTS
@@ -68,8 +67,7 @@ class VistaRealLaneObstacleEnv(gym.Env):
         if self.config.reward != "paper":
             raise ValueError(f"reward={self.config.reward!r} is not supported on the real VISTA (its footprints are not "
                              "clipped to the road); use reward='paper'")
-        self._starts = start_sampler(self.routes, self.config, self.car,
-                                     obstacle_room_m(self.config, self.car, with_obstacle=True), "obstacle_distance_m")
+        self._starts = obstacle_starts(self.routes, self.config, self.car, with_obstacle=True)
         camera = self.routes[0].source_camera.resized(*self.size)
         self._region: Region = cnn_region(camera) if obs == "cnn" else vit_region(camera)
         self.rules = TaskRules(self.config, self.car)
