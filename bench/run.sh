@@ -12,6 +12,7 @@ TRACE="${1:-data/traces/synthetic/road1_dusk_glare}"
 # Environment steps/s and the per-step time split (bench/env_speed.jsonl).
 for obs in cnn vit; do
   avlib bench env avlib/VistaLaneObstacle-v0 --trace "$TRACE" --obs "$obs" --steps 3000 --out bench/env_speed.jsonl
+  avlib bench env avlib/VistaOvertake-v0 --trace "$TRACE" --obs "$obs" --steps 3000 --out bench/env_speed.jsonl
 done
 avlib bench env avlib/VistaLane-v0 --trace "$TRACE" --steps 3000 --out bench/env_speed.jsonl
 avlib bench env avlib/RacecarLane-v0 --steps 3000 --out bench/env_speed.jsonl
