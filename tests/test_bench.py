@@ -33,12 +33,16 @@ def _args(module, **overrides) -> argparse.Namespace:
 
 
 @pytest.mark.parametrize("impl", ["avlib", "sb3"])
-def test_bench_train_measures_both_implementations(impl: str) -> None:
+def test_bench_train_measures_both_implementations(impl: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # where SB3's default logger makes its folders
     args = _args(train_speed, steps=40, precision="bf16")
     result = train_speed._measure(args, impl)
     assert result["steps"] >= 40 and result["steps_per_s"] > 0 and result["updates"] > 0
     assert result["obs"] == "64x64x3"
     assert result["precision"] == ("bf16" if impl == "avlib" else "fp32")  # SB3 has no mixed precision
+    assert not list(tmp_path.glob("SB3-*"))  # no stray log folder per run
 
 
 def _tiny_replay_params(tmp_path: Path, algo: str) -> str | None:

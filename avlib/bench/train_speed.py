@@ -212,7 +212,7 @@ def sb3_model(spec, args: argparse.Namespace) -> tuple[Any, Any]:
     env = make_vec_env(make_env, n_envs=n_envs, seed=spec.seed, vec_env_cls=vec_cls)
     head = reference.actor[0].out_features
     if spec.algo in ("sac", "td3"):
-        return _sb3_off_policy(spec, cfg, env, AvlibEncoder, head, type(reference.actor[1]), args.device), hwc
+        return _silent(_sb3_off_policy(spec, cfg, env, AvlibEncoder, head, type(reference.actor[1]), args.device)), hwc
     policy_kwargs = {"features_extractor_class": AvlibEncoder, "net_arch": {"pi": [head], "vf": [head]},
                      "activation_fn": type(reference.actor[1]), "normalize_images": False,
                      "log_std_init": math.log(spec.models.init_sigma), "optimizer_class": torch.optim.Adam}
@@ -220,9 +220,18 @@ def sb3_model(spec, args: argparse.Namespace) -> tuple[Any, Any]:
               "ent_coef": cfg.ent_coef, "vf_coef": cfg.vf_coef, "max_grad_norm": cfg.max_grad_norm, "seed": spec.seed,
               "device": args.device, "policy_kwargs": policy_kwargs, "verbose": 0}
     if spec.algo == "ppo":
-        return PPO("MlpPolicy", env, batch_size=cfg.minibatch_size, n_epochs=cfg.epochs, clip_range=cfg.clip,
-                   normalize_advantage=cfg.normalize_advantage, **common), hwc
-    return A2C("MlpPolicy", env, use_rms_prop=False, normalize_advantage=False, **common), hwc
+        return _silent(PPO("MlpPolicy", env, batch_size=cfg.minibatch_size, n_epochs=cfg.epochs, clip_range=cfg.clip,
+                           normalize_advantage=cfg.normalize_advantage, **common)), hwc
+    return _silent(A2C("MlpPolicy", env, use_rms_prop=False, normalize_advantage=False, **common)), hwc
+
+
+def _silent(model: Any) -> Any:
+    """``model`` with a logger that writes nothing: left to itself, SB3's ``learn`` makes an empty
+    ``SB3-<date>`` folder in the temporary directory on every call."""
+    from stable_baselines3.common.logger import Logger
+
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
 
 
 def _sb3_off_policy(spec, cfg, env, encoder: type, head: int, activation: type, device: str) -> Any:
