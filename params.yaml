@@ -43,11 +43,19 @@ suites:
     episodes: {paper: 100, quick: 0, smoke: 0}
     convergence_bar: 115.3            # 0.696 x the scripted overtaker's 165.6 (50 evaluation seeds, hard trace)
     overrides: {}
+  vista_overtake_off_policy:          # beyond the paper: SAC and TD3 on the overtaking task (GPU jobs, as vista_off_policy)
+    episodes: {paper: 100, quick: 0, smoke: 0}
+    convergence_bar: 115.3            # the overtaking task's (vista_overtake)
+    overrides: {}
   racecar:                            # the paper's Racecar run (Figure 3)
     episodes: {paper: 500, quick: 3, smoke: 2}
     # The pure-pursuit driver scores 56.65 on the default austria track (lap finished in 2487 of 3000 steps, same
     # on every seed; at most 68.37 = track length), so 0.696 x 56.65 = 39.4. Re-derive it when the track changes.
     convergence_bar: 39.4
+    overrides: {}
+  racecar_off_policy:                 # beyond the paper: SAC and TD3 with the ResNet50 in Racecar (GPU jobs)
+    episodes: {paper: 500, quick: 0, smoke: 0}
+    convergence_bar: 39.4             # Racecar's
     overrides: {}
 
 # Algorithm 1: one training episode, then one evaluation episode on a fresh environment instance.
@@ -242,8 +250,12 @@ experiments:
     - {suite: vista_overtake, algo: ppo, model: cnn, lr: 5.0e-5}
     - {suite: vista_overtake, algo: a2c, model: vit, lr: 5.0e-6}
     - {suite: vista_overtake, algo: ppo, model: vit, lr: 5.0e-6}
+    - {suite: vista_overtake_off_policy, algo: sac, model: cnn, lr: 5.0e-5}
+    - {suite: vista_overtake_off_policy, algo: td3, model: cnn, lr: 5.0e-5}
   racecar:
     - {suite: racecar, algo: a2c, model: resnet50, lr: 5.0e-5}
+    - {suite: racecar_off_policy, algo: sac, model: resnet50, lr: 5.0e-5}
+    - {suite: racecar_off_policy, algo: td3, model: resnet50, lr: 5.0e-5}
 
 # The analysis stage: Table 1 and the statistics beyond the paper.
 analysis:
@@ -257,3 +269,10 @@ analysis:
   bootstrap_seed: 0
   confidence: 0.95
   spread: minmax                      # band around the mean curve: range over trials
+  # Suites analysed together (one task, overrides, budget and bar, checked): P(improvement) between configurations
+  # of different suites, and a figure compare_<name>. On- against off-policy on each task; off-policy runs have
+  # suites of their own so they never change the paper's tables.
+  comparisons:
+    on_vs_off_policy_vista: [vista_well_posed, vista_off_policy]
+    on_vs_off_policy_overtake: [vista_overtake, vista_overtake_off_policy]
+    on_vs_off_policy_racecar: [racecar, racecar_off_policy]

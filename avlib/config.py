@@ -72,7 +72,9 @@ def _default_suites() -> dict[str, SuiteConfig]:
         "vista_well_posed": SuiteConfig({"paper": 100, "quick": 6, "smoke": 2}, 177.2, {"reward": "well_posed"}),
         "vista_off_policy": SuiteConfig({"paper": 100, "quick": 0, "smoke": 0}, 177.2, {"reward": "well_posed"}),
         "vista_overtake": SuiteConfig({"paper": 100, "quick": 0, "smoke": 0}, 115.3),
+        "vista_overtake_off_policy": SuiteConfig({"paper": 100, "quick": 0, "smoke": 0}, 115.3),
         "racecar": SuiteConfig({"paper": 500, "quick": 3, "smoke": 2}, 39.4),
+        "racecar_off_policy": SuiteConfig({"paper": 500, "quick": 0, "smoke": 0}, 39.4),
     }
 
 
@@ -102,9 +104,11 @@ def _default_experiments() -> dict[str, list[Experiment]]:
         "vista": [*_table1("vista", *cnn_rows, ("a2c", "vit", 5e-6), ("ppo", "vit", 5e-6)),
                   *_table1("vista_well_posed", *cnn_rows),
                   *_table1("vista_off_policy", ("sac", "cnn", 5e-5), ("td3", "cnn", 5e-5), ("ddpg", "cnn", 5e-5))],
-        "vista_overtake": _table1("vista_overtake", ("a2c", "cnn", 5e-5), ("ppo", "cnn", 5e-5), ("a2c", "vit", 5e-6),
-                                  ("ppo", "vit", 5e-6)),
-        "racecar": _table1("racecar", ("a2c", "resnet50", 5e-5)),
+        "vista_overtake": [*_table1("vista_overtake", ("a2c", "cnn", 5e-5), ("ppo", "cnn", 5e-5), ("a2c", "vit", 5e-6),
+                                    ("ppo", "vit", 5e-6)),
+                           *_table1("vista_overtake_off_policy", ("sac", "cnn", 5e-5), ("td3", "cnn", 5e-5))],
+        "racecar": [*_table1("racecar", ("a2c", "resnet50", 5e-5)),
+                    *_table1("racecar_off_policy", ("sac", "resnet50", 5e-5), ("td3", "resnet50", 5e-5))],
     }
 
 
@@ -190,6 +194,38 @@ class Params:
                     raise ParamsError(f"{where}: configuration {quote(exp.name)} is listed twice in suite "
                                       f"{quote(exp.suite)}")
                 seen.add((exp.suite, exp.name))
+        for name, compared in self.analysis.comparisons.items():
+            self._check_comparison(name, compared)
+
+    def _check_comparison(self, name: str, compared: list[str]) -> None:
+        """Refuse a comparison whose suites' scores are not on one scale (:attr:`AnalysisConfig.comparisons`)."""
+        where = f"analysis.comparisons.{name}"
+        if name in self.suites:
+            raise ParamsError(f"{where}: {quote(name)} is also a suite's name; give the comparison another name")
+        for suite in compared:
+            if suite not in self.suites:
+                raise ParamsError(f"{where}: {quote(suite)} is not defined in suites ({', '.join(self.suites)})")
+            if suite not in self._suite_tasks:
+                raise ParamsError(f"{where}: suite {quote(suite)} has no experiments; list its configurations "
+                                  "under experiments.<task> or drop it from the comparison")
+        first, *rest = compared
+        reference = self.suites[first]
+        for suite in rest:
+            other = self.suites[suite]
+            budgets = [p for p in self.profiles if 0 not in (reference.episodes[p], other.episodes[p])
+                       and reference.episodes[p] != other.episodes[p]]
+            differs = ("its task" if self.task_of(suite) != self.task_of(first) else
+                       "its overrides" if other.overrides != reference.overrides else
+                       "its convergence_bar" if other.convergence_bar != reference.convergence_bar else
+                       f"its {budgets[0]} budget" if budgets else None)
+            if differs:
+                raise ParamsError(f"{where}: suite {quote(suite)} differs from {quote(first)} in {differs}, so their "
+                                  "scores are not comparable; compare suites of one task, overrides, budget and bar")
+        names = [exp.name for suite in compared for exp in self.suite_experiments(suite)]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise ParamsError(f"{where}: configuration {quote(twice[0])} is in more than one of its suites; a "
+                              "comparison tells its configurations apart by name")
 
     @property
     def budget(self) -> Profile:

@@ -10,7 +10,7 @@ stamps, so ``dvc repro`` reproduces them byte for byte.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,7 +19,8 @@ import pandas as pd
 from avlib.io import atomic_open
 from avlib.spread import SPREAD_TEXT
 
-ALGO_COLORS = {"ppo": "#1f77b4", "a2c": "#d62728", "reinforce": "#2ca02c"}
+ALGO_COLORS = {"ppo": "#1f77b4", "a2c": "#d62728", "reinforce": "#2ca02c", "sac": "#ff7f0e", "td3": "#17becf",
+               "ddpg": "#bcbd22"}
 """One colour per algorithm, the same in every figure."""
 BASELINE_STYLES = {"zero": {"color": "0.55", "linestyle": ":"}, "scripted": {"color": "black", "linestyle": "-."},
                    "avoider": {"color": "#9467bd", "linestyle": (0, (5, 2, 1, 2, 1, 2))}}
@@ -150,18 +151,43 @@ def save_figure(fig, stem: Path) -> list[Path]:
 
 
 def plot_paper_figures(curve: pd.DataFrame, out_dir: str | Path, *, window: int, bars: Mapping[str, float],
-                       spread: str = "minmax", baselines: pd.DataFrame | None = None) -> list[FigureResult]:
-    """All of :data:`FIGURES`, then :func:`suite_figures`; figures whose configurations are all missing are still
-    written (with a note).
+                       spread: str = "minmax", baselines: pd.DataFrame | None = None,
+                       comparisons: Mapping[str, Sequence[str]] | None = None) -> list[FigureResult]:
+    """All of :data:`FIGURES`, then :func:`suite_figures`, then one figure per comparison; figures whose
+    configurations are all missing are still written (with a note).
 
     ``bars`` is the suites' convergence bars (``suites.<suite>.convergence_bar``, see
     :func:`avlib.analysis.config.suite_bar`);
-    ``baselines`` the baselines table, or ``None``.
+    ``baselines`` the baselines table, or ``None``;
+    ``comparisons`` the suites analysed together (``analysis.comparisons``), each drawn as ``compare_<name>``.
     """
+    from avlib.analysis import comparisons as compare
     from avlib.analysis.config import suite_bar
 
+    compared = comparison_figures(curve, comparisons or {})
+    drawn = {spec.suite: comparisons[spec.suite] for spec in compared} if comparisons else {}
+    specs = [*FIGURES, *suite_figures(curve), *compared]
+    curve = pd.concat([curve, compare.pooled(curve, drawn)], ignore_index=True)
+    bars = dict(bars) | compare.bars(bars, drawn)
+    if baselines is not None:
+        baselines = pd.concat([baselines, compare.pooled_baselines(baselines, drawn)], ignore_index=True)
     return [plot_learning_curves(curve, spec, out_dir, window=window, bar=suite_bar(bars, spec.suite), spread=spread,
-                                 baselines=baselines) for spec in (*FIGURES, *suite_figures(curve))]
+                                 baselines=baselines) for spec in specs]
+
+
+def comparison_figures(curve: pd.DataFrame, comparisons: Mapping[str, Sequence[str]]) -> list[FigureSpec]:
+    """A learning-curve figure ``compare_<name>`` for each comparison of which at least two suites have runs in
+    ``curve`` (with one, the suite's own figure shows them all), with every configuration of its suites, suite by
+    suite."""
+    from avlib.analysis import comparisons as compare
+
+    specs = []
+    for name, suites in comparisons.items():
+        configs = [dict.fromkeys(curve.loc[curve["suite"] == suite, "config"]) for suite in suites]
+        if sum(map(bool, configs)) >= 2:
+            specs.append(FigureSpec(f"{compare.FIGURE_PREFIX}{name}", name, tuple(c for cs in configs for c in cs),
+                                    compare.title(suites), "beyond the paper"))
+    return specs
 
 
 def suite_figures(curve: pd.DataFrame) -> list[FigureSpec]:

@@ -322,7 +322,8 @@ def test_settings_from_params_and_flags() -> None:
     cfg, lrs = from_params(params, last_k=5, convergence_bar={"racecar": 30.0})
     assert (cfg.rolling_window, cfg.last_k) == (7, 5)
     assert cfg.convergence_bar == {"vista": 100.0, "racecar": 30.0, "vista_well_posed": 177.2, "vista_off_policy": 177.2,
-                                   "vista_overtake": 115.3}
+                                   "vista_overtake": 115.3, "vista_overtake_off_policy": 115.3,
+                                   "racecar_off_policy": 39.4}
     assert lrs[("vista", "ppo-vit")] == 5e-6 and lrs[("racecar", "a2c-resnet50")] == 5e-5
     with pytest.raises(ValueError, match="last_k"):
         from_params(None, last_k=0)
@@ -522,6 +523,50 @@ def test_a_suite_without_a_bar_is_an_error_unless_there_is_a_default() -> None:
     params, _ = from_params(config.load(paths.ROOT / "params.yaml"))
     assert params.bar("vista") == 100.0 and params.bar("racecar") < 56.65  # below the scripted driver's lap
     assert params.incomplete in ("common", "exclude")
+
+
+def test_a_comparison_pairs_configurations_across_its_suites_and_draws_them_together(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    levels = {("on", "a2c-cnn"): 120.0, ("on", "ppo-cnn"): 200.0, ("off", "sac-cnn"): 60.0}
+    for (suite, config), level in levels.items():
+        algo, _, model = config.partition("-")
+        for seed in range(3):
+            write_run(tmp_path / suite / config / f"seed{seed}", np.full(30, level + seed), rng, algo=algo,
+                      model=model, seed=seed, lr=5e-5, env_id="avlib/VistaLaneObstacle-v0")
+    cfg = AnalysisConfig(bootstrap_reps=300, convergence_bar={"on": 150.0, "off": 150.0, "default": 100.0},
+                         comparisons={"both": ["on", "off"]})
+    result = analyze(tmp_path, tmp_path / "out", cfg)
+    table = result.tables["improvement"]
+    pairs = {(r.suite, r.x, r.y): r.p_improvement for r in table.itertuples()}
+    assert pairs == {("on", "a2c-cnn", "ppo-cnn"): 0.0, ("both", "a2c-cnn", "sac-cnn"): 1.0,
+                     ("both", "ppo-cnn", "sac-cnn"): 1.0}  # no within-suite pair repeated under the comparison
+    figure = next(f for f in result.figures if f.spec.name == "compare_both")
+    assert figure.plotted == ["a2c-cnn", "ppo-cnn", "sac-cnn"] and figure.references == ["convergence bar (150)"]
+    assert (tmp_path / "out" / "figures" / "compare_both.png").stat().st_size > 0
+    assert {f.spec.name for f in result.figures} >= {"suite_on", "suite_off"}  # each suite keeps its own figure
+    manifest = json.loads((tmp_path / "out" / "tables" / "manifest.json").read_text())
+    assert manifest["settings"]["comparisons"] == {"both": ["on", "off"]}
+    assert "compare_both" in build_paper(tmp_path / "out", tmp_path / "paper").read_text()
+
+
+def test_a_comparison_with_runs_in_one_suite_draws_no_extra_figure(tmp_path: Path) -> None:
+    write_run(tmp_path / "on" / "ppo-cnn" / "seed0", np.full(30, 90.0), np.random.default_rng(0), algo="ppo",
+              model="cnn", seed=0, lr=5e-5, env_id="avlib/VistaLaneObstacle-v0")
+    cfg = AnalysisConfig(bootstrap_reps=300, convergence_bar={"default": 50.0}, comparisons={"both": ["on", "off"]})
+    result = analyze(tmp_path, tmp_path / "out", cfg)
+    assert "compare_both" not in {f.spec.name for f in result.figures}
+    assert result.tables["improvement"].empty
+
+
+def test_a_comparison_draws_each_baseline_once_from_its_first_suite() -> None:
+    from avlib.analysis.comparisons import pooled_baselines
+
+    table = pd.DataFrame({"suite": ["off", "off", "on", "on", "x"],
+                          "baseline": ["zero", "scripted", "zero", "avoider", "zero"],
+                          "return_mean": [1.0, 2.0, 3.0, 4.0, 5.0]})
+    lines = pooled_baselines(table, {"both": ["on", "off"]})
+    assert list(zip(lines.suite, lines.baseline, lines.return_mean, strict=True)) == [
+        ("both", "zero", 3.0), ("both", "avoider", 4.0), ("both", "scripted", 2.0)]
 
 
 # --- baselines -------------------------------------------------------------------------------------------------

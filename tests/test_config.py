@@ -95,6 +95,21 @@ def test_bad_values_name_the_key(data: dict, path: str, value: object, message: 
         (lambda d: d["experiments"].update(nope=[]), "experiments.nope: not a task of envs"),
         (lambda d: d["suites"]["vista"]["episodes"].pop("smoke"),
          "suites.vista.episodes: no budget for profile 'smoke'"),
+        # a comparison's suites must score on one scale
+        (lambda d: d["analysis"]["comparisons"].update(c=["vista", "racecar"]),
+         "analysis.comparisons.c: suite 'racecar' differs from 'vista' in its task"),
+        (lambda d: d["analysis"]["comparisons"].update(c=["vista", "vista_well_posed"]),
+         "analysis.comparisons.c: suite 'vista_well_posed' differs from 'vista' in its overrides"),
+        (lambda d: d["suites"]["vista_off_policy"].update(convergence_bar=100.0),
+         "suite 'vista_off_policy' differs from 'vista_well_posed' in its convergence_bar"),
+        (lambda d: d["suites"]["vista_off_policy"]["episodes"].update(paper=50),
+         "suite 'vista_off_policy' differs from 'vista_well_posed' in its paper budget"),
+        (lambda d: d["analysis"]["comparisons"].update(vista=["vista_well_posed", "vista_off_policy"]),
+         "analysis.comparisons.vista: 'vista' is also a suite's name"),
+        (lambda d: d["analysis"]["comparisons"].update(c=["vista", "vista"]),
+         "comparisons.c: ['vista', 'vista'] must name at least two different suites"),
+        (lambda d: d["experiments"]["vista"].append({"suite": "vista_off_policy", "algo": "ppo", "model": "cnn"}),
+         "analysis.comparisons.on_vs_off_policy_vista: configuration 'ppo-cnn' is in more than one of its suites"),
     ],
 )
 def test_suites_and_experiments_are_checked_together(data: dict, edit, message: str) -> None:

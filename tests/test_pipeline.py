@@ -88,8 +88,8 @@ def _stages_changed_by(root: Path, env: dict[str, str], file: str, old: str, new
 
 
 TRAINING = ({f"train_vista@exp{i}-{k}" for i in range(11) for k in range(4)}  # Table 1, well-posed, off-policy
-            | {f"train_vista_overtake@exp{i}-{k}" for i in range(4) for k in range(4)}  # skipped by smoke: 0 episodes
-            | {f"train_racecar@exp0-{k}" for k in range(4)})
+            | {f"train_vista_overtake@exp{i}-{k}" for i in range(6) for k in range(4)}  # skipped by smoke: 0 episodes
+            | {f"train_racecar@exp{i}-{k}" for i in range(3) for k in range(4)})  # exp1, exp2: off-policy, skipped
 
 
 def test_the_runner_trained_in_parallel_and_recorded_every_stage(repo: tuple[Path, dict[str, str]]) -> None:

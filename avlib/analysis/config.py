@@ -10,7 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Literal
 
-from avlib.schema import ParamsError, bounded
+from avlib.schema import ParamsError, bounded, quote
 
 DEFAULT_BAR_KEY = "default"
 """Key of :attr:`AnalysisConfig.convergence_bar` used for a suite that has no bar of its own."""
@@ -52,10 +52,25 @@ class AnalysisConfig:
     confidence: float = bounded(0.95, 0.5, 1.0, hi_open=True, doc="coverage of the confidence intervals")
     spread: Literal["minmax", "std"] = "minmax"
     """Band drawn around the mean curve: range over trials (``minmax``) or mean +- one std (``std``)."""
+    comparisons: dict[str, list[str]] = bounded(
+        {"on_vs_off_policy_vista": ["vista_well_posed", "vista_off_policy"],
+         "on_vs_off_policy_overtake": ["vista_overtake", "vista_overtake_off_policy"],
+         "on_vs_off_policy_racecar": ["racecar", "racecar_off_policy"]}, None, None,
+        doc="suites analysed together: P(improvement) across them and one figure each")
+    """Suites whose runs are compared with each other, by comparison name: the improvement table adds P(X > Y)
+    for every pair of configurations from different suites of a comparison (as the row's ``suite``, the
+    comparison's name), and the figures add ``compare_<name>`` with all their configurations. Suites of a
+    comparison must train on one task with the same overrides, budget and convergence bar
+    (:class:`avlib.config.Params` checks it), so their scores are on one scale: e.g. the on-policy CNN rows
+    of ``vista_well_posed`` against the off-policy rows of ``vista_off_policy``, kept in separate suites so that
+    neither changes the other's tables."""
 
     def __post_init__(self) -> None:
         if not self.convergence_bar:
             raise ParamsError("convergence_bar: {} is empty; give a bar per suite, e.g. {vista: 100.0, racecar: 39.4}")
+        for name, suites in self.comparisons.items():
+            if len(set(suites)) < 2:
+                raise ParamsError(f"comparisons.{name}: {quote(suites)} must name at least two different suites")
 
     def bar(self, suite: str) -> float:
         """The convergence bar of ``suite`` (see :func:`suite_bar`)."""

@@ -66,7 +66,7 @@ def build_paper(analysis_dir: str | Path, paper_dir: str | Path, analysis_stage:
     settings = manifest["settings"]
     figs = plots.plot_paper_figures(read_curves(analysis_dir), paper_dir / "figures", window=settings["rolling_window"],
                                     bars=settings["convergence_bar"], spread=settings["spread"],
-                                    baselines=read_table(analysis_dir))
+                                    baselines=read_table(analysis_dir), comparisons=settings.get("comparisons", {}))
     figures = [{"name": f.spec.name, "paper_ref": f.spec.paper_ref, "title": f.spec.title, "plotted": f.plotted,
                 "missing": f.missing, "references": f.references,
                 "files": [p.relative_to(paper_dir).as_posix() for p in f.files]} for f in figs]

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from avlib.analysis import baselines, basis, claims, load, summary, tables
+from avlib.analysis import baselines, basis, claims, comparisons, load, summary, tables
 from avlib.analysis.config import AnalysisConfig
 from avlib.folders import make_temporary, swap_in
 from avlib.io import OutputError, atomic_open, output_error, write_json, write_text
@@ -93,7 +93,8 @@ def compute(runs: pd.DataFrame, cfg: AnalysisConfig, run_basis: pd.DataFrame,
     out = {
         "table1": summary.table1(runs, curve, run_basis),
         "final_iqm": _final_iqm(final, cfg, baseline_episodes),
-        "improvement": summary.improvement_table(final, cfg),
+        "improvement": pd.concat([summary.improvement_table(final, cfg), comparisons.improvement_rows(final, cfg)],
+                                 ignore_index=True),
         "trend": summary.trend_table(curve),
         "convergence": summary.convergence_table(runs, curve, cfg),
         "driving": summary.driving_table(runs, final),
@@ -255,7 +256,8 @@ def _write_outputs(result: Analysis, cfg: AnalysisConfig, out: Path, figures: bo
     write_json(out / "metrics.json", result.metrics)
     result.figures = plots.plot_paper_figures(result.curves, out / "figures", window=cfg.rolling_window,
                                               bars=cfg.convergence_bar, spread=cfg.spread,
-                                              baselines=tabs.get("baselines")) if figures else []
+                                              baselines=tabs.get("baselines"), comparisons=cfg.comparisons
+                                              ) if figures else []
     missing = sorted({c for f in result.figures for c in f.missing})
     result.notes += [f"figures: no runs for {', '.join(missing)} (skipped)"] if missing else []
     manifest = {

@@ -18,7 +18,13 @@ from avlib.analysis.published import paper_table1
 
 ALGO_NAMES = {"reinforce": "REINFORCE", "a2c": "A2C", "ppo": "PPO"}
 MODEL_NAMES = {"cnn": "CNN", "vit": "AC-ViT", "resnet50": "ResNet50"}
-SUITE_NAMES = {"vista": "VISTA", "racecar": "Racecar", "vista_well_posed": "VISTA (well-posed reward)"}
+SUITE_NAMES = {"vista": "VISTA", "racecar": "Racecar", "vista_well_posed": "VISTA (well-posed reward)",
+               "vista_off_policy": "VISTA off-policy (well-posed reward)", "vista_overtake": "VISTA overtaking",
+               "vista_overtake_off_policy": "VISTA overtaking off-policy", "racecar_off_policy": "Racecar off-policy",
+               "on_vs_off_policy_vista": "VISTA on- vs off-policy (well-posed reward)",
+               "on_vs_off_policy_overtake": "VISTA overtaking on- vs off-policy",
+               "on_vs_off_policy_racecar": "Racecar on- vs off-policy"}
+"""Display names of the shipped suites and comparisons; another name is shown in capitals."""
 CONFIG_ORDER = ("reinforce-cnn", "a2c-cnn", "a2c-vit", "ppo-cnn", "ppo-vit", "a2c-resnet50")
 """Paper order (Table 1 rows, then Figure 3); other configurations follow alphabetically."""
 SUITE_ORDER = ("vista", "racecar", "vista_well_posed")
