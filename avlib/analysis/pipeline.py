@@ -35,7 +35,8 @@ from avlib.io import OutputError, atomic_open, output_error, write_json, write_t
 TABLES = {
     "table1": ("Table 1", "Pearson r of episode vs trial-averaged eval reward (the paper's statistic)"),
     "final_iqm": ("beyond the paper", "IQM of final performance with stratified-bootstrap CIs"),
-    "improvement": ("beyond the paper", "probability of improvement P(X > Y) between configurations"),
+    "improvement": ("beyond the paper", "probability of improvement P(X > Y) between configurations of a suite, and "
+                    "between those of different suites of a comparison (its name as the suite: analysis.comparisons)"),
     "trend": ("beyond the paper", "trend tests: Pearson (naive, effective n), Spearman, Mann-Kendall (Hamed-Rao)"),
     "convergence": ("beyond the paper", "first episode from which the rolling mean stays at or above the bar"),
     "driving": ("beyond the paper", "track completion, terminal causes (pass and crash rates), collisions per km and "
