@@ -77,6 +77,22 @@ def test_state_round_trip_continues_identically() -> None:
         ReplayBuffer(capacity=8, obs_shape=(4, 5, 3), action_dim=1).load_state_dict(a.state_dict())
 
 
+def _resident_bytes() -> int:
+    import os
+
+    with open("/proc/self/statm") as fh:
+        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+def test_a_large_buffer_takes_memory_only_as_it_fills() -> None:
+    before = _resident_bytes()
+    buffer = ReplayBuffer(4000, (70, 310, 3), 1)  # 260 MB of frames
+    assert buffer.frames.shape == (4000, 70, 310, 3) and not buffer.frames[-1].any()
+    assert _resident_bytes() - before < 50e6
+    buffer.start(np.full((70, 310, 3), 7, np.uint8))
+    assert int(buffer.frames[0, 0, 0, 0]) == 7
+
+
 def test_a_buffer_larger_than_the_memory_is_refused_in_one_line(tmp_path) -> None:
     params = params_file(tmp_path)
     data = config.load(params)

@@ -61,8 +61,9 @@ class ReplayBuffer:
     def __init__(self, capacity: int, obs_shape: tuple[int, ...], action_dim: int) -> None:
         self.capacity = capacity
         self.obs_shape = tuple(obs_shape)
-        # torch.zeros maps untouched pages lazily: a large buffer costs memory only as it fills.
-        self.frames = torch.zeros((capacity, *self.obs_shape), dtype=torch.uint8)
+        # numpy's zeros come from calloc, whose untouched pages the kernel maps lazily, so a large buffer costs
+        # memory only as it fills (torch.zeros writes every byte at once).
+        self.frames = torch.from_numpy(np.zeros((capacity, *self.obs_shape), dtype=np.uint8))
         self.actions = torch.zeros((capacity, action_dim), dtype=torch.float32)
         self.rewards = torch.zeros(capacity, dtype=torch.float32)
         self.terminated = torch.zeros(capacity, dtype=torch.bool)
