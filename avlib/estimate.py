@@ -58,16 +58,17 @@ def from_runs(runs_dir: Path, suite: str, config: str) -> Estimate | None:
 def bench_rate(env_id: str, algo: str, model: str, precision: str, device: str,
                table: Path = paths.BENCH / "train_speed.csv") -> tuple[float, str] | None:
     """Steps/s of avlib's protocol schedule in ``bench/train_speed.csv`` (one thread) and the env it was measured
-    on: ``env_id``'s row, else the same configuration on another env (the network's cost dominates); ``None``."""
+    on: ``env_id``'s row, else the same configuration on another env (the network's cost dominates); a row of
+    another schedule where none has the protocol's (an off-policy algorithm updates every step under either, and
+    is measured with ``steps``); ``None``."""
     try:
         with table.open(newline="") as fh:
             rows = list(csv.DictReader(fh))
     except OSError:
         return None
-    wanted = (algo, model, "avlib", precision, "protocol", device)
-    same = [r for r in rows if (r.get("algo"), r.get("model"), r.get("impl"), r.get("precision"), r.get("schedule"),
-                                r.get("device")) == wanted]
-    for row in sorted(same, key=lambda r: r.get("env") != env_id):
+    wanted = (algo, model, "avlib", precision, device)
+    same = [r for r in rows if (r.get("algo"), r.get("model"), r.get("impl"), r.get("precision"), r.get("device")) == wanted]
+    for row in sorted(same, key=lambda r: (r.get("schedule") != "protocol", r.get("env") != env_id)):
         try:
             return float(row["steps_per_s"]), str(row.get("env"))
         except (KeyError, ValueError):
@@ -88,5 +89,5 @@ def estimate(runs_dir: Path, suite: str, env_id: str, algo: str, model: str, pre
         steps = ASSUMED_STEPS.get(suite, ASSUMED_STEPS["vista"])
         steps = min(steps, 2 * max_episode_steps) if max_episode_steps else steps
         on = "" if where == env_id else f" on {where}"
-        return Estimate(steps / rate, f"bench/train_speed.csv {rate:.1f} steps/s{on} x {steps} steps/episode")
+        return Estimate(steps / rate, f"bench/train_speed.csv {rate:.3g} steps/s{on} x {steps} steps/episode")
     return Estimate(None, "no measurement")

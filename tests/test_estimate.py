@@ -1,0 +1,43 @@
+"""Stage-time estimates before a stage has run: from ``bench/train_speed.csv`` rows, the protocol's first."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+from avlib.estimate import bench_rate, estimate
+
+FIELDS = ("env", "algo", "model", "impl", "precision", "schedule", "device", "steps_per_s")
+
+
+def _table(path: Path, *rows: tuple) -> Path:
+    with path.open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(FIELDS)
+        writer.writerows(rows)
+    return path
+
+
+def test_the_protocol_schedule_is_preferred_and_another_schedule_serves_where_it_is_missing(tmp_path: Path) -> None:
+    table = _table(tmp_path / "train_speed.csv",
+                   ("avlib/VistaLaneObstacle-v0", "ppo", "cnn", "avlib", "fp32", "steps", "cpu", "13.0"),
+                   ("avlib/VistaLaneObstacle-v0", "ppo", "cnn", "avlib", "fp32", "protocol", "cpu", "12.1"),
+                   ("avlib/VistaLaneObstacle-v0", "ppo", "cnn", "sb3", "fp32", "protocol", "cpu", "99.0"),
+                   ("avlib/VistaLaneObstacle-v0", "sac", "cnn", "avlib", "fp32", "steps", "cpu", "0.262"),
+                   ("avlib/VistaLaneObstacle-v0", "sac", "cnn", "sb3", "fp32", "steps", "cpu", "0.163"))
+    assert bench_rate("avlib/VistaOvertake-v0", "ppo", "cnn", "fp32", "cpu", table) == (12.1, "avlib/VistaLaneObstacle-v0")
+    assert bench_rate("avlib/VistaLaneObstacle-v0", "sac", "cnn", "fp32", "cpu", table) == (0.262,
+                                                                                          "avlib/VistaLaneObstacle-v0")
+    assert bench_rate("avlib/VistaLaneObstacle-v0", "td3", "cnn", "fp32", "cpu", table) is None
+    assert bench_rate("avlib/VistaLaneObstacle-v0", "sac", "cnn", "bf16", "cpu", table) is None
+
+
+def test_an_estimate_from_the_benchmark_names_its_source(tmp_path: Path, monkeypatch) -> None:
+    import avlib.estimate as est
+
+    table = _table(tmp_path / "train_speed.csv",
+                   ("avlib/VistaLaneObstacle-v0", "sac", "cnn", "avlib", "fp32", "steps", "cpu", "0.25"))
+    monkeypatch.setattr(est, "bench_rate", lambda *a: bench_rate(*a, table=table))
+    guess = estimate(tmp_path / "runs", "vista_off_policy", "avlib/VistaLaneObstacle-v0", "sac", "cnn", "fp32", "cpu")
+    assert guess.seconds_per_episode == 200 / 0.25
+    assert guess.source == "bench/train_speed.csv 0.25 steps/s x 200 steps/episode"
