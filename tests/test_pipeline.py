@@ -140,22 +140,49 @@ print(json.dumps(sorted({m.__file__ for n, m in sys.modules.items() if n.startsw
 """
 
 
-@pytest.mark.parametrize(("stage", "suite", "algo", "model"), [
-    ("train_vista@exp2-0", "vista", "ppo", "cnn"), ("train_vista@exp3-0", "vista", "a2c", "vit"),
-    ("train_vista@exp5-0", "vista_well_posed", "reinforce", "cnn"),
-    ("train_racecar@exp0-0", "racecar", "a2c", "resnet50")])
-def test_a_training_stage_declares_every_module_it_runs(repo: tuple[Path, dict[str, str]], stage: str, suite: str,
-                                                        algo: str, model: str) -> None:
+USED_MODULES_CASES = [("train_vista@exp2-0", "vista", "ppo", "cnn"), ("train_vista@exp3-0", "vista", "a2c", "vit"),
+                      ("train_vista@exp5-0", "vista_well_posed", "reinforce", "cnn"),
+                      ("train_racecar@exp0-0", "racecar", "a2c", "resnet50")]
+
+
+@pytest.fixture(scope="module")
+def used_modules(repo: tuple[Path, dict[str, str]], tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple]:
+    """``(exit status, stdout, stderr)`` of :data:`USED_MODULES` for each case, all started at once: one after
+    another they took most of 20 minutes on two cores."""
+    root, env = repo
+    logs = tmp_path_factory.mktemp("used-modules")
+    procs = {}
+    for stage, suite, algo, model in USED_MODULES_CASES:
+        out, err = (open(logs / f"{stage}.{ext}", "w+") for ext in ("out", "err"))
+        procs[stage] = (subprocess.Popen([sys.executable, "-c", USED_MODULES, suite, algo, model], cwd=root, env=env,
+                                         stdout=out, stderr=err, text=True), out, err)
+    deadline = time.monotonic() + 1200
+    results = {}
+    for stage, (proc, out, err) in procs.items():
+        try:
+            code: int | str = proc.wait(timeout=max(1.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            code = "killed: all four ran past 1200 s"
+        with out, err:
+            out.seek(0)
+            err.seek(0)
+            results[stage] = (code, out.read(), err.read())
+    return results
+
+
+@pytest.mark.parametrize(("stage", "suite", "algo", "model"), USED_MODULES_CASES)
+def test_a_training_stage_declares_every_module_it_runs(repo: tuple[Path, dict[str, str]], used_modules: dict[str, tuple],
+                                                        stage: str, suite: str, algo: str, model: str) -> None:
     """The modules a run really imports (training, evaluation, its video) all lie in the stage's deps, so no edit
     that changes a result can leave the stage up to date."""
     from dvc.repo import Repo
 
-    root, env = repo
-    result = subprocess.run([sys.executable, "-c", USED_MODULES, suite, algo, model], cwd=root, env=env,
-                            capture_output=True, text=True, timeout=600)
-    assert result.returncode == 0, result.stderr[-3000:]
+    root, _ = repo
+    code, stdout, stderr = used_modules[stage]
+    assert code == 0, stderr[-3000:]
     # Run from the copy, the interpreter imports the copy's avlib (the working directory comes first on sys.path).
-    used = {Path(f).resolve().relative_to(root.resolve()).as_posix() for f in json.loads(result.stdout.splitlines()[-1])}
+    used = {Path(f).resolve().relative_to(root.resolve()).as_posix() for f in json.loads(stdout.splitlines()[-1])}
     with Repo(str(root)) as dvc_repo:
         deps = [d.def_path for s in dvc_repo.index.stages if s.name == stage for d in s.deps]
     assert deps
