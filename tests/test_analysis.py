@@ -556,6 +556,13 @@ def test_a_comparison_with_runs_in_one_suite_draws_no_extra_figure(tmp_path: Pat
     result = analyze(tmp_path, tmp_path / "out", cfg)
     assert "compare_both" not in {f.spec.name for f in result.figures}
     assert result.tables["improvement"].empty
+    # one configuration in both suites: its name would stand for two sets of runs, so no cross-suite pairs
+    for config, level in (("ppo-cnn", 10.0), ("sac-cnn", 50.0)):
+        algo, _, model = config.partition("-")
+        write_run(tmp_path / "off" / config / "seed0", np.full(30, level), np.random.default_rng(1), algo=algo,
+                  model=model, seed=0, lr=5e-5, env_id="avlib/VistaLaneObstacle-v0")
+    table = analyze(tmp_path, tmp_path / "out", cfg, figures=False).tables["improvement"]
+    assert list(zip(table.suite, table.x, table.y, strict=True)) == [("off", "ppo-cnn", "sac-cnn")]
 
 
 def test_a_comparison_draws_each_baseline_once_from_its_first_suite() -> None:

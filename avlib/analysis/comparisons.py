@@ -28,11 +28,15 @@ def pooled(df: pd.DataFrame, comparisons: Mapping[str, Sequence[str]]) -> pd.Dat
 
 def improvement_rows(final: pd.DataFrame, cfg: AnalysisConfig) -> pd.DataFrame:
     """P(X > Y) for each pair of configurations from different suites of a comparison (``suite`` = its name);
-    pairs within one suite are in that suite's own rows already."""
+    pairs within one suite are in that suite's own rows already. A comparison whose runs hold one configuration
+    in two of its suites (possible for runs from outside ``params.yaml``, which refuses it) is left out: its name
+    would stand for two sets of runs."""
     rows = []
     for name, suites in cfg.comparisons.items():
         scores = final[final["suite"].isin(suites)]
-        home = dict(zip(scores["config"], scores["suite"], strict=True))
+        if (scores.groupby("config")["suite"].nunique() > 1).any():
+            continue
+        home = dict(zip(scores["config"], scores["suite"], strict=False))
         table = summary.improvement_table(scores.assign(suite=name), cfg)
         rows.append(table[table["x"].map(home) != table["y"].map(home)])
     return pd.concat(rows, ignore_index=True) if rows else summary.improvement_table(final.iloc[0:0], cfg)
