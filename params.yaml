@@ -144,7 +144,7 @@ models:
   init_sigma: 0.03                    # initial Gaussian sigma, in units of the action half-range (0.010 1/m)
   min_sigma: 0.001
   clip_grad: [vit]                    # networks whose gradients are clipped (paper: the AC-ViT only)
-  precision: fp32                     # bf16: the encoder under bfloat16 autocast (~1.6x faster on AMX CPUs and GPUs)
+  precision: fp32                     # bf16 autocast: ~1.5x faster with AMX or a GPU, 8.6x slower on AVX2-only CPUs
   cnn:
     head_hidden: 100
     gn_groups: 2
