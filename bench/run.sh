@@ -30,6 +30,10 @@ for precision in fp32 bf16; do
   done
   avlib bench train --env avlib/RacecarLane-v0 --algo a2c --model resnet50 --steps 192 --schedule protocol --threads 1 --precision "$precision" --out bench
 done
+# SAC and TD3 with the CNN beside SB3's (fp32; 100 of the 200 steps are gradient steps of seconds each on a CPU).
+for algo in sac td3; do
+  avlib bench train --env avlib/VistaLaneObstacle-v0 --trace "$TRACE" --algo "$algo" --model cnn --steps 200 --impl both --threads 1 --out bench
+done
 
 # Does the faster setting learn as well? PPO-CNN on VistaLane-v0, 3 seeds: avlib (bf16) and SB3 with 60 training
 # episodes each (bench/learning/learning_ppo-cnn.*, ~20 min on 2 cores), then avlib (fp32) with 60 episodes next
@@ -59,3 +63,5 @@ avlib bench schedule --trace "$TRACE" --episodes 40 --out bench
 avlib bench learning --env avlib/VistaLaneObstacle-v0 --trace "$TRACE" --algo ppo --model cnn --episodes 80 --seeds 0 1 2 --impl avlib --precision bf16 --baselines zero scripted avoider --jobs 2 --out bench/learning --name ppo-cnn_obstacle_paper-reward
 avlib bench learning --env avlib/VistaLaneObstacle-v0 --trace "$TRACE" --algo ppo --model cnn --episodes 80 --seeds 0 1 2 --impl avlib --precision bf16 --env-kwargs '{"reward": "well_posed"}' --baselines zero scripted avoider --jobs 2 --out bench/learning --name ppo-cnn_obstacle_well-posed-reward
 avlib bench learning --env avlib/RacecarLane-v0 --algo ppo --model cnn --episodes 40 --seeds 0 1 2 --impl avlib --precision bf16 --env-kwargs '{"max_episode_steps": 1000}' --baselines zero scripted --jobs 2 --out bench/learning --name ppo-cnn_racecar
+# The overtaking task (fp32: bf16 is 8.6x slower on CPUs without bfloat16 units), against the scripted overtaker.
+avlib bench learning --env avlib/VistaOvertake-v0 --trace "$TRACE" --algo ppo --model cnn --episodes 60 --seeds 0 1 2 --impl avlib --precision fp32 --baselines zero scripted lane_follower --jobs 2 --out bench/learning --name ppo-cnn_overtake
