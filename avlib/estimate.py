@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from avlib import paths
+from avlib.bench.common import fmt_rate
 
 ASSUMED_STEPS = {"vista": 200, "vista_well_posed": 300, "racecar": 600}
 """Environment steps per protocol episode (training and evaluation together) when no run has been recorded yet:
@@ -89,5 +90,5 @@ def estimate(runs_dir: Path, suite: str, env_id: str, algo: str, model: str, pre
         steps = ASSUMED_STEPS.get(suite, ASSUMED_STEPS["vista"])
         steps = min(steps, 2 * max_episode_steps) if max_episode_steps else steps
         on = "" if where == env_id else f" on {where}"
-        return Estimate(steps / rate, f"bench/train_speed.csv {rate:.3g} steps/s{on} x {steps} steps/episode")
+        return Estimate(steps / rate, f"bench/train_speed.csv {fmt_rate(rate)} steps/s{on} x {steps} steps/episode")
     return Estimate(None, "no measurement")

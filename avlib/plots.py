@@ -164,8 +164,9 @@ def plot_paper_figures(curve: pd.DataFrame, out_dir: str | Path, *, window: int,
     from avlib.analysis import comparisons as compare
     from avlib.analysis.config import suite_bar
 
-    compared = comparison_figures(curve, comparisons or {})
-    drawn = {spec.suite: comparisons[spec.suite] for spec in compared} if comparisons else {}
+    comparisons = comparisons or {}
+    compared = comparison_figures(curve, comparisons)
+    drawn = {spec.suite: comparisons[spec.suite] for spec in compared}
     specs = [*FIGURES, *suite_figures(curve), *compared]
     curve = pd.concat([curve, compare.pooled(curve, drawn)], ignore_index=True)
     bars = dict(bars) | compare.bars(bars, drawn)

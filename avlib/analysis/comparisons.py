@@ -13,7 +13,7 @@ from collections.abc import Mapping, Sequence
 import pandas as pd
 
 from avlib.analysis import summary
-from avlib.analysis.config import AnalysisConfig
+from avlib.analysis.config import AnalysisConfig, suite_bar
 
 FIGURE_PREFIX = "compare_"
 """A comparison's figure is ``compare_<name>``."""
@@ -57,8 +57,6 @@ def pooled_baselines(baselines: pd.DataFrame | None, comparisons: Mapping[str, S
 
 def bars(suite_bars: Mapping[str, float], comparisons: Mapping[str, Sequence[str]]) -> dict[str, float]:
     """The convergence bar of each comparison: its first suite's (they are equal), keyed by its name."""
-    from avlib.analysis.config import suite_bar
-
     return {name: suite_bar(suite_bars, suites[0]) for name, suites in comparisons.items()}
 
 

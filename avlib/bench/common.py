@@ -34,3 +34,13 @@ def optional_flags(pairs: Iterable[tuple[str, Any]], traces: list[str] | None) -
     """``--flag value`` for each pair whose value is set, then ``--trace DIR`` for each trace."""
     out = [part for flag, value in pairs if value is not None for part in (flag, str(value))]
     return out + [part for trace in traces or [] for part in ("--trace", trace)]
+
+
+def fmt_rate(value: Any) -> str:
+    """A rate (steps/s) with one decimal, or three significant digits below 1 (an off-policy step on a CPU takes
+    seconds); ``""`` for a missing value."""
+    try:
+        rate = float(value)
+    except (TypeError, ValueError):
+        return ""
+    return f"{rate:.1f}" if abs(rate) >= 1 else f"{rate:.3g}"

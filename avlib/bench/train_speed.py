@@ -18,7 +18,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from avlib.bench.common import bench_spec, child_command, optional_flags
+from avlib.bench.common import bench_spec, child_command, fmt_rate, optional_flags
 
 SB3_ALGORITHMS = ("ppo", "a2c", "sac", "td3")
 """The algorithms with a Stable-Baselines3 counterpart configured like avlib's."""
@@ -62,8 +62,8 @@ def run(args: argparse.Namespace) -> int:
             Path(args.result_json).write_text(json.dumps(results[0]))
             return 0
     for r in results:
-        print(f"{r['impl']:>5} {r['algo']}-{r['model']} on {r['env']} ({r['obs']}): {_num(r['steps_per_s'])} steps/s "
-              f"({_num(r['steps_per_cpu_s'])} per CPU s), "
+        print(f"{r['impl']:>5} {r['algo']}-{r['model']} on {r['env']} ({r['obs']}): {fmt_rate(r['steps_per_s'])} steps/s "
+              f"({fmt_rate(r['steps_per_cpu_s'])} per CPU s), "
               f"{r['steps']} steps in {r['seconds']:.1f} s, {r['updates']} updates, peak RSS {r['peak_rss_mb']:.0f} MB")
     if len(results) == 2:
         a, b = results
@@ -285,16 +285,8 @@ def _record(results: list[dict[str, Any]], out_dir: Path | None) -> None:
     for r in rows:
         lines.append(f"| {r['env']} | {r['obs']} | {r['algo']} | {r['model']} | {r['impl']} | {r['precision']} | "
                      f"{r.get('schedule', '')} | "
-                     f"{r['device']} | {r['threads']} | {r['steps']} | {_num(r['steps_per_s'])} | "
-                     f"{_num(r.get('steps_per_cpu_s'))} | {r['updates']} | "
+                     f"{r['device']} | {r['threads']} | {r['steps']} | {fmt_rate(r['steps_per_s'])} | "
+                     f"{fmt_rate(r.get('steps_per_cpu_s'))} | {r['updates']} | "
                      f"{float(r['peak_rss_mb']):.0f} | {r.get('repeats', 1)} |")
     avio.write_text(out / "train_speed.md", "\n".join(lines) + "\n")
 
-
-def _num(value: Any) -> str:
-    """A rate with one decimal, or three significant digits below 1 (an off-policy step on a CPU takes seconds)."""
-    try:
-        rate = float(value)
-    except (TypeError, ValueError):
-        return ""
-    return f"{rate:.1f}" if abs(rate) >= 1 else f"{rate:.3g}"
