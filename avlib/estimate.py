@@ -61,14 +61,15 @@ def bench_rate(env_id: str, algo: str, model: str, precision: str, device: str,
     """Steps/s of avlib's protocol schedule in ``bench/train_speed.csv`` (one thread) and the env it was measured
     on: ``env_id``'s row, else the same configuration on another env (the network's cost dominates); a row of
     another schedule where none has the protocol's (an off-policy algorithm updates every step under either, and
-    is measured with ``steps``); ``None``."""
+    is measured with ``steps``); ``None``. Rows measured with ``--set`` values are skipped."""
     try:
         with table.open(newline="") as fh:
             rows = list(csv.DictReader(fh))
     except OSError:
         return None
     wanted = (algo, model, "avlib", precision, device)
-    same = [r for r in rows if (r.get("algo"), r.get("model"), r.get("impl"), r.get("precision"), r.get("device")) == wanted]
+    same = [r for r in rows if (r.get("algo"), r.get("model"), r.get("impl"), r.get("precision"), r.get("device")) == wanted
+            and not r.get("settings")]  # a row measured with --set values is not the stage's configuration
     for row in sorted(same, key=lambda r: (r.get("schedule") != "protocol", r.get("env") != env_id)):
         try:
             return float(row["steps_per_s"]), str(row.get("env"))

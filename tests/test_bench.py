@@ -10,6 +10,7 @@ import pytest
 import torch
 from image_env import ENV_ID
 
+from avlib.bench import common as bench_common
 from avlib.bench import learning, train_speed
 
 TINY = '{"height": 64, "width": 64, "max_steps": 12}'
@@ -73,8 +74,42 @@ def test_bench_train_records_precision_rows_side_by_side(tmp_path: Path) -> None
             "peak_rss_mb": 500.0, "threads": 1, "device": "cpu", "repeats": 1}
     train_speed._record([{**base, "precision": "fp32"}], tmp_path)
     train_speed._record([{**base, "precision": "bf16", "steps_per_s": 30.0}], tmp_path)
+    train_speed._record([{**base, "precision": "fp32", "settings": "algos.ppo.epochs=2", "steps_per_s": 40.0}], tmp_path)
     table = (tmp_path / "train_speed.md").read_text()
-    assert "| avlib | fp32 |" in table and "| avlib | bf16 |" in table and "| 30.0 |" in table
+    assert "| avlib | fp32 | steps |  |" in table and "| avlib | bf16 |" in table and "| 30.0 |" in table
+    assert "| avlib | fp32 | steps | algos.ppo.epochs=2 |" in table and "| 40.0 |" in table  # a row of its own
+
+
+def test_set_changes_one_params_value_for_the_benchmark_and_leaves_the_file(tmp_path: Path) -> None:
+    from avlib import config
+
+    path = tmp_path / "params.yaml"
+    path.write_text(config.dump(config.Params()))
+    before = path.read_text()
+    args = _args(learning, algo="sac", params=str(path),
+                 overrides=["algos.sac.batch_size=64", "algos.sac.train_freq=4", "models.cnn.head_hidden=32"])
+    spec = bench_common.bench_spec(args, 0, 3)
+    assert (spec.algos.sac.batch_size, spec.algos.sac.train_freq, spec.models.cnn.head_hidden) == (64, 4, 32)
+    assert spec.algos.sac.gradient_steps == config.Params().algos.sac.gradient_steps  # the rest as in the file
+    assert path.read_text() == before
+    assert bench_common.params_flags(args) == ["--params", str(path), "--set", "algos.sac.batch_size=64",
+                                               "--set", "algos.sac.train_freq=4", "--set", "models.cnn.head_hidden=32"]
+
+
+@pytest.mark.parametrize(("item", "named"), [
+    ("algos.sac.batch_size=0", "algos.sac.batch_size"),  # out of range, by the schema
+    ("algos.sac.batch_sise=64", "batch_sise"),  # no such key
+    ("algos.sac.batch_size.x=1", "algos.sac.batch_size is a value"),
+    ("algos.sac.batch_size", "write KEY=VALUE"),
+    ("algos..batch_size=1", "write KEY=VALUE"),
+    ("algos.sac.batch_size=[1", "not YAML"),
+])
+def test_a_bad_set_value_is_one_line_naming_it(item: str, named: str) -> None:
+    from avlib.schema import ParamsError
+
+    with pytest.raises(ParamsError) as err:
+        bench_common.load_params(_args(learning, algo="sac", overrides=[item]))
+    assert named in str(err.value) and "\n" not in str(err.value)
 
 
 @pytest.mark.parametrize(("algo", "impl"), [("ppo", "avlib"), ("ppo", "sb3"), ("sac", "avlib"), ("sac", "sb3")])
@@ -109,7 +144,8 @@ def test_learning_summary_compares_seed_means_with_the_other_spread() -> None:
 
 
 def test_bench_learning_reuses_a_finished_run_and_reruns_a_missing_one(tmp_path, monkeypatch) -> None:
-    args = _args(learning, episodes=2, seeds=[0, 1], impl=["avlib"], jobs=1, out=str(tmp_path), name="check")
+    args = _args(learning, episodes=2, seeds=[0, 1], impl=["avlib"], jobs=1, out=str(tmp_path), name="check",
+                 overrides=["algos.ppo.epochs=2"])
     work = tmp_path / ".check.runs"
     work.mkdir()
     kept = [{"impl": "avlib", "precision": "fp32", "seed": 0, "episode": e, "train_return": 1.0, "train_steps": 5,
@@ -120,6 +156,7 @@ def test_bench_learning_reuses_a_finished_run_and_reruns_a_missing_one(tmp_path,
 
     def fake_run(cmd, check):  # the child process: records what it would train, writes its rows
         started.append(cmd[cmd.index("--one") + 1])
+        assert cmd[cmd.index("--set"):cmd.index("--set") + 2] == ["--set", "algos.ppo.epochs=2"]  # the child's settings
         path = cmd[cmd.index("--one") + 1].split(":", 2)[2]
         Path(path).write_text(json.dumps([dict(r, seed=1, eval_return=3.0) for r in kept]))
 
@@ -127,4 +164,5 @@ def test_bench_learning_reuses_a_finished_run_and_reruns_a_missing_one(tmp_path,
     assert learning.run(args) == 0
     assert [s.split(":")[:2] for s in started] == [["avlib", "1"]]  # seed 0 came from its finished run
     assert not work.exists()  # removed once the results are written
-    assert "0: 7.0, 1: 3.0" in (tmp_path / "learning_check.md").read_text()
+    summary = (tmp_path / "learning_check.md").read_text()
+    assert "0: 7.0, 1: 3.0" in summary and " --set algos.ppo.epochs=2 " in summary  # the command names its settings

@@ -32,6 +32,19 @@ def test_the_protocol_schedule_is_preferred_and_another_schedule_serves_where_it
     assert bench_rate("avlib/VistaLaneObstacle-v0", "sac", "cnn", "bf16", "cpu", table) is None
 
 
+def test_a_row_measured_with_set_values_gives_no_stage_estimate(tmp_path: Path) -> None:
+    path = tmp_path / "train_speed.csv"
+    with path.open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow((*FIELDS, "settings"))
+        writer.writerow(("avlib/VistaLaneObstacle-v0", "sac", "cnn", "avlib", "fp32", "steps", "cpu", "2.5",
+                         "algos.sac.batch_size=64"))
+        writer.writerow(("avlib/VistaLaneObstacle-v0", "td3", "cnn", "avlib", "fp32", "steps", "cpu", "0.4", ""))
+    assert bench_rate("avlib/VistaLaneObstacle-v0", "sac", "cnn", "fp32", "cpu", path) is None
+    assert bench_rate("avlib/VistaLaneObstacle-v0", "td3", "cnn", "fp32", "cpu", path) == (0.4,
+                                                                                         "avlib/VistaLaneObstacle-v0")
+
+
 def test_an_estimate_from_the_benchmark_names_its_source(tmp_path: Path, monkeypatch) -> None:
     import avlib.estimate as est
 

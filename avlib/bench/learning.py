@@ -29,7 +29,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from avlib.bench.common import bench_spec, child_command, optional_flags
+from avlib.bench.common import add_params_arguments, bench_spec, child_command, optional_flags, params_flags
 
 COLUMNS = ("impl", "precision", "seed", "episode", "train_return", "train_steps", "eval_return", "eval_steps",
            "eval_terminal", "env_steps", "wall_s")
@@ -59,7 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "the evaluation seeds of each seed's last --last episodes, as rows beside the learners")
     parser.add_argument("--trace", action="append", default=None, metavar="DIR", help="VISTA trace folder (repeatable)")
     parser.add_argument("--env-kwargs", default=None, metavar="JSON", help="extra gymnasium.make arguments (JSON)")
-    parser.add_argument("--params", default=None, metavar="FILE", help="params file (default: params.yaml)")
+    add_params_arguments(parser)
     parser.add_argument("--out", default=None, metavar="DIR", help="results folder (default: bench/learning/)")
     parser.add_argument("--one", default=None, help=argparse.SUPPRESS)  # "impl:seed:file", a child run
 
@@ -75,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from avlib import paths
 
+    bench_spec(args, args.seeds[0], args.episodes)  # bad settings: one line here, before any child starts
     out = Path(args.out) if args.out else paths.BENCH / "learning"
     name = args.name or f"{args.algo}-{args.model}"
     # Finished runs are kept here until the results are written, so an interrupted check reruns only the others.
@@ -101,8 +102,8 @@ def _child(args: argparse.Namespace, impl: str, seed: int, work: Path) -> list[d
         return json.loads(path.read_text())
     cmd = [*child_command("avlib.bench.learning"), "--env", args.env, "--algo", args.algo, "--model", args.model,
            "--episodes", str(args.episodes), "--one", f"{impl}:{seed}:{path}",
-           *optional_flags((("--precision", args.precision), ("--params", args.params),
-                            ("--env-kwargs", args.env_kwargs), ("--sb3-steps", args.sb3_steps)), args.trace)]
+           *params_flags(args), *optional_flags((("--precision", args.precision), ("--env-kwargs", args.env_kwargs),
+                                                 ("--sb3-steps", args.sb3_steps)), args.trace)]
     subprocess.run(cmd, check=True)
     return json.loads(path.read_text())
 
@@ -263,6 +264,7 @@ def _write(out: Path, name: str, rows: list[dict[str, Any]], summary: dict[str, 
     command = (f"avlib bench learning --env {args.env} --algo {args.algo} --model {args.model} --episodes {args.episodes} "
                f"--seeds {' '.join(map(str, args.seeds))} --impl {' '.join(args.impl)}"
                f"{' --precision ' + args.precision if args.precision else ''}"
+               f"{''.join(' --set ' + shlex.quote(item) for item in args.overrides or [])}"
                f"{' --sb3-steps ' + str(args.sb3_steps) if args.sb3_steps else ''}"
                f"{' --env-kwargs ' + shlex.quote(args.env_kwargs) if args.env_kwargs else ''}"
                f"{' --baselines ' + ' '.join(args.baselines) if args.baselines is not None else ''}"

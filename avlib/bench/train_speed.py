@@ -18,12 +18,12 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from avlib.bench.common import bench_spec, child_command, fmt_rate, optional_flags
+from avlib.bench.common import add_params_arguments, bench_spec, child_command, fmt_rate, optional_flags, params_flags
 
 SB3_ALGORITHMS = ("ppo", "a2c", "sac", "td3")
 """The algorithms with a Stable-Baselines3 counterpart configured like avlib's."""
-FIELDS = ("env", "obs", "algo", "model", "impl", "precision", "schedule", "steps", "seconds", "steps_per_s", "cpu_s",
-          "steps_per_cpu_s", "updates", "peak_rss_mb", "threads", "device", "repeats")
+FIELDS = ("env", "obs", "algo", "model", "impl", "precision", "schedule", "settings", "steps", "seconds", "steps_per_s",
+          "cpu_s", "steps_per_cpu_s", "updates", "peak_rss_mb", "threads", "device", "repeats")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="avlib's models.precision (default: the params file's); SB3 always runs float32, as it has "
                              "no mixed-precision option")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--params", default=None, metavar="FILE", help="params file (default: params.yaml)")
+    add_params_arguments(parser)
     parser.add_argument("--trace", action="append", default=None, metavar="DIR", help="VISTA trace folder (repeatable)")
     parser.add_argument("--env-kwargs", default=None, metavar="JSON", help="extra gymnasium.make arguments (JSON)")
     parser.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"))
@@ -55,6 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Measure, print, and record the results."""
     if args.impl == "both":
+        bench_spec(args, args.seed, episodes=1)  # bad settings: one line here, before any child starts
         results = _side_by_side(args)
     else:
         results = [_measure(args, args.impl)]
@@ -99,8 +100,8 @@ def _side_by_side(args: argparse.Namespace) -> list[dict[str, Any]]:
 def _forward(args: argparse.Namespace) -> list[str]:
     out = ["--env", args.env, "--algo", args.algo, "--model", args.model, "--steps", str(args.steps), "--seed",
            str(args.seed), "--device", args.device, "--schedule", args.schedule]
-    return out + optional_flags((("--params", args.params), ("--env-kwargs", args.env_kwargs),
-                                 ("--threads", args.threads), ("--precision", args.precision)), args.trace)
+    return out + params_flags(args) + optional_flags((("--env-kwargs", args.env_kwargs), ("--threads", args.threads),
+                                                      ("--precision", args.precision)), args.trace)
 
 
 def _measure(args: argparse.Namespace, impl: str) -> dict[str, Any]:
@@ -115,7 +116,8 @@ def _measure(args: argparse.Namespace, impl: str) -> dict[str, Any]:
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
     return {"env": args.env, "obs": "x".join(map(str, t["obs_shape"])), "algo": args.algo, "model": args.model,
             "impl": impl, "precision": spec.models.precision if impl == "avlib" else "fp32",
-            "schedule": args.schedule if impl == "avlib" else "steps", "steps": t["steps"],
+            "schedule": args.schedule if impl == "avlib" else "steps", "settings": " ".join(args.overrides or []),
+            "steps": t["steps"],
             "seconds": t["seconds"], "steps_per_s": t["steps"] / t["seconds"], "cpu_s": t["cpu_s"],
             "steps_per_cpu_s": t["steps"] / t["cpu_s"], "updates": t["updates"], "peak_rss_mb": peak,
             "threads": torch.get_num_threads(), "device": t["device"], "repeats": 1}
@@ -268,23 +270,24 @@ def _record(results: list[dict[str, Any]], out_dir: Path | None) -> None:
     if path.exists():
         with open(path, newline="") as fh:
             rows = list(csv.DictReader(fh))
-    key = ("env", "obs", "algo", "model", "impl", "precision", "schedule", "device")
-    fresh = {tuple(str(r[k]) for k in key): r for r in results}
-    rows = [r for r in rows if tuple(str(r[k]) for k in key) not in fresh] + results
-    rows.sort(key=lambda r: tuple(str(r[k]) for k in key))
+    key = ("env", "obs", "algo", "model", "impl", "precision", "schedule", "settings", "device")
+    fresh = {tuple(str(r.get(k) or "") for k in key): r for r in results}
+    rows = [r for r in rows if tuple(str(r.get(k) or "") for k in key) not in fresh] + results
+    rows.sort(key=lambda r: tuple(str(r.get(k) or "") for k in key))
     with avio.atomic_open(path, "w") as fh:
         writer = csv.DictWriter(fh, fieldnames=FIELDS, extrasaction="ignore", lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)
     lines = ["# Training throughput", "", "Written by `avlib bench train` (evaluation episodes excluded). Rows of one "
              "`--impl both` run were measured side by side (alternating subprocesses, median of `repeats`); other rows "
-             "are single runs, so on a shared machine compare them with care.", "",
-             "| env | obs | algo | model | impl | precision | schedule | device | threads | steps | steps/s | steps/CPU s | "
-             "opt. steps | peak RSS MB | repeats |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "are single runs, so on a shared machine compare them with care. `settings`: the `--set` values a row was "
+             "measured with (empty: `params.yaml` as it is; only such rows feed the stage estimates).", "",
+             "| env | obs | algo | model | impl | precision | schedule | settings | device | threads | steps | steps/s | "
+             "steps/CPU s | opt. steps | peak RSS MB | repeats |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['env']} | {r['obs']} | {r['algo']} | {r['model']} | {r['impl']} | {r['precision']} | "
-                     f"{r.get('schedule', '')} | "
+                     f"{r.get('schedule', '')} | {r.get('settings') or ''} | "
                      f"{r['device']} | {r['threads']} | {r['steps']} | {fmt_rate(r['steps_per_s'])} | "
                      f"{fmt_rate(r.get('steps_per_cpu_s'))} | {r['updates']} | "
                      f"{float(r['peak_rss_mb']):.0f} | {r.get('repeats', 1)} |")
