@@ -181,7 +181,7 @@ def test_the_replay_collector_bootstraps_time_limits_and_stores_the_final_observ
     import gymnasium
 
     sys.path.insert(0, str(Path(__file__).parent))
-    from test_train import spec_for
+    from test_train import spec_for, tiny_params
 
     from avlib.train.build import build_learner
     from avlib.train.collect_replay import ReplayCollector
@@ -195,7 +195,9 @@ def test_the_replay_collector_bootstraps_time_limits_and_stores_the_final_observ
             steps.append((obs.copy(), bool(terminated), bool(truncated)))
             return obs, reward, terminated, truncated, info
 
-    spec = spec_for("sac", "cnn", episodes=1)
+    params = tiny_params()
+    params.algos.sac.learning_starts = 49  # what is stored is the question here, not the updates
+    spec = spec_for("sac", "cnn", episodes=1, params=params)
     factory, algo = build_learner(spec, torch.device("cpu"))
     collector = ReplayCollector(make_vector_env(lambda: Recorded(factory()), 1, "sync"), algo, spec.seed,
                                 torch.device("cpu"))

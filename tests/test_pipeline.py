@@ -128,10 +128,13 @@ def test_each_stage_depends_on_what_it_reads_and_nothing_else(repo: tuple[Path, 
 USED_MODULES = """
 import json, sys, tempfile
 from pathlib import Path
+import torch
 from avlib import config, pipeline
 from avlib.train import run_experiment
 suite, algo, model = sys.argv[1:4]
 params = config.load(profile="smoke")
+params.budget.max_episode_steps = 8  # imports are the question: a short episode runs every part
+torch.set_num_threads(params.protocol.threads)  # as the stage: four of these share the cores
 work = Path(tempfile.mkdtemp())
 run_experiment(params, suite, config.Experiment(suite, algo, model, 5e-5), 0, work / "run", episodes=1, progress=False,
                checkpoint_path=work / "checkpoint.pt")
