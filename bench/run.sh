@@ -65,3 +65,10 @@ avlib bench learning --env avlib/VistaLaneObstacle-v0 --trace "$TRACE" --algo pp
 avlib bench learning --env avlib/RacecarLane-v0 --algo ppo --model cnn --episodes 40 --seeds 0 1 2 --impl avlib --precision bf16 --env-kwargs '{"max_episode_steps": 1000}' --baselines zero scripted --jobs 2 --out bench/learning --name ppo-cnn_racecar
 # The overtaking task (fp32: bf16 is 8.6x slower on CPUs without bfloat16 units), against the scripted overtaker.
 avlib bench learning --env avlib/VistaOvertake-v0 --trace "$TRACE" --algo ppo --model cnn --episodes 60 --seeds 0 1 2 --impl avlib --precision fp32 --baselines zero scripted lane_follower --jobs 2 --out bench/learning --name ppo-cnn_overtake
+# SAC on the lane task (fp32), at a CPU-sized update rate: a batch of 64 every 4th step (the defaults, 256 every
+# step, take 3.4 CPU s a step here). Under the paper's controller box the exploring actor leaves the steering-wheel
+# limit within a step or two (one seed shows it); the steering-limit box keeps every action inside it, and PPO
+# runs beside SAC with the same box.
+avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo sac --model cnn --episodes 60 --seeds 0 --impl avlib --precision fp32 --set algos.sac.batch_size=64 --set algos.sac.train_freq=4 --baselines zero scripted --jobs 1 --out bench/learning --name sac-cnn_lane_controller-box
+avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo sac --model cnn --episodes 60 --seeds 0 1 2 --impl avlib --precision fp32 --env-kwargs '{"action_box": "steering_limit"}' --set algos.sac.batch_size=64 --set algos.sac.train_freq=4 --baselines zero scripted --jobs 2 --out bench/learning --name sac-cnn_lane
+avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo ppo --model cnn --episodes 60 --seeds 0 1 2 --impl avlib --precision fp32 --env-kwargs '{"action_box": "steering_limit"}' --baselines zero scripted --jobs 2 --out bench/learning --name ppo-cnn_lane_steering-limit-box
