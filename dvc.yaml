@@ -68,7 +68,9 @@ stages:
       - avlib/envs/vista
       - avlib/envs/racecar/__init__.py
       - avlib/envs/racecar/config.py
-      - data/traces/synthetic/${traces.hard_trace}
+      # the trace's recipe (recorder digest and settings), not its frames, which differ in the last bit between
+      # CPUs (avlib.envs.vista.recorder.RECIPE_FILE): committed runs stay up to date on a fresh clone elsewhere
+      - data/traces/synthetic/${traces.hard_trace}/recipe.json
     params:
       - profile
       - profiles.${profile}
@@ -179,7 +181,7 @@ stages:
       - avlib/baselines.py
       - avlib/commands/baselines.py
       - avlib/envs
-      - data/traces/synthetic
+      - data/traces/synthetic/${traces.hard_trace}/recipe.json  # as the training stages
     params:
       - profile
       - profiles.${profile}

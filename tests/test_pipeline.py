@@ -28,6 +28,7 @@ from pipeline_fixtures import sh as _sh
 from scipy import stats
 
 from avlib import paths
+from avlib.config import load as load_params
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(3600)]
 
@@ -119,6 +120,17 @@ def test_each_stage_depends_on_what_it_reads_and_nothing_else(repo: tuple[Path, 
     for module in ("avlib/analysis/stats.py", "avlib/analysis/summary.py", "avlib/plots.py"):
         changed = _stages_changed_by(root, env, module, '"""', '"""Edited. ')
         assert changed and not changed & TRAINING, (module, changed)
+    # Another CPU records the hard trace with last-bit differences in a few frames: its bytes change, its recipe
+    # does not, and the trained stages and the baselines stay up to date (only the trace stage's output differs).
+    avi = root / "data/traces/synthetic" / load_params(root / "params.yaml").traces.hard_trace / "camera_front.avi"
+    original = avi.read_bytes()
+    avi.unlink()  # a new file: never write through into DVC's cache
+    avi.write_bytes(original[:-1] + bytes([original[-1] ^ 1]))
+    try:
+        assert _status(root, env) == {"trace_prep"}
+    finally:
+        avi.unlink()
+        avi.write_bytes(original)
     # Editing the PPO update invalidates exactly the PPO stages.
     ppo = ({f"train_vista@exp{i}-{k}" for i in (2, 4, 7) for k in range(4)}
            | {f"train_vista_overtake@exp{i}-{k}" for i in (1, 3) for k in range(4)})

@@ -83,6 +83,8 @@ def test_every_pair_trains_and_writes_a_valid_run(tmp_path: Path, algo: str, mod
     meta = json.loads((out / "run.json").read_text())
     assert meta["status"] == "complete" and meta["spec"]["algo"] == algo and meta["device"] == "cpu"
     assert meta["environment"]["torch"] == torch.__version__
+    simd = meta["environment"]["cpu_simd"]  # what a bit-identical rerun needs alike (README "Reproducibility")
+    assert simd["torch"] == torch.backends.cpu.get_cpu_capability() and isinstance(simd["numpy"], list)
     state = ckpt.load(out / "checkpoint.pt", torch.device("cpu"))
     assert state["episode"] == 2 and len(state["rows"]) == 2
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -88,6 +89,30 @@ def test_same_seed_same_trace_bit_for_bit(tmp_path, frame_cache_dir):  # noqa: F
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
     assert np.array_equal(Trace.load(a).frames(), Trace.load(b).frames())
     assert (a / "imu.csv").read_bytes() != (c / "imu.csv").read_bytes()
+    assert (a / "recipe.json").read_bytes() == (b / "recipe.json").read_bytes()
+    recipe_a, recipe_c = (json.loads((d / "recipe.json").read_text()) for d in (a, c))
+    assert {k: v for k, v in recipe_a.items() if k != "seed"} == {k: v for k, v in recipe_c.items() if k != "seed"}
+    assert (recipe_a["seed"], recipe_c["seed"], recipe_a["size"], recipe_a["lighting"]) == (3, 4, [48, 80], "dusk_glare")
+
+
+def test_the_recipe_follows_the_settings_not_the_frames(tmp_path, frame_cache_dir, monkeypatch):  # noqa: F811
+    """What the training stages depend on: frames off by one level in one pixel (as another CPU's last-bit
+    differences make them) leave ``recipe.json`` as it was; the recorder's code digest is in it."""
+    from avlib.envs.vista import recorder
+
+    a = record_tiny_trace(tmp_path / "a", seconds=0.3, size=(32, 48))
+    render = RoadWorld.render_view
+
+    def off_by_one(self, pose, camera):
+        frame = render(self, pose, camera)
+        frame[5, 7, 1] ^= 1
+        return frame
+
+    monkeypatch.setattr(RoadWorld, "render_view", off_by_one)
+    b = record_tiny_trace(tmp_path / "b", seconds=0.3, size=(32, 48))
+    assert (a / "camera_front.avi").read_bytes() != (b / "camera_front.avi").read_bytes()
+    assert (a / "recipe.json").read_bytes() == (b / "recipe.json").read_bytes()
+    assert json.loads((a / "recipe.json").read_text())["recorder"] == recorder.code_version()
 
 
 def test_roads_are_distinct_and_reverse_drives_the_other_way(tmp_path):
@@ -146,6 +171,10 @@ def test_prepare_traces_records_resumes_and_checks_raw(tmp_path, frame_cache_dir
     stamp = (paths[0] / "camera_front.avi").stat().st_mtime_ns
     assert prepare_traces(params, out, progress=False) == paths
     assert (paths[0] / "camera_front.avi").stat().st_mtime_ns == stamp, "an up-to-date trace was recorded again"
+    recipe = paths[0] / "recipe.json"
+    recipe.write_text(recipe.read_text().replace('"recorder": "', '"recorder": "0'))  # made by other recorder code
+    prepare_traces(params, out, progress=False)
+    assert (paths[0] / "camera_front.avi").stat().st_mtime_ns != stamp, "a trace of another recorder was kept"
     (out / "raw" / "broken").mkdir(parents=True)
     with pytest.raises(TraceError, match="broken"):
         prepare_traces(params, out, progress=False)

@@ -67,7 +67,21 @@ def environment_info() -> dict[str, Any]:
 
     return {"python": sys.version.split()[0], "platform": platform.platform(), "avlib": avlib.__version__,
             "torch": torch.__version__, "numpy": numpy.__version__, "gymnasium": gymnasium.__version__,
-            "torch_threads": torch.get_num_threads(), "git_commit": _git_commit()}
+            "torch_threads": torch.get_num_threads(), "cpu_simd": cpu_simd(), "git_commit": _git_commit()}
+
+
+def cpu_simd() -> dict[str, Any]:
+    """The vector instruction sets numpy and torch dispatch to on this CPU. A run is bit-identical for its seed
+    only on machines where these agree: each picks its kernels by them, and the last bits of results follow."""
+    import torch
+
+    try:
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    except ImportError:  # another numpy layout: say so rather than guess
+        numpy_simd = None
+    else:
+        numpy_simd = [target for target in __cpu_dispatch__ if __cpu_features__.get(target)]
+    return {"numpy": numpy_simd, "torch": torch.backends.cpu.get_cpu_capability()}
 
 
 def _git_commit() -> str | None:

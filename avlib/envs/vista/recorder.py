@@ -36,10 +36,13 @@ _RECORDER_MODULES = ("camera", "driver", "ground", "lighting", "meshes", "record
                      "world")
 
 
-RECORDER_FILE = ".recorded-by"
-"""The digest of the recorder code that made a trace (:func:`code_version`), beside the trace's files. It decides
-whether :func:`prepare_traces` may keep a recording, and is listed in ``.dvcignore``: the trace's DVC hash follows
-its content only, so an edit to the recorder that changes no frame leaves the training stages up to date."""
+RECIPE_FILE = "recipe.json"
+"""What a trace was recorded from (:func:`recipe`): the recorder code's digest and the recording's settings, beside
+the trace's files. It decides whether :func:`prepare_traces` may keep a recording, and it is what the training
+stages depend on instead of the frames. The frames are bit-identical on one kind of CPU, but numpy's vectorised
+sin/cos differ in the last bit between instruction sets (AVX2 against AVX-512): on ``road1_dusk_glare`` 50 of 1,800
+frames differ, in 7e-6 of their values. A fresh clone on another machine thus records its own frames and still
+finds the committed runs up to date; a new recorder or new settings change the recipe and retrain them."""
 
 
 def code_version() -> str:
@@ -51,6 +54,15 @@ def code_version() -> str:
     for name in _RECORDER_MODULES:
         digest.update((here / f"{name}.py").read_bytes())
     return digest.hexdigest()[:12]
+
+
+def recipe(settings: dict) -> dict:
+    """The content of :data:`RECIPE_FILE` for a recording's settings (``RoadWorld.recording``)."""
+    return {"recorder": code_version(), **settings}
+
+
+def _recipe_text(settings: dict) -> str:
+    return json.dumps(recipe(settings), sort_keys=True, indent=1) + "\n"
 
 
 def _road_name(road: int | str) -> str:
@@ -109,7 +121,7 @@ def record_trace(out_dir: str | Path, road: int | str, reverse: bool = False, li
     frames = _render(world, camera, out.name, progress)
     try:
         write_trace(out, frames, drive.times, drive.speeds, drive.yaw_rates, camera, labels=labels * len(drive.times),
-                    extra_files={WORLD_FILE: json.dumps(world.to_dict()) + "\n", RECORDER_FILE: code_version() + "\n"})
+                    extra_files={WORLD_FILE: json.dumps(world.to_dict()) + "\n", RECIPE_FILE: _recipe_text(world.recording)})
     finally:
         world.close()
     return out
@@ -201,7 +213,7 @@ def _up_to_date(folder: Path, wanted: dict) -> bool:
     except (FileNotFoundError, ValueError, TraceError):
         return False
     try:
-        recorded_by = (folder / RECORDER_FILE).read_text().strip()
-    except OSError:
+        recorded_from = (folder / RECIPE_FILE).read_text()
+    except (OSError, UnicodeDecodeError):
         return False
-    return world.recording == wanted and recorded_by == code_version()
+    return world.recording == wanted and recorded_from == _recipe_text(wanted)
