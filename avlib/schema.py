@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import types
 import typing
 from typing import Any, Literal, get_args, get_origin
@@ -69,6 +70,9 @@ class _ParamsLoader(yaml.SafeLoader):
 
 
 _ParamsLoader.add_constructor("tag:yaml.org,2002:int", _ParamsLoader.construct_yaml_int)
+# YAML 1.2 reads 3e-4 as a number; PyYAML (YAML 1.1) wants a dot (3.0e-4) and would give the text "3e-4".
+_ParamsLoader.add_implicit_resolver("tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
+                                    list("-+0123456789"))
 
 
 def read_yaml(text: str, source: str) -> Any:

@@ -96,13 +96,23 @@ def test_set_changes_one_params_value_for_the_benchmark_and_leaves_the_file(tmp_
                                                "--set", "algos.sac.train_freq=4", "--set", "models.cnn.head_hidden=32"]
 
 
+def test_set_reads_numbers_as_yaml_1_2_does() -> None:
+    """``3e-4`` is a number (PyYAML alone reads it as text, for want of a dot), on the command line and in a file."""
+    from avlib.schema import read_yaml
+
+    params = bench_common.load_params(_args(learning, algo="sac", overrides=["algos.sac.alpha_lr=3e-4"]))
+    assert params.algos.sac.alpha_lr == 3e-4
+    assert read_yaml("a: 3e-4\nb: -2E+3\nc: 10\nd: e5\n", "x") == {"a": 3e-4, "b": -2000.0, "c": 10, "d": "e5"}
+
+
 @pytest.mark.parametrize(("item", "named"), [
     ("algos.sac.batch_size=0", "algos.sac.batch_size"),  # out of range, by the schema
     ("algos.sac.batch_sise=64", "batch_sise"),  # no such key
     ("algos.sac.batch_size.x=1", "algos.sac.batch_size is a value"),
     ("algos.sac.batch_size", "write KEY=VALUE"),
     ("algos..batch_size=1", "write KEY=VALUE"),
-    ("algos.sac.batch_size=[1", "not YAML"),
+    ("algos.sac.batch_size=[1", "--set algos.sac.batch_size=[1 line 1: not valid YAML"),
+    ("algos.sac.alpha_lr=3e-4x", "algos.sac.alpha_lr"),  # text, where a number goes
 ])
 def test_a_bad_set_value_is_one_line_naming_it(item: str, named: str) -> None:
     from avlib.schema import ParamsError

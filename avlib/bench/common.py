@@ -45,10 +45,7 @@ def load_params(args: argparse.Namespace):
             if not isinstance(node.setdefault(part, {}), dict):
                 raise schema.ParamsError(f"--set {item!r}: {'.'.join(parts[:depth + 1])} is a value, not a section")
             node = node[part]
-        try:
-            node[parts[-1]] = yaml.safe_load(text)
-        except yaml.YAMLError:
-            raise schema.ParamsError(f"--set {item!r}: the value is not YAML; quote it or write a number") from None
+        node[parts[-1]] = schema.read_yaml(text, f"--set {item}")
     source = Path(args.params).name if args.params else paths.PARAMS.name
     return config.parse(data, f"{source} with --set {' '.join(overrides)}")
 
