@@ -203,6 +203,7 @@ algos:
     max_grad_norm: 2.0                # only for networks in models.clip_grad
     autotune: true                    # learn alpha towards target_entropy (SB3 ent_coef: auto)
     alpha: 1.0                        # its initial value (SB3: 1.0)
+    alpha_lr: null                    # log alpha's learning rate; null: the experiment's (SB3); SAC paper: 3e-4
     target_entropy: null              # null: minus the action dimension (SAC paper)
   td3:                                # Fujimoto et al. 2018
     buffer_size: 30000

@@ -172,6 +172,24 @@ def test_td3_updates_its_actor_every_policy_delay_steps_and_ddpg_every_step() ->
         assert int(steps) == 4 // delay and algo.updates == 4
 
 
+def test_the_sac_temperature_learns_at_alpha_lr_or_else_at_the_experiments_rate() -> None:
+    from avlib.algos.replay_buffer import ReplayBatch
+
+    torch.manual_seed(0)
+    batch = ReplayBatch(obs=torch.randint(0, 256, (8, 64, 64, 3), dtype=torch.uint8), actions=torch.rand(8, 2) * 2 - 1,
+                        rewards=torch.randn(8), next_obs=torch.randint(0, 256, (8, 64, 64, 3), dtype=torch.uint8),
+                        terminated=torch.zeros(8))
+    for alpha_lr, expected in ((None, 5e-5), (3e-3, 3e-3)):
+        cfg = AlgosConfig()
+        cfg.sac.alpha_lr = alpha_lr
+        algo = create_algorithm("sac", _actor_q(), cfg, 5e-5)
+        assert algo.actor_optimizer.param_groups[0]["lr"] == 5e-5
+        before = float(algo.temperature.log_alpha)
+        algo.update(batch)
+        # Adam's first step moves a parameter by its learning rate (the gradient's sign aside).
+        assert abs(float(algo.temperature.log_alpha) - before) == pytest.approx(expected, rel=1e-3)
+
+
 def test_the_replay_collector_bootstraps_time_limits_and_stores_the_final_observation() -> None:
     """Every stored transition carries the env's own ``terminated`` (a time-limit cut is not terminated, so its value
     bootstraps) and, as its next observation, what the env's step returned: the final observation, not the reset one."""

@@ -102,6 +102,8 @@ class SACConfig(ReplayConfig):
     autotune: bool = True
     """Learn the entropy temperature alpha towards ``target_entropy`` (SB3 ``ent_coef="auto"``); off: fixed ``alpha``."""
     alpha: float = bounded(1.0, 0.0, 100.0, lo_open=True, doc="initial (autotune) or fixed entropy temperature (SB3: 1.0)")
+    alpha_lr: float | None = bounded(None, 0.0, 1.0, lo_open=True, doc="Adam learning rate of log alpha (null: the "
+                                     "experiment's, as SB3 uses one rate for all; SAC paper: 3e-4)")
     target_entropy: float | None = None
     """Entropy the temperature steers towards; ``null``: minus the action dimension (the SAC paper's heuristic)."""
 

@@ -37,7 +37,8 @@ class SAC(OffPolicyAlgorithm):
         self.temperature = Temperature(cfg.alpha).to(next(policy.parameters()).device)
         self.target_entropy = -float(policy.action_dim) if cfg.target_entropy is None else cfg.target_entropy
         if cfg.autotune:
-            self.optimizers.optimizers["alpha"] = torch.optim.Adam(self.temperature.parameters(), lr=lr)
+            alpha_lr = lr if cfg.alpha_lr is None else cfg.alpha_lr
+            self.optimizers.optimizers["alpha"] = torch.optim.Adam(self.temperature.parameters(), lr=alpha_lr)
 
     def state_targets(self) -> dict[str, Any]:
         """The networks, the optimizers and the temperature."""
