@@ -194,8 +194,12 @@ class RayExecutor:
         import ray
 
         self._ray = ray
-        ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level="ERROR",
-                 configure_logging=True)
+        try:
+            ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level="ERROR",
+                     configure_logging=True)
+        except ConnectionError as exc:  # unreachable, or (Ray 2.61 on) no token for the cluster's token check
+            where = f"the Ray cluster at {address}" if address else "a local Ray instance"
+            raise ValueError(f"cannot connect to {where}: {' '.join(str(exc).split())}") from None
         self.slots = 1 << 16  # every trial is submitted at once; Ray queues those that do not fit
         self._task = ray.remote(_ray_trial).options(num_cpus=cpus, num_gpus=gpus, max_retries=retries,
                                                     retry_exceptions=[TrialKilled])

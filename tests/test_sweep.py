@@ -12,10 +12,12 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import secrets
 import shutil
 import signal
 import socket
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -101,23 +103,42 @@ def _command(pid: int) -> str:
 
 
 @pytest.fixture
-def ray_cluster() -> tuple[str, Path]:
+def ray_cluster() -> tuple[str, Path, dict[str, str]]:
     """A Ray cluster on 127.0.0.1: a head node and a worker node with 1 CPU each; stopped afterwards.
-    Yields its address and its temporary folder (short: Ray's socket paths have a length limit)."""
+    Yields its address, its temporary folder (short: Ray's socket paths have a length limit) and the environment
+    a client needs: Ray (2.61 on) requires a token for every cluster, here a fresh one in that folder."""
     pytest.importorskip("ray", reason="the optional Ray extra is not installed (make ray)")
     temp = Path(tempfile.mkdtemp(prefix="ray", dir="/tmp"))
     port = _free_port()
-    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    token = temp / "auth_token"
+    token.write_text(secrets.token_hex(32))
+    token.chmod(0o600)
+    auth = {"RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN_PATH": str(token)}
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", **auth)
     common = ["--node-ip-address", "127.0.0.1", "--num-cpus", "1", "--disable-usage-stats"]
     try:
         sh([str(BIN / "ray"), "start", "--head", "--port", str(port), "--temp-dir", str(temp),
             "--include-dashboard", "false", *common], temp, env, timeout=180)
         sh([str(BIN / "ray"), "start", "--address", f"127.0.0.1:{port}", *common], temp, env, timeout=180)
-        yield f"127.0.0.1:{port}", temp
+        yield f"127.0.0.1:{port}", temp, auth
     finally:
         subprocess.run([str(BIN / "ray"), "stop", "--force"], env=env, capture_output=True, timeout=180)
         assert not _pids_of(str(temp)), "the Ray cluster's processes outlived ray stop"
         shutil.rmtree(temp, ignore_errors=True)
+
+
+@pytest.mark.slow
+def test_a_cluster_without_its_token_is_one_line_saying_how_to_connect(
+        ray_cluster: tuple[str, Path, dict[str, str]], tmp_path: Path) -> None:
+    address, _, _ = ray_cluster
+    script = ("import sys\nfrom avlib.executors import RayExecutor\ntry:\n    RayExecutor(sys.argv[1], 1, 0)\n"
+              "except ValueError as exc:\n    print(exc)\n")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_AUTH")}
+    out = subprocess.run([sys.executable, "-c", script, address], env=dict(env, HOME=str(tmp_path)),
+                         capture_output=True, text=True, timeout=180)
+    line = out.stdout.strip()
+    assert line.startswith(f"cannot connect to the Ray cluster at {address}: ") and "\n" not in line, out
+    assert "RAY_AUTH_TOKEN_PATH" in line  # Ray's own words on where the token goes
 
 
 def _episodes(runs: Path) -> dict[str, pd.DataFrame]:
@@ -133,15 +154,15 @@ def _training_stages_changed(root: Path, env: dict[str, str]) -> set[str]:
 @pytest.mark.slow
 @pytest.mark.timeout(2400)
 def test_a_ray_sweep_survives_a_killed_node_and_equals_the_local_run(
-        repo: tuple[Path, dict[str, str]], ray_cluster: tuple[str, Path], tmp_path: Path) -> None:
+        repo: tuple[Path, dict[str, str]], ray_cluster: tuple[str, Path, dict[str, str]], tmp_path: Path) -> None:
     smoke, env = repo
-    address, temp = ray_cluster
+    address, temp, auth = ray_cluster
     root = tmp_path / "sweep"
     shutil.copytree(smoke, root, symlinks=True, ignore=shutil.ignore_patterns("reference-runs"))
     for trial in (root / "data/runs").glob("*/*/trial*"):
         shutil.rmtree(trial)
     shutil.rmtree(root / "data/checkpoints", ignore_errors=True)
-    env = dict(env, AVLIB_ROOT=str(root))
+    env = dict(env, AVLIB_ROOT=str(root), **auth)
     reference = _episodes(smoke / "reference-runs")
     assert len(reference) == 18  # 9 configurations x the smoke profile's 2 seeds
 
