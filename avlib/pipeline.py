@@ -68,9 +68,7 @@ def train_trial(params: Params, suite: str, algo: str, model: str, lr: float, tr
     out = Path(out_dir)
     seed = params.seed_of_run(suite, trial)
     if seed is None:
-        reason = (f"profile {params.profile!r} runs no {suite} episodes" if params.episodes(suite) == 0
-                  else f"profile {params.profile!r} runs {len(params.budget.seeds)} trials")
-        write_json(out / "skipped.json", {"trial": trial, "profile": params.profile, "reason": reason})
+        write_skipped(params, suite, trial, out)
         return None
     torch.set_num_threads(params.protocol.threads)
     experiment = Experiment(suite, algo, model, float(lr))  # type: ignore[arg-type]
@@ -86,6 +84,13 @@ def train_trial(params: Params, suite: str, algo: str, model: str, lr: float, tr
     if trial == 0:
         record_video(ckpt, out / VIDEO, seed=params.protocol.eval_seed_offset - 1)
     return out
+
+
+def write_skipped(params: Params, suite: str, trial: int, out_dir: str | Path) -> None:
+    """Mark trial slot ``trial`` of ``suite``, which the active profile leaves unused, with ``skipped.json``."""
+    reason = (f"profile {params.profile!r} runs no {suite} episodes" if params.episodes(suite) == 0
+              else f"profile {params.profile!r} runs {len(params.budget.seeds)} trials")
+    write_json(Path(out_dir) / "skipped.json", {"trial": trial, "profile": params.profile, "reason": reason})
 
 
 VIDEO = "eval.mp4"

@@ -8,7 +8,9 @@ takes. This runner keeps DVC as the record of every stage and only schedules the
    before its budget while its checkpoint is here, runs through its own ``cmd`` from ``dvc.yaml``, as many at
    once as ``--jobs`` (default: one per core) with ``protocol.threads`` threads each, longest first. As DVC
    does, the stage's output folder is removed first; the checkpoint (``data/checkpoints``, not an output) is
-   not, so a stage stopped at any point resumes. Each stage is recorded with ``dvc commit`` as soon as it ends;
+   not, so a stage stopped at any point resumes. Each stage is recorded with ``dvc commit`` as soon as it ends.
+   A slot the profile leaves unused gets its ``skipped.json`` from the runner directly (what its command would
+   write, without a notebook per slot), all of them recorded in one ``dvc commit`` before training starts;
 3. ``dvc repro`` of the rest (baselines, analysis, paper), which finds the training stages up to date.
 
 Before it starts it prints the plan with an estimated time per stage (:mod:`avlib.estimate`); while it runs, each
@@ -59,6 +61,8 @@ class TrainingStage:
     reason: str
     episodes_left: int
     estimate: Estimate
+    unused: bool = False
+    """A slot the active profile leaves unused: the runner writes its ``skipped.json`` itself, without the notebook."""
 
     @property
     def seconds(self) -> float | None:
@@ -166,7 +170,7 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
             est = estimate(runs_dir, suite, env_id, algo, model, params.models.precision, device,
                            params.budget.max_episode_steps)
         cmds = stage.cmd if isinstance(stage.cmd, list) else [stage.cmd]
-        training.append(TrainingStage(stage.addressing, cmds, out, suite, cfg, reason, max(left, 0), est))
+        training.append(TrainingStage(stage.addressing, cmds, out, suite, cfg, reason, max(left, 0), est, unused_slot))
     training.sort(key=lambda s: -(s.seconds or 0.0))  # longest first: the last stages to start are the short ones
     return Plan(training, current, params.profile, jobs or os.cpu_count() or 1, device)
 
@@ -256,10 +260,35 @@ class Runner:
             subprocess.run([*_dvc(), "commit", "--force", "--quiet", *names], cwd=self.root, env=self.env,
                            check=True)
 
+    def mark_unused(self, stages: list[TrainingStage]) -> list[str]:
+        """Write the unused slots' ``skipped.json`` (what their stage command would write, without starting a
+        notebook each) and record them in one ``dvc commit``; returns those not recorded."""
+        if not stages:
+            return []
+        from avlib import config
+        from avlib.pipeline import write_skipped
+
+        params = config.load(self.root / "params.yaml")
+        for stage in stages:
+            shutil.rmtree(stage.out, ignore_errors=True)  # as for every stage, the output folder goes first
+            stage.out.mkdir(parents=True)
+            write_skipped(params, stage.suite, int(stage.out.name.removeprefix("trial")), stage.out)
+        names = [stage.name for stage in stages]
+        try:
+            self.commit(names)
+        except subprocess.CalledProcessError as exc:
+            self.say(f"{len(names)} unused slots marked, but `dvc commit` failed (exit {exc.returncode}): record them "
+                     f"with `dvc commit {' '.join(names)}`")
+            return names
+        for name in names:
+            self.say(f"[{name}] a slot this profile leaves unused: skipped.json written, recorded in dvc.lock")
+        return []
+
     def train_all(self) -> list[str]:
         """Run the planned training stages (as many at once as the executor takes); returns those that failed."""
-        failed: list[str] = []
-        todo = list(self.plan.training)
+        failed = self.mark_unused([stage for stage in self.plan.training if stage.unused])
+        todo = [stage for stage in self.plan.training if not stage.unused]
+        total = len(todo)
         done, started = 0, time.monotonic()
         slots = min(self.executor.slots, max(len(todo), 1))
         if todo:
@@ -289,7 +318,7 @@ class Runner:
                                 continue
                             so_far = format_duration(time.monotonic() - started)
                             self.say(f"[{stage.name}] finished in {took}, recorded in dvc.lock "
-                                     f"({done}/{len(self.plan.training)} done, {so_far} so far)")
+                                     f"({done}/{total} done, {so_far} so far)")
                         else:
                             failed.append(stage.name)
                             self.say(f"[{stage.name}] FAILED (exit {code}) after {took}; log: "

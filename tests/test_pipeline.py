@@ -104,6 +104,9 @@ def test_the_runner_trained_in_parallel_and_recorded_every_stage(repo: tuple[Pat
     assert sorted(p.name for p in (root / "data/runs/vista/ppo-cnn/trial0").iterdir()) == \
         ["episodes.csv", "eval.mp4", "run.json", "train.ipynb"]
     assert (root / "data/checkpoints/vista/ppo-cnn/trial0/checkpoint.pt").is_file()
+    # A slot the profile leaves unused holds its marker only: the runner wrote it, no notebook ran for it.
+    assert sorted(p.name for p in (root / "data/runs/vista_overtake/a2c-cnn/trial0").iterdir()) == ["skipped.json"]
+    assert "[train_vista_overtake@exp0-0] a slot this profile leaves unused" in log
 
 
 def test_each_stage_depends_on_what_it_reads_and_nothing_else(repo: tuple[Path, dict[str, str]]) -> None:
