@@ -110,10 +110,12 @@ def ray_cluster() -> tuple[str, Path, dict[str, str]]:
     pytest.importorskip("ray", reason="the optional Ray extra is not installed (make ray)")
     temp = Path(tempfile.mkdtemp(prefix="ray", dir="/tmp"))
     port = _free_port()
-    token = temp / "auth_token"
-    token.write_text(secrets.token_hex(32))
-    token.chmod(0o600)
-    auth = {"RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN_PATH": str(token)}
+    auth: dict[str, str] = {}
+    if os.environ.get("RAY_AUTH_MODE", "token") == "token":  # a machine that turned the check off keeps it off
+        token = temp / "auth_token"
+        token.write_text(secrets.token_hex(32))
+        token.chmod(0o600)
+        auth = {"RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN_PATH": str(token)}
     env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", **auth)
     common = ["--node-ip-address", "127.0.0.1", "--num-cpus", "1", "--disable-usage-stats"]
     try:
@@ -130,7 +132,9 @@ def ray_cluster() -> tuple[str, Path, dict[str, str]]:
 @pytest.mark.slow
 def test_a_cluster_without_its_token_is_one_line_saying_how_to_connect(
         ray_cluster: tuple[str, Path, dict[str, str]], tmp_path: Path) -> None:
-    address, _, _ = ray_cluster
+    address, _, auth = ray_cluster
+    if not auth:
+        pytest.skip("RAY_AUTH_MODE is disabled here: no token to leave out")
     script = ("import sys\nfrom avlib.executors import RayExecutor\ntry:\n    RayExecutor(sys.argv[1], 1, 0)\n"
               "except ValueError as exc:\n    print(exc)\n")
     env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_AUTH")}
