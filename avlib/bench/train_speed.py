@@ -270,10 +270,13 @@ def _record(results: list[dict[str, Any]], out_dir: Path | None) -> None:
     if path.exists():
         with open(path, newline="") as fh:
             rows = list(csv.DictReader(fh))
-    key = ("env", "obs", "algo", "model", "impl", "precision", "schedule", "settings", "device")
-    fresh = {tuple(str(r.get(k) or "") for k in key): r for r in results}
-    rows = [r for r in rows if tuple(str(r.get(k) or "") for k in key) not in fresh] + results
-    rows.sort(key=lambda r: tuple(str(r.get(k) or "") for k in key))
+    def identity(row: dict[str, Any]) -> tuple[str, ...]:  # what a row measured; older rows lack "settings"
+        return tuple(str(row.get(k) or "") for k in ("env", "obs", "algo", "model", "impl", "precision", "schedule",
+                                                      "settings", "device"))
+
+    fresh = {identity(r): r for r in results}
+    rows = [r for r in rows if identity(r) not in fresh] + results
+    rows.sort(key=identity)
     with avio.atomic_open(path, "w") as fh:
         writer = csv.DictWriter(fh, fieldnames=FIELDS, extrasaction="ignore", lineterminator="\n")
         writer.writeheader()
