@@ -1,9 +1,10 @@
 """``avlib sweep``: the training matrix as local processes or as Ray tasks on a real local Ray cluster.
 
 The cluster is started by the test on 127.0.0.1 (``ray start --head`` and a second worker node, 1 CPU each) and
-stopped at the end. In a copy of the smoke-profile project the pipeline fixture built, every run folder and
-checkpoint is deleted; a local sweep is stopped with Ctrl-C; then the Ray sweep trains the whole matrix while
-its worker node is killed mid-trial. Its CSVs must equal those of the local run (timing columns aside), and
+stopped at the end. In a copy of the smoke-profile project the pipeline fixture built, the run folders and
+checkpoints of the three VISTA CNN configurations are deleted (six trials: the fastest, which keeps the test
+inside CI's time); a local sweep is stopped with Ctrl-C; then the Ray sweep trains every stage left out of date
+while its worker node is killed mid-trial. Its CSVs must equal those of the local run (timing columns aside), and
 ``dvc status`` must find every training stage up to date.
 """
 
@@ -30,6 +31,7 @@ from avlib.cli import main
 from avlib.reproduce import selected
 
 TIMING = ["wall_s", "train_s", "eval_s"]
+RETRAINED = ("reinforce-cnn", "a2c-cnn", "ppo-cnn")  # the Ray sweep's trials: train_vista@exp0-*, exp1-*, exp2-*
 
 
 @pytest.mark.parametrize(("pattern", "picked"), [
@@ -163,12 +165,14 @@ def test_a_ray_sweep_survives_a_killed_node_and_equals_the_local_run(
     address, temp, auth = ray_cluster
     root = tmp_path / "sweep"
     shutil.copytree(smoke, root, symlinks=True, ignore=shutil.ignore_patterns("reference-runs"))
-    for trial in (root / "data/runs").glob("*/*/trial*"):
-        shutil.rmtree(trial)
-    shutil.rmtree(root / "data/checkpoints", ignore_errors=True)
+    retrained = [f"vista/{config}/trial{seed}" for config in RETRAINED for seed in (0, 1)]
+    for run in retrained:
+        shutil.rmtree(root / "data/runs" / run)
+        shutil.rmtree(root / "data/checkpoints" / run, ignore_errors=True)
     env = dict(env, AVLIB_ROOT=str(root), **auth)
     reference = _episodes(smoke / "reference-runs")
     assert len(reference) == 18  # 9 configurations x the smoke profile's 2 seeds
+    assert {f"{run}/episodes.csv" for run in retrained} <= reference.keys()
 
     # Ctrl-C on a local sweep: it stops every trial and says how to go on; the Ray sweep below resumes it.
     local = subprocess.Popen([str(BIN / "avlib"), "sweep", "--backend", "local", "--jobs", "2", "--only",
@@ -190,7 +194,7 @@ def test_a_ray_sweep_survives_a_killed_node_and_equals_the_local_run(
     blocker.parent.mkdir(parents=True, exist_ok=True)
     blocker.write_text("not a folder")
 
-    # The whole matrix on Ray; the worker node (the raylet with socket raylet.1) is killed while it runs a trial.
+    # The stages left out of date, on Ray; the worker node (the raylet with socket raylet.1) is killed while it runs a trial.
     sweep = subprocess.Popen([str(BIN / "avlib"), "sweep", "--backend", "ray", "--address", address], cwd=root,
                              env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     worker_raylets = [p for p in _pids_of(f"{temp}") if "raylet/raylet " in _command(p)
@@ -212,7 +216,9 @@ def test_a_ray_sweep_survives_a_killed_node_and_equals_the_local_run(
     assert sweep.returncode == 1, out[-5000:]
     assert "Ray tasks on 2 node(s)" in out, out[:3000]
     assert re.findall(r"\[(\S+)\] FAILED", out) == ["train_vista@exp0-0"], out[-5000:]
-    assert out.count("recorded in dvc.lock") == out.count("] submitted:") - 1 > 30, out[-5000:]  # all the others
+    submitted = re.findall(r"\[(\S+)\] submitted:", out)
+    assert sorted(submitted) == [f"train_vista@exp{i}-{k}" for i in range(3) for k in range(2)], out[:3000]
+    assert out.count("] finished in ") == len(submitted) - 1, out[-5000:]  # all the others
     # With the cause fixed, the same command trains only the failed trial (on the head node: the other is gone).
     blocker.unlink()
     out = sh([str(BIN / "avlib"), "sweep", "--backend", "ray", "--address", address], root, env, timeout=900)
