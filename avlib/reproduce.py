@@ -8,9 +8,10 @@ takes. This runner keeps DVC as the record of every stage and only schedules the
    before its budget while its checkpoint is here, runs through its own ``cmd`` from ``dvc.yaml``, as many at
    once as ``--jobs`` (default: one per core) with ``protocol.threads`` threads each, longest first. As DVC
    does, the stage's output folder is removed first; the checkpoint (``data/checkpoints``, not an output) is
-   not, so a stage stopped at any point resumes. Each stage is recorded with ``dvc commit`` as soon as it ends.
-   A slot the profile leaves unused gets its ``skipped.json`` from the runner directly (what its command would
-   write, without a notebook per slot), all of them recorded in one ``dvc commit`` before training starts;
+   not, so a stage stopped at any point resumes. Each stage is recorded in ``dvc.lock`` as soon as it ends
+   (:func:`avlib.lockfile.record`: ``dvc commit --force``). A slot the profile leaves unused gets its
+   ``skipped.json`` from the runner directly (what its command would write, without a notebook per slot), all of
+   them recorded at once before training starts;
 3. ``dvc repro`` of the rest (baselines, analysis, paper), which finds the training stages up to date.
 
 Before it starts it prints the plan with an estimated time per stage (:mod:`avlib.estimate`); while it runs, each
@@ -38,7 +39,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
-from avlib import paths
+from avlib import lockfile, paths
 from avlib.estimate import Estimate, estimate
 from avlib.executors import STARTED, LocalExecutor, RayExecutor
 from avlib.train.loop import format_duration
@@ -58,6 +59,8 @@ class TrainingStage:
     out: Path
     suite: str
     config: str
+    trial: int
+    """The trial slot: ``out`` is ``data/runs/<suite>/<config>/trial<trial>``."""
     reason: str
     episodes_left: int
     estimate: Estimate
@@ -148,7 +151,8 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
         out = root / outs[0]
         status, done = _run_status(out)
         has_ckpt = paths.pipeline_checkpoint(out, root).is_file()
-        unused_slot = params.seed_of_run(suite, int(slot[5:])) is None
+        trial = int(slot.removeprefix("trial"))
+        unused_slot = params.seed_of_run(suite, trial) is None
         if stage.addressing in changed:
             reason = "out of date"
             if has_ckpt and done:
@@ -170,7 +174,8 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
             est = estimate(runs_dir, suite, env_id, algo, model, params.models.precision, device,
                            params.budget.max_episode_steps)
         cmds = stage.cmd if isinstance(stage.cmd, list) else [stage.cmd]
-        training.append(TrainingStage(stage.addressing, cmds, out, suite, cfg, reason, max(left, 0), est, unused_slot))
+        training.append(TrainingStage(stage.addressing, cmds, out, suite, cfg, trial, reason, max(left, 0), est,
+                                      unused_slot))
     training.sort(key=lambda s: -(s.seconds or 0.0))  # longest first: the last stages to start are the short ones
     return Plan(training, current, params.profile, jobs or os.cpu_count() or 1, device)
 
@@ -224,8 +229,8 @@ SHOWN = ("Error", "Moved it to", "resumed from", STARTED, "Ray gave up")
 
 
 class Runner:
-    """Runs a :class:`Plan`'s training stages through an executor (:mod:`avlib.executors`), records each with
-    ``dvc commit`` as soon as it ends."""
+    """Runs a :class:`Plan`'s training stages through an executor (:mod:`avlib.executors`), records each in
+    ``dvc.lock`` as soon as it ends."""
 
     def __init__(self, root: Path, plan: Plan, threads: int, executor: LocalExecutor | RayExecutor | None = None
                  ) -> None:
@@ -255,10 +260,6 @@ class Runner:
             done.set()
             shower.join()
 
-    def commit(self, names: list[str]) -> None:
-        if names:
-            subprocess.run([*_dvc(), "commit", "--force", "--quiet", *names], cwd=self.root, env=self.env,
-                           check=True)
 
     def mark_unused(self, stages: list[TrainingStage]) -> list[str]:
         """Write the unused slots' ``skipped.json`` (what their stage command would write, without starting a
@@ -272,12 +273,12 @@ class Runner:
         for stage in stages:
             shutil.rmtree(stage.out, ignore_errors=True)  # as for every stage, the output folder goes first
             stage.out.mkdir(parents=True)
-            write_skipped(params, stage.suite, int(stage.out.name.removeprefix("trial")), stage.out)
+            write_skipped(params, stage.suite, stage.trial, stage.out)
         names = [stage.name for stage in stages]
         try:
-            self.commit(names)
-        except subprocess.CalledProcessError as exc:
-            self.say(f"{len(names)} unused slots marked, but `dvc commit` failed (exit {exc.returncode}): record them "
+            lockfile.record(self.root, names)
+        except lockfile.RecordError as exc:
+            self.say(f"{len(names)} unused slots marked, but recording them in dvc.lock failed ({exc}): record them "
                      f"with `dvc commit {' '.join(names)}`")
             return names
         for name in names:
@@ -310,11 +311,11 @@ class Runner:
                         took = format_duration(time.monotonic() - self.began.get(stage.name, t0))
                         if code == 0:
                             try:
-                                self.commit([stage.name])
-                            except subprocess.CalledProcessError as exc:
+                                lockfile.record(self.root, [stage.name])
+                            except lockfile.RecordError as exc:
                                 failed.append(stage.name)
-                                self.say(f"[{stage.name}] trained, but `dvc commit` failed (exit {exc.returncode}); "
-                                         f"its run folder is complete: record it with `dvc commit {stage.name}`")
+                                self.say(f"[{stage.name}] trained, but recording it in dvc.lock failed ({exc}); its "
+                                         f"run folder is complete: record it with `dvc commit {stage.name}`")
                                 continue
                             so_far = format_duration(time.monotonic() - started)
                             self.say(f"[{stage.name}] finished in {took}, recorded in dvc.lock "
