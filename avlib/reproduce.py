@@ -263,7 +263,7 @@ class Runner:
 
     def mark_unused(self, stages: list[TrainingStage]) -> list[str]:
         """Write the unused slots' ``skipped.json`` (what their stage command would write, without starting a
-        notebook each) and record them in one ``dvc commit``; returns those not recorded."""
+        notebook each) and record them in ``dvc.lock`` at once; returns those not recorded."""
         if not stages:
             return []
         from avlib import config

@@ -3,8 +3,9 @@
 The same plan as ``avlib reproduce`` (every training stage out of date, or interrupted with its checkpoint here)
 and the same trial (:func:`avlib.executors.run_stage`, the stage's own command), but the executor is a choice:
 ``local`` child processes, or ``ray`` tasks on a cluster (``--address``; without it a Ray instance on this
-machine). Each finished trial is recorded with ``dvc commit`` at once, so afterwards ``dvc status`` finds the
-training stages up to date and ``dvc repro`` (or ``make paper``) goes on with the analysis and the paper.
+machine). Each finished trial is recorded in ``dvc.lock`` at once (:mod:`avlib.lockfile`), so afterwards
+``dvc status`` finds the training stages up to date and ``dvc repro`` (or ``make paper``) goes on with the analysis
+and the paper.
 
 Run folders, checkpoints and logs live under the project root, which every node must see at the same path
 (README, "Sweeps on a cluster").
