@@ -211,7 +211,7 @@ def test_a_ray_sweep_survives_a_killed_node_and_equals_the_local_run(
             killed = True
             break
         time.sleep(0.2)
-    out = sweep.communicate(timeout=1800)[0]
+    out = ray_out = sweep.communicate(timeout=1800)[0]
     assert killed, "no trial ran on the worker node before the sweep ended:\n" + out[-3000:]
     assert sweep.returncode == 1, out[-5000:]
     assert "Ray tasks on 2 node(s)" in out, out[:3000]
@@ -224,13 +224,14 @@ def test_a_ray_sweep_survives_a_killed_node_and_equals_the_local_run(
     out = sh([str(BIN / "avlib"), "sweep", "--backend", "ray", "--address", address], root, env, timeout=900)
     assert "training 1 stages" in out and "[train_vista@exp0-0] finished" in out, out[-3000:]
 
-    # A trial that was running on the killed node started again on the other one and finished there.
-    restarted = [log for log in (root / "data/logs").glob("train_*.log")
-                 if len(re.findall(r"^started on .*, node (\w+)", log.read_text(), flags=re.M)) >= 2]
-    assert restarted, out[-3000:]
-    for log in restarted:
-        nodes = re.findall(r"^started on .*, node (\w+)", log.read_text(), flags=re.M)
-        assert len(set(nodes)) == 2, log.read_text()[-2000:]
+    # The trial that was running on the killed node started again, on the other node (the Ray sweep's console
+    # lines: a stage's log starts afresh with each sweep, and the killed one may be the blocked trial, rerun above).
+    nodes_of: dict[str, list[str]] = {}
+    for stage, node in re.findall(r"^\[(\S+)\] started on .*, node (\w+)", ray_out, flags=re.M):
+        nodes_of.setdefault(stage, []).append(node)
+    restarted = {stage: nodes for stage, nodes in nodes_of.items() if len(nodes) >= 2}
+    assert len(restarted) == 1, ray_out[-5000:]
+    assert [len(set(nodes)) for nodes in restarted.values()] == [2], restarted
 
     # Same results as the local run, and DVC records every training stage as up to date.
     got = _episodes(root / "data/runs")
