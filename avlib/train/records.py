@@ -71,8 +71,10 @@ def environment_info() -> dict[str, Any]:
 
 
 def cpu_simd() -> dict[str, Any]:
-    """The vector instruction sets numpy and torch dispatch to on this CPU. A run is bit-identical for its seed
-    only on machines where these agree: each picks its kernels by them, and the last bits of results follow."""
+    """The vector instruction sets numpy and torch dispatch to on this CPU. Each picks its kernels by them, so two
+    runs of one seed on machines where these differ may differ in the last bits (and from there on). Where they
+    agree, with the pinned library versions, runs have been bit-identical (``tests/test_onpolicy_reference.py``
+    compares against runs recorded on another machine)."""
     import torch
 
     try:

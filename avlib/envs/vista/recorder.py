@@ -39,10 +39,11 @@ _RECORDER_MODULES = ("camera", "driver", "ground", "lighting", "meshes", "record
 RECIPE_FILE = "recipe.json"
 """What a trace was recorded from (:func:`recipe`): the recorder code's digest and the recording's settings, beside
 the trace's files. It decides whether :func:`prepare_traces` may keep a recording, and it is what the training
-stages depend on instead of the frames. The frames are bit-identical on one kind of CPU, but numpy's vectorised
-sin/cos differ in the last bit between instruction sets (AVX2 against AVX-512): on ``road1_dusk_glare`` 50 of 1,800
-frames differ, in 7e-6 of their values. A fresh clone on another machine thus records its own frames and still
-finds the committed runs up to date; a new recorder or new settings change the recipe and retrain them."""
+stages depend on instead of the frames. The frames are bit-identical on one kind of CPU, but not between
+instruction sets: recorded on an AVX2 and on an AVX-512 CPU, 50 of ``road1_dusk_glare``'s 1,800 frames differ, in
+7e-6 of their values (holding numpy and OpenCV to AVX2 did not remove it; its source is not pinned down). A fresh
+clone on another machine thus records its own frames and still finds the committed runs up to date; a new
+recorder or new settings change the recipe and retrain them."""
 
 
 def code_version() -> str:
