@@ -75,3 +75,10 @@ avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo ppo --mode
 # The temperature's own learning rate (the SAC paper's 3e-4), then an initial temperature of 0.1 (pixel SAC's).
 avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo sac --model cnn --episodes 60 --seeds 0 --impl avlib --precision fp32 --env-kwargs '{"action_box": "steering_limit"}' --set algos.sac.batch_size=64 --set algos.sac.train_freq=4 --set algos.sac.alpha_lr=3e-4 --baselines zero scripted --jobs 1 --out bench/learning --name sac-cnn_lane_alpha-lr
 avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo sac --model cnn --episodes 60 --seeds 0 --impl avlib --precision fp32 --env-kwargs '{"action_box": "steering_limit"}' --set algos.sac.batch_size=64 --set algos.sac.train_freq=4 --set algos.sac.alpha_lr=3e-4 --set algos.sac.alpha=0.1 --baselines zero scripted --jobs 1 --out bench/learning --name sac-cnn_lane_alpha-0.1
+
+# Recording stages in dvc.lock: dvc commit --force against avlib.lockfile.record (needs the smoke profile's copy,
+# which `make reproduce PROFILE=smoke` builds).
+if [ -f build/profile-smoke/dvc.lock ]; then
+  bash bench/lock_speed.sh build/profile-smoke 3
+  bash bench/lock_speed.sh build/profile-smoke 62
+fi
