@@ -1,7 +1,7 @@
 """Record stages that finished outside ``dvc repro`` in ``dvc.lock``: ``dvc commit --force STAGE ...`` in one pass.
 
 ``dvc commit`` reads ``dvc.yaml`` and ``dvc.lock`` again, and rewrites the lock, for every stage it is given; with
-this pipeline's ~90 stages (a lock of ~200 kB, parsed by ruamel.yaml in Python) that is ~3 s a stage, ~3 min for
+this pipeline's 84 stages (a lock of ~200 kB, parsed by ruamel.yaml largely in Python) that is ~3-5 s a stage, ~5 min for
 the 62 slots the smoke profile leaves unused. :func:`record` does the same work through DVC's own stage objects,
 reading the pipeline once and writing the lock once, whatever the number of stages.
 """
