@@ -38,11 +38,7 @@ def record(root: Path, names: list[str]) -> None:
             for stage in stages:
                 stage.save()
                 stage.commit()
-            by_file: dict[str, list] = {}
-            for stage in stages:
-                by_file.setdefault(stage.dvcfile.path, []).append(stage)
-            for group in by_file.values():
-                group[0].dvcfile.dump_stages(group, update_pipeline=False)
+            stages[0].dvcfile.dump_stages(stages, update_pipeline=False)  # all of root/dvc.yaml: one lock file
     except DvcException as exc:
         raise RecordError(" ".join(str(exc).split())) from None
 

@@ -260,7 +260,6 @@ class Runner:
             done.set()
             shower.join()
 
-
     def mark_unused(self, stages: list[TrainingStage]) -> list[str]:
         """Write the unused slots' ``skipped.json`` (what their stage command would write, without starting a
         notebook each) and record them in ``dvc.lock`` at once; returns those not recorded."""
