@@ -38,11 +38,15 @@ from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from avlib import lockfile, paths
 from avlib.estimate import Estimate, estimate
 from avlib.executors import STARTED, LocalExecutor, RayExecutor
 from avlib.train.loop import format_duration
+
+if TYPE_CHECKING:
+    from avlib.config import Params
 
 PROGRESS = re.compile(r": episode \d+/\d+")
 """A trainer's progress line (:func:`avlib.train.loop.progress_line`)."""
@@ -79,9 +83,14 @@ class Plan:
 
     training: list[TrainingStage]
     up_to_date: int
-    profile: str
+    params: Params
+    """``params.yaml`` as the plan read it, its profile applied."""
     jobs: int
     device: str
+
+    @property
+    def profile(self) -> str:
+        return self.params.profile
 
     def training_seconds(self) -> float | None:
         """Estimated one-core seconds of all planned training (``None`` if any stage has no estimate)."""
@@ -177,7 +186,7 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
         training.append(TrainingStage(stage.addressing, cmds, out, suite, cfg, trial, reason, max(left, 0), est,
                                       unused_slot))
     training.sort(key=lambda s: -(s.seconds or 0.0))  # longest first: the last stages to start are the short ones
-    return Plan(training, current, params.profile, jobs or os.cpu_count() or 1, device)
+    return Plan(training, current, params, jobs or os.cpu_count() or 1, device)
 
 
 def describe(plan: Plan, rest: bool = True) -> list[str]:
@@ -265,14 +274,12 @@ class Runner:
         notebook each) and record them in ``dvc.lock`` at once; returns those not recorded."""
         if not stages:
             return []
-        from avlib import config
         from avlib.pipeline import write_skipped
 
-        params = config.load(self.root / "params.yaml")
         for stage in stages:
             shutil.rmtree(stage.out, ignore_errors=True)  # as for every stage, the output folder goes first
             stage.out.mkdir(parents=True)
-            write_skipped(params, stage.suite, stage.trial, stage.out)
+            write_skipped(self.plan.params, stage.suite, stage.trial, stage.out)
         names = [stage.name for stage in stages]
         try:
             lockfile.record(self.root, names)
