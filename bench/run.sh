@@ -75,6 +75,8 @@ avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo ppo --mode
 # The temperature's own learning rate (the SAC paper's 3e-4), then an initial temperature of 0.1 (pixel SAC's).
 avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo sac --model cnn --episodes 60 --seeds 0 --impl avlib --precision fp32 --env-kwargs '{"action_box": "steering_limit"}' --set algos.sac.batch_size=64 --set algos.sac.train_freq=4 --set algos.sac.alpha_lr=3e-4 --baselines zero scripted --jobs 1 --out bench/learning --name sac-cnn_lane_alpha-lr
 avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo sac --model cnn --episodes 60 --seeds 0 --impl avlib --precision fp32 --env-kwargs '{"action_box": "steering_limit"}' --set algos.sac.batch_size=64 --set algos.sac.train_freq=4 --set algos.sac.alpha_lr=3e-4 --set algos.sac.alpha=0.1 --baselines zero scripted --jobs 1 --out bench/learning --name sac-cnn_lane_alpha-0.1
+# TD3 on the lane task at the same update rate and in the same box as SAC.
+avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo td3 --model cnn --episodes 60 --seeds 0 1 2 --impl avlib --precision fp32 --env-kwargs '{"action_box": "steering_limit"}' --set algos.td3.batch_size=64 --set algos.td3.train_freq=4 --baselines zero scripted --jobs 2 --out bench/learning --name td3-cnn_lane
 
 # Recording stages in dvc.lock: dvc commit --force against avlib.lockfile.record (needs the smoke profile's copy,
 # which `make reproduce PROFILE=smoke` builds).
