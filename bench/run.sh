@@ -77,6 +77,8 @@ avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo sac --mode
 avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo sac --model cnn --episodes 60 --seeds 0 --impl avlib --precision fp32 --env-kwargs '{"action_box": "steering_limit"}' --set algos.sac.batch_size=64 --set algos.sac.train_freq=4 --set algos.sac.alpha_lr=3e-4 --set algos.sac.alpha=0.1 --baselines zero scripted --jobs 1 --out bench/learning --name sac-cnn_lane_alpha-0.1
 # TD3 on the lane task at the same update rate and in the same box as SAC.
 avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo td3 --model cnn --episodes 60 --seeds 0 1 2 --impl avlib --precision fp32 --env-kwargs '{"action_box": "steering_limit"}' --set algos.td3.batch_size=64 --set algos.td3.train_freq=4 --baselines zero scripted --jobs 2 --out bench/learning --name td3-cnn_lane
+# The same with SB3's and TD3's warm-up: 1000 uniformly random steps before the first update (seed 0).
+avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo td3 --model cnn --episodes 60 --seeds 0 --impl avlib --precision fp32 --env-kwargs '{"action_box": "steering_limit"}' --set algos.td3.batch_size=64 --set algos.td3.train_freq=4 --set algos.td3.warmup=uniform --set algos.td3.learning_starts=1000 --baselines zero scripted --jobs 1 --out bench/learning --name td3-cnn_lane_uniform-warmup
 
 # Recording stages in dvc.lock: dvc commit --force against avlib.lockfile.record (needs the smoke profile's copy,
 # which `make reproduce PROFILE=smoke` builds).
