@@ -77,8 +77,19 @@ avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo sac --mode
 avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo sac --model cnn --episodes 60 --seeds 0 --impl avlib --precision fp32 --env-kwargs '{"action_box": "steering_limit"}' --set algos.sac.batch_size=64 --set algos.sac.train_freq=4 --set algos.sac.alpha_lr=3e-4 --set algos.sac.alpha=0.1 --baselines zero scripted --jobs 1 --out bench/learning --name sac-cnn_lane_alpha-0.1
 # TD3 on the lane task at the same update rate and in the same box as SAC.
 avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo td3 --model cnn --episodes 60 --seeds 0 1 2 --impl avlib --precision fp32 --env-kwargs '{"action_box": "steering_limit"}' --set algos.td3.batch_size=64 --set algos.td3.train_freq=4 --baselines zero scripted --jobs 2 --out bench/learning --name td3-cnn_lane
-# The same with SB3's and TD3's warm-up: 1000 uniformly random steps before the first update (seed 0).
+# The same with a uniform warm-up, as TD3's authors use: 1000 uniformly random steps before the first update (seed 0).
 avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo td3 --model cnn --episodes 60 --seeds 0 --impl avlib --precision fp32 --env-kwargs '{"action_box": "steering_limit"}' --set algos.td3.batch_size=64 --set algos.td3.train_freq=4 --set algos.td3.warmup=uniform --set algos.td3.learning_starts=1000 --baselines zero scripted --jobs 1 --out bench/learning --name td3-cnn_lane_uniform-warmup
+# TD3 probes, seed 0, through a params copy (avlib train has no --set): the actions of a 15-episode run, then a
+# 60-episode run at the TD3 paper's learning rate 1e-3 (its episodes.csv: learning/td3-cnn-vistalane-lr1e-3-seed0.csv).
+TD3_DIR="$(mktemp -d)"
+sed -e '/^  td3:/,/^  ddpg:/{s/batch_size: 256/batch_size: 64/;s/train_freq: 1/train_freq: 4/}' params.yaml > "$TD3_DIR/params.yaml"
+[ "$(diff params.yaml "$TD3_DIR/params.yaml" | grep -c '^>')" = 2 ] || { echo "bench/run.sh: algos.td3 batch_size/train_freq not found in params.yaml; update the sed line" >&2; exit 1; }
+for run in probe:15: lr1e-3:60:1e-3; do
+  IFS=: read -r name episodes lr <<< "$run"
+  avlib train --env avlib/VistaLane-v0 --trace "$TRACE" --algo td3 --model cnn --seed 0 --episodes "$episodes" ${lr:+--lr "$lr"} --out "$TD3_DIR/$name" --params "$TD3_DIR/params.yaml" --env-kwargs '{"action_box": "steering_limit"}' --precision fp32 --threads 1 --no-progress --device cpu
+  python bench/policy_actions.py "$TD3_DIR/$name"
+done
+cp "$TD3_DIR/lr1e-3/episodes.csv" bench/learning/td3-cnn-vistalane-lr1e-3-seed0.csv
 
 # Recording stages in dvc.lock: dvc commit --force against avlib.lockfile.record (needs the smoke profile's copy,
 # which `make reproduce PROFILE=smoke` builds).
