@@ -90,6 +90,11 @@ for run in probe:15: lr1e-3:60:1e-3; do
   python bench/policy_actions.py "$TD3_DIR/$name"
 done
 cp "$TD3_DIR/lr1e-3/episodes.csv" bench/learning/td3-cnn-vistalane-lr1e-3-seed0.csv
+# SAC and TD3 on the obstacle task with the well-posed reward (where PPO-CNN learns), same box and update rate as on
+# the lane task; PPO's own check at 80 episodes is learning_ppo-cnn_obstacle_well-posed-reward.*.
+for algo in sac td3; do
+  avlib bench learning --env avlib/VistaLaneObstacle-v0 --trace "$TRACE" --algo "$algo" --model cnn --episodes 60 --seeds 0 1 2 --impl avlib --precision fp32 --env-kwargs '{"reward": "well_posed", "action_box": "steering_limit"}' --set "algos.$algo.batch_size=64" --set "algos.$algo.train_freq=4" --baselines zero scripted avoider --jobs 2 --out bench/learning --name "$algo-cnn_obstacle_well-posed-reward"
+done
 
 # Recording stages in dvc.lock: dvc commit --force against avlib.lockfile.record (needs the smoke profile's copy,
 # which `make reproduce PROFILE=smoke` builds).
