@@ -79,6 +79,8 @@ avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo sac --mode
 avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo td3 --model cnn --episodes 60 --seeds 0 1 2 --impl avlib --precision fp32 --env-kwargs '{"action_box": "steering_limit"}' --set algos.td3.batch_size=64 --set algos.td3.train_freq=4 --baselines zero scripted --jobs 2 --out bench/learning --name td3-cnn_lane
 # The same with a uniform warm-up, as TD3's authors use: 1000 uniformly random steps before the first update (seed 0).
 avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo td3 --model cnn --episodes 60 --seeds 0 --impl avlib --precision fp32 --env-kwargs '{"action_box": "steering_limit"}' --set algos.td3.batch_size=64 --set algos.td3.train_freq=4 --set algos.td3.warmup=uniform --set algos.td3.learning_starts=1000 --baselines zero scripted --jobs 1 --out bench/learning --name td3-cnn_lane_uniform-warmup
+# The same with wider exploration noise, 0.3 of the half-range instead of the TD3 paper's 0.1 (seed 0).
+avlib bench learning --env avlib/VistaLane-v0 --trace "$TRACE" --algo td3 --model cnn --episodes 60 --seeds 0 --impl avlib --precision fp32 --env-kwargs '{"action_box": "steering_limit"}' --set algos.td3.batch_size=64 --set algos.td3.train_freq=4 --set algos.td3.exploration_noise=0.3 --baselines zero scripted --jobs 1 --out bench/learning --name td3-cnn_lane_noise-0.3
 # TD3 probes, seed 0, through a params copy (avlib train has no --set): the actions of a 15-episode run, then a
 # 60-episode run at the TD3 paper's learning rate 1e-3 (its episodes.csv: learning/td3-cnn-vistalane-lr1e-3-seed0.csv).
 TD3_DIR="$(mktemp -d)"
