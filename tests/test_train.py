@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import itertools
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -15,7 +16,7 @@ from avlib import config
 from avlib.algos import ALGORITHMS, algorithm_class
 from avlib.algos.base import TrainingDiverged
 from avlib.models import POLICIES
-from avlib.train import Trainer, run_spec, train
+from avlib.train import Trainer, loop, run_spec, train
 from avlib.train import checkpoint as ckpt
 from avlib.train.records import TIME_COLUMNS, columns
 
@@ -101,6 +102,16 @@ def test_same_seed_gives_identical_csv(tmp_path: Path, algo: str, model: str) ->
             for i, s in enumerate([7, 7, 8])]
     assert runs[0] == runs[1]
     assert runs[0] != runs[2]
+
+
+def test_progress_lines_come_at_checkpoints_and_when_episodes_are_slow(tmp_path: Path, capsys, monkeypatch) -> None:
+    params = tiny_params()
+    params.protocol.checkpoint_every = 10
+    train(spec_for("reinforce", "cnn", episodes=3, params=params), tmp_path / "fast", device="cpu", progress="lines")
+    assert re.findall(r"episode (\d)/3, eval return", capsys.readouterr().out) == ["3"]  # the last checkpoint only
+    monkeypatch.setattr(loop, "PROGRESS_LINE_EVERY_S", 0.0)  # every episode is "slow"
+    train(spec_for("reinforce", "cnn", episodes=3, params=params), tmp_path / "slow", device="cpu", progress="lines")
+    assert re.findall(r"episode (\d)/3, eval return", capsys.readouterr().out) == ["1", "2", "3"]
 
 
 def test_bf16_precision_is_fixed_by_the_seed_too_and_differs_from_fp32(tmp_path: Path) -> None:

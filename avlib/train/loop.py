@@ -41,6 +41,11 @@ def resolve_device(device: str) -> torch.device:
 COLLECTOR_SNAPSHOT = "collector_snapshot"
 """Key of the collector's own snapshot in :meth:`Trainer._snapshot` (never written to a checkpoint)."""
 
+PROGRESS_LINE_EVERY_S = 300.0
+"""With ``progress="lines"``, an episode's end also prints a line once this long has passed since the last one. A
+checkpoint always prints one; on its own that leaves slow runs silent for long (a Racecar ResNet50 episode takes
+~7 min on a CPU core, ten of them over an hour)."""
+
 
 class TrainingInterrupted(KeyboardInterrupt):
     """Ctrl-C stopped a run; its checkpoint holds the last completed episode (the message says which)."""
@@ -160,7 +165,8 @@ class Trainer:
         """Train until ``spec.episodes``; returns the path of ``episodes.csv``. Releases the folder's lock.
 
         ``progress``: ``True`` a tqdm bar, ``"lines"`` one plain line per checkpoint (:func:`progress_line`, for
-        logs and pipeline consoles), ``False`` nothing.
+        logs and pipeline consoles; when episodes are slow, also one at least every :data:`PROGRESS_LINE_EVERY_S`),
+        ``False`` nothing.
 
         Raises:
             TrainingDiverged: a NaN/inf loss, gradient, parameter or action; ``checkpoint.pt`` and
@@ -201,6 +207,7 @@ class Trainer:
         else:  # a kill between the checkpoint's and the CSV's rename leaves the CSV behind; the checkpoint rules
             records.write_csv(self.csv_path, self.rows, self.columns)
         start = time.perf_counter() - self.elapsed
+        last_line = time.perf_counter()
         with tqdm(total=self.spec.episodes, initial=self.episode, disable=progress is not True, unit="ep",
                   desc=f"{self.spec.algo}-{self.spec.model} seed {self.spec.seed}") as bar:
             while self.episode < self.spec.episodes:
@@ -212,11 +219,14 @@ class Trainer:
                 self._last = self._snapshot()
                 bar.update(1)
                 bar.set_postfix(eval_return=f"{row['eval_return']:.1f}", steps=self.env_steps)
-                if self.episode % self.spec.protocol.checkpoint_every == 0 or self.episode == self.spec.episodes:
+                checkpointed = (self.episode % self.spec.protocol.checkpoint_every == 0
+                                or self.episode == self.spec.episodes)
+                if checkpointed:
                     self._save(self._last)
                     self._write_meta("running")  # progress and timings of what the checkpoint holds
-                    if progress == "lines":
-                        print(progress_line(self.spec, self.episode, self.elapsed, self.env_steps, row), flush=True)
+                if progress == "lines" and (checkpointed or time.perf_counter() - last_line >= PROGRESS_LINE_EVERY_S):
+                    print(progress_line(self.spec, self.episode, self.elapsed, self.env_steps, row), flush=True)
+                    last_line = time.perf_counter()
 
     def _interrupted(self) -> None:
         """Checkpoint the last completed episode (Ctrl-C again is ignored meanwhile), mark the run, and stop."""
