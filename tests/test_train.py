@@ -16,7 +16,7 @@ from avlib import config
 from avlib.algos import ALGORITHMS, algorithm_class
 from avlib.algos.base import TrainingDiverged
 from avlib.models import POLICIES
-from avlib.train import Trainer, loop, run_spec, train
+from avlib.train import Trainer, loop, records, run_spec, train
 from avlib.train import checkpoint as ckpt
 from avlib.train.records import TIME_COLUMNS, columns
 
@@ -153,6 +153,45 @@ def test_in_process_resume_extends_a_finished_run_identically(tmp_path: Path) ->
     resumed = read_rows(train(spec_for("a2c", "cnn", episodes=3), tmp_path / "part", device="cpu", resume=True,
                               progress=False))
     assert resumed == full
+
+
+def test_run_json_lists_each_sitting_with_the_commit_it_started_from(tmp_path: Path, monkeypatch) -> None:
+    calls = iter(range(100))
+    monkeypatch.setattr(records, "_git_commit", lambda: f"commit{next(calls)}")  # a new commit at every look
+    out = tmp_path / "r"
+    train(spec_for("a2c", "cnn", episodes=2), out, device="cpu", progress=False)
+    first = json.loads((out / "run.json").read_text())
+    assert [(s["first_episode"], s["environment"]["git_commit"]) for s in first["sittings"]] == [(1, "commit0")]
+    assert first["environment"]["git_commit"] == "commit0"  # the commit it started from, not the last write's
+    train(spec_for("a2c", "cnn", episodes=3), out, device="cpu", resume=True, progress=False)
+    meta = json.loads((out / "run.json").read_text())
+    assert [(s["first_episode"], s["environment"]["git_commit"]) for s in meta["sittings"]] == [(1, "commit0"),
+                                                                                                 (3, "commit1")]
+    assert meta["environment"]["git_commit"] == "commit1" and meta["sittings"][1]["device"] == "cpu"
+
+
+def test_commit_is_dirty_only_for_changes_to_the_code(tmp_path: Path, monkeypatch) -> None:
+    import subprocess
+
+    from avlib import paths
+
+    def git(*args: str) -> None:
+        subprocess.run(["git", "-C", str(tmp_path), "-c", "user.name=t", "-c", "user.email=t@t", *args], check=True,
+                       capture_output=True)
+
+    (tmp_path / "avlib").mkdir()
+    (tmp_path / "avlib" / "m.py").write_text("x = 1\n")
+    (tmp_path / "dvc.lock").write_text("a\n")
+    git("init", "-q")
+    git("add", ".")
+    git("commit", "-q", "-m", "c")
+    monkeypatch.setattr(paths, "ROOT", tmp_path)
+    head = records._git_commit()
+    assert head and len(head) == 40
+    (tmp_path / "dvc.lock").write_text("b\n")  # a pipeline rewrites this as its stages finish
+    assert records._git_commit() == head
+    (tmp_path / "avlib" / "m.py").write_text("x = 2\n")
+    assert records._git_commit() == head + "-dirty"
 
 
 def test_bad_inputs_get_clear_errors() -> None:

@@ -20,10 +20,11 @@ KEYS: dict[str, type | tuple[type, ...]] = {
     "spec": dict, "episode": int, "env_steps": int, "updates": int, "elapsed": (int, float), "rows": list,
     "policy": dict, "optimizer": dict, "rng": dict}
 """The keys of a format-1 checkpoint and their types."""
-OPTIONAL: dict[str, type] = {"rollout": dict, "replay": dict, "algorithm": dict}
+OPTIONAL: dict[str, type] = {"rollout": dict, "replay": dict, "algorithm": dict, "sittings": list}
 """Keys only some checkpoints hold: the on-policy collector's carried rollout (absent from checkpoints written
 before PPO carried rollouts across episodes), the off-policy collector's replay buffer, an algorithm's further
-state (SAC's temperature)."""
+state (SAC's temperature), the machines and commits the run has trained on so far (absent from checkpoints
+written before ``run.json`` listed them)."""
 
 
 class UnusableCheckpoint(ValueError):
@@ -100,6 +101,8 @@ def _problem(state: dict[str, Any]) -> str | None:
         return str(exc)
     if not 0 <= state["episode"] <= spec.episodes or len(state["rows"]) != state["episode"]:
         return f"'episode' {state['episode']} does not match its {len(state['rows'])} rows and {spec.episodes} episodes"
+    if not all(isinstance(s, dict) and isinstance(s.get("first_episode"), int) for s in state.get("sittings", [])):
+        return "'sittings' holds entries that are not sittings"
     if not all(isinstance(v, torch.Tensor) for v in state["policy"].values()):
         return "'policy' holds values that are not tensors"
     return None

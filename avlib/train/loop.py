@@ -83,12 +83,14 @@ class Trainer:
         self.rows: list[dict[str, Any]] = []
         self.episode, self.env_steps, self.elapsed = 0, 0, 0.0
         self._saved_episode = -1  # the episode checkpoint.pt holds (none yet)
+        self.sittings: list[dict[str, Any]] = []  # earlier ones come back with the checkpoint
         self.lock = RunLock(self.out)
         try:
             avio.remove_temporaries(self.out)
             if self.ckpt_path.parent != self.out:
                 avio.remove_temporaries(self.ckpt_path.parent)
             restored = self._open(resume)
+            self.sittings.append(records.sitting(self.episode + 1, str(self.device)))
             self.collector = build_collector(spec, self.factory, self.algo, self.device)
         except BaseException:
             self.lock.release()
@@ -120,7 +122,7 @@ class Trainer:
 
     def _state(self) -> dict[str, Any]:
         return {"spec": self.spec.to_data(), "episode": self.episode, "env_steps": self.env_steps,
-                "updates": self.algo.updates, "elapsed": self.elapsed, "rows": self.rows,
+                "updates": self.algo.updates, "elapsed": self.elapsed, "rows": self.rows, "sittings": self.sittings,
                 **{key: target.state_dict() for key, target in self.algo.state_targets().items()},
                 "rng": seeding.rng_state()}
 
@@ -158,6 +160,7 @@ class Trainer:
         self.algo.updates = state["updates"]
         self.episode, self.env_steps, self.elapsed = state["episode"], state["env_steps"], state["elapsed"]
         self.rows = list(state["rows"])
+        self.sittings = list(state.get("sittings", []))
         self._saved_episode = self.episode
         seeding.set_rng_state(state["rng"])  # last: building the policy above drew from the streams
 
@@ -279,7 +282,8 @@ class Trainer:
         # The identifying keys at top level too, where the analysis reads them.
         meta = {"status": status, "episodes_done": self.episode,
                 **{k: spec[k] for k in ("algo", "model", "seed", "env_id", "lr", "episodes")}, "spec": spec,
-                "device": str(self.device), "environment": records.environment_info(),
+                "device": str(self.device), "environment": self.sittings[-1]["environment"],
+                "sittings": self.sittings,
                 "timings": {"wall_s": self.elapsed, "env_steps": self.env_steps,
                             "env_steps_per_s": self.env_steps / self.elapsed if self.elapsed else None}}
         if error:

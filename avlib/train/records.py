@@ -58,7 +58,11 @@ def count_rows(path: Path) -> int:
 
 
 def environment_info() -> dict[str, Any]:
-    """Package versions, platform and git commit, for ``run.json``."""
+    """Package versions, platform, vector instruction sets and git commit, for ``run.json``.
+
+    Taken once when a run starts or resumes (a sitting, see :func:`sitting`), so the commit is the code that
+    trains, not whatever the repository holds when a later ``run.json`` is written.
+    """
     import gymnasium
     import numpy
     import torch
@@ -66,7 +70,7 @@ def environment_info() -> dict[str, Any]:
     import avlib
 
     return {"python": sys.version.split()[0], "platform": platform.platform(), "avlib": avlib.__version__,
-            "torch": torch.__version__, "numpy": numpy.__version__, "gymnasium": gymnasium.__version__,
+            "torch": str(torch.__version__), "numpy": numpy.__version__, "gymnasium": gymnasium.__version__,
             "torch_threads": torch.get_num_threads(), "cpu_simd": cpu_simd(), "git_commit": _git_commit()}
 
 
@@ -86,6 +90,18 @@ def cpu_simd() -> dict[str, Any]:
     return {"numpy": numpy_simd, "torch": torch.backends.cpu.get_cpu_capability()}
 
 
+CODE_PATHS = ("avlib", "notebooks", "params.yaml", "dvc.yaml")
+"""What decides how a run trains: uncommitted changes here mark its commit ``-dirty`` (changes elsewhere, such as
+the run folders and ``dvc.lock`` a pipeline rewrites as it goes, do not)."""
+
+
+def sitting(first_episode: int, device: str) -> dict[str, Any]:
+    """One stretch of a run on one machine: from its ``first_episode`` (1-based) on, trained on ``device`` with
+    :func:`environment_info`. A run resumed elsewhere has several, and is fixed bit for bit only where each
+    sitting's ``cpu_simd`` is matched."""
+    return {"first_episode": first_episode, "device": device, "environment": environment_info()}
+
+
 def _git_commit() -> str | None:
     from avlib import paths
 
@@ -97,6 +113,6 @@ def _git_commit() -> str | None:
     commit = out.stdout.strip()
     if out.returncode != 0 or not commit:
         return None
-    dirty = subprocess.run(["git", "-C", str(paths.ROOT), "status", "--porcelain", "--untracked-files=no"],
-                           capture_output=True, text=True, timeout=10, check=False).stdout.strip()
+    dirty = subprocess.run(["git", "-C", str(paths.ROOT), "status", "--porcelain", "--untracked-files=no", "--",
+                            *CODE_PATHS], capture_output=True, text=True, timeout=10, check=False).stdout.strip()
     return commit + ("-dirty" if dirty else "")
