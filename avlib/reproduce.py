@@ -249,6 +249,8 @@ class Runner:
         self.logs = root / "data" / "logs"
         self.began: dict[str, float] = {}
         """When each trial's log first said it started (its first attempt, on a retrying executor)."""
+        self.interrupted: list[str] = []
+        """The stages that stopped at a completed episode (``run.json`` says ``interrupted``), not failed."""
 
     def say(self, text: str) -> None:
         with self.lock:
@@ -292,7 +294,8 @@ class Runner:
         return []
 
     def train_all(self) -> list[str]:
-        """Run the planned training stages (as many at once as the executor takes); returns those that failed."""
+        """Run the planned training stages (as many at once as the executor takes); returns those that failed
+        (those interrupted on their own go to :attr:`interrupted`)."""
         failed = self.mark_unused([stage for stage in self.plan.training if stage.unused])
         todo = [stage for stage in self.plan.training if not stage.unused]
         total = len(todo)
@@ -326,6 +329,12 @@ class Runner:
                             so_far = format_duration(time.monotonic() - started)
                             self.say(f"[{stage.name}] finished in {took}, recorded in dvc.lock "
                                      f"({done}/{total} done, {so_far} so far)")
+                            continue
+                        status, at = _run_status(stage.out)  # the folder went first: this run.json is this sitting's
+                        if status == "interrupted":  # a SIGINT to the trial alone, or its machine stopping it
+                            self.interrupted.append(stage.name)
+                            self.say(f"[{stage.name}] interrupted at episode {at} after {took}; its checkpoint is "
+                                     f"kept: run the same command again to resume it")
                         else:
                             failed.append(stage.name)
                             self.say(f"[{stage.name}] FAILED (exit {code}) after {took}; log: "
@@ -387,7 +396,7 @@ def train_matrix(root: Path, make_executor: Callable[[], LocalExecutor | RayExec
                  plan_only: bool) -> int | None:
     """Steps 1 and 2 of the module docstring: record the traces, print the plan, train its stages with the
     executor ``make_executor`` gives (recording each in ``dvc.lock``). Returns an exit status to stop with
-    (a failure, or ``plan_only``), or ``None`` when every planned stage trained."""
+    (a failure or an interruption, or ``plan_only``), or ``None`` when every planned stage trained."""
     from avlib import config
 
     params = config.load(root / "params.yaml")
@@ -404,14 +413,18 @@ def train_matrix(root: Path, make_executor: Callable[[], LocalExecutor | RayExec
                       "date; make reproduce records them first, and stages whose runs are committed are then up to "
                       "date", flush=True)
             return 0
-        failed = Runner(root, plan, params.protocol.threads, executor).train_all()
+        runner = Runner(root, plan, params.protocol.threads, executor)
+        failed = runner.train_all()
     finally:
         executor.close()
+    if runner.interrupted:
+        print(f"{len(runner.interrupted)} training stages interrupted ({', '.join(runner.interrupted)}): their "
+              f"checkpoints hold their last completed episode; run the same command again to resume them.",
+              file=sys.stderr)
     if failed:
         print(f"{len(failed)} training stages failed ({', '.join(failed)}); the rest are recorded. Fix the cause "
               f"(see data/logs) and run again: finished stages are not rerun.", file=sys.stderr)
-        return 1
-    return None
+    return 1 if failed or runner.interrupted else None
 
 
 def reproduce(root: Path | None = None, jobs: int | None = None, profile: str | None = None,

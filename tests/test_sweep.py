@@ -44,6 +44,34 @@ def test_only_picks_stages_by_name_or_run(pattern: str, picked: bool) -> None:
     assert selected("train_vista@exp1-2", "vista/a2c-cnn/trial2", None)
 
 
+def test_a_trial_stopped_on_its_own_is_reported_as_interrupted_and_a_crash_as_failed(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A SIGINT that reaches one trial (not the runner) checkpoints it, and its ``run.json`` says ``interrupted``:
+    the runner says so and how to resume, and counts it apart from a trial that failed."""
+    from avlib import config, paths
+    from avlib.estimate import Estimate
+    from avlib.executors import LocalExecutor
+    from avlib.reproduce import Plan, Runner, TrainingStage
+
+    def stage(name: str, script: str) -> TrainingStage:
+        out = tmp_path / "data/runs/suite" / name / "trial0"
+        return TrainingStage(name, [script.replace("OUT", str(out))], out, "suite", name, 0, "out of date", 3,
+                             Estimate(None, "no measurement"))
+
+    # What a trainer does on SIGINT: run.json says interrupted, then the stage's shell dies of the signal.
+    stopped = stage("stopped", """mkdir -p OUT && echo '{"status": "interrupted", "episodes_done": 2}' > OUT/run.json"""
+                               " && kill -INT $$")
+    crashed = stage("crashed", """mkdir -p OUT && echo '{"status": "running", "episodes_done": 1}' > OUT/run.json"""
+                               " && exit 3")
+    plan = Plan([stopped, crashed], 0, config.load(paths.ROOT / "params.yaml"), 1, "cpu")
+    runner = Runner(tmp_path, plan, 1, LocalExecutor(1))
+    assert runner.train_all() == ["crashed"]
+    assert runner.interrupted == ["stopped"]
+    out = capsys.readouterr().out
+    assert "[stopped] interrupted at episode 2 after" in out and "run the same command again to resume it" in out, out
+    assert "[crashed] FAILED (exit 3)" in out and "[stopped] FAILED" not in out, out
+
+
 @pytest.mark.parametrize(("argv", "says"), [
     (["--cpus-per-trial", "0"], "--cpus-per-trial 0 must be > 0"),
     (["--gpus-per-trial", "-1", "--backend", "ray"], "--gpus-per-trial -1"),
