@@ -18,102 +18,15 @@ stages:
       - data/traces/synthetic
       - data/notebooks/00_trace_prep.ipynb
 
-  # Training: one stage group per task (envs entry), a matrix over its experiments (each in a suite) x trial slots.
-  # `avlib reproduce` runs them one per core and records them
-  # with `dvc commit`; `dvc repro` runs them one at a time. Each depends on the modules it uses and on the active
-  # profile's values only, so an edit elsewhere (the analysis, another profile) leaves trained runs up to date.
-  train_vista:
+  # Training: one stage group, a matrix over every configuration of params.yaml (experiments: task, suite, algorithm,
+  # network, learning rate) x trial slots, so a new configuration, suite or task adds no stage text. `avlib reproduce`
+  # runs them one per core and records them with `dvc commit`; `dvc repro` runs them one at a time. Each depends on
+  # the modules a run imports (every task's simulator: the task registry reads both) and on its own task's settings
+  # and the active profile's values only, so an edit elsewhere (the analysis, another task's settings, another
+  # profile) leaves trained runs up to date.
+  train:
     matrix:
-      exp: ${experiments.vista}
-      trial: ${protocol.trials}
-    cmd: &train_cmd
-      - mkdir -p data/runs/${item.exp.suite}/${item.exp.algo}-${item.exp.model}/trial${item.trial}
-      - >-
-        papermill --no-progress-bar --log-output notebooks/10_train.ipynb
-        data/runs/${item.exp.suite}/${item.exp.algo}-${item.exp.model}/trial${item.trial}/train.ipynb
-        -p suite ${item.exp.suite} -p algo ${item.exp.algo} -p model ${item.exp.model} -p lr ${item.exp.lr} -p trial ${item.trial}
-        -p out_dir data/runs/${item.exp.suite}/${item.exp.algo}-${item.exp.model}/trial${item.trial}
-    deps: &vista_deps
-      - notebooks/10_train.ipynb
-      - avlib/__init__.py
-      - avlib/config.py
-      - avlib/schema.py
-      - avlib/paths.py
-      - avlib/io.py
-      - avlib/folders.py
-      - avlib/seeding.py
-      - avlib/pipeline.py
-      - avlib/rollout.py
-      - avlib/video.py
-      - avlib/analysis/__init__.py  # the schema of params.yaml's analysis block, read by every stage
-      - avlib/analysis/config.py
-      - avlib/train
-      - avlib/algos/__init__.py
-      - avlib/algos/base.py
-      - avlib/algos/buffer.py
-      - avlib/algos/config.py
-      - avlib/algos/returns.py
-      - avlib/algos/on_policy.py
-      - avlib/algos/off_policy.py
-      - avlib/algos/replay_buffer.py
-      - avlib/algos/${item.exp.algo}.py
-      - avlib/models/__init__.py
-      - avlib/models/config.py
-      - avlib/models/layers.py
-      - avlib/models/actor_q.py
-      - avlib/models/policy.py
-      - avlib/models/${item.exp.model}.py
-      - avlib/envs/__init__.py
-      - avlib/envs/episode.py
-      - avlib/envs/vista
-      - avlib/envs/racecar/__init__.py
-      - avlib/envs/racecar/config.py
-      # the trace's recipe (recorder digest and settings), not its frames, which differ in the last bit between
-      # CPUs (avlib.envs.vista.recorder.RECIPE_FILE): committed runs stay up to date on a fresh clone elsewhere
-      - data/traces/synthetic/${traces.hard_trace}/recipe.json
-    params:
-      - profile
-      - profiles.${profile}
-      - suites.${item.exp.suite}.episodes.${profile}
-      - suites.${item.exp.suite}.overrides
-      - protocol
-      - algos.${item.exp.algo}
-      - models.${item.exp.model}
-      - models.init_sigma
-      - models.min_sigma
-      - models.clip_grad
-      - models.precision
-      - envs.vista
-      - traces.hard_trace
-    outs: &train_outs  # committed with the source; the checkpoint lives in data/checkpoints (avlib.paths.pipeline_checkpoint)
-      - data/runs/${item.exp.suite}/${item.exp.algo}-${item.exp.model}/trial${item.trial}:
-          cache: false
-
-  train_vista_overtake:  # the same stage on the overtaking task (beyond the paper): its own settings
-    matrix:
-      exp: ${experiments.vista_overtake}
-      trial: ${protocol.trials}
-    cmd: *train_cmd
-    deps: *vista_deps
-    params:
-      - profile
-      - profiles.${profile}
-      - suites.${item.exp.suite}.episodes.${profile}
-      - suites.${item.exp.suite}.overrides
-      - protocol
-      - algos.${item.exp.algo}
-      - models.${item.exp.model}
-      - models.init_sigma
-      - models.min_sigma
-      - models.clip_grad
-      - models.precision
-      - envs.vista_overtake
-      - traces.hard_trace
-    outs: *train_outs
-
-  train_racecar:
-    matrix:
-      exp: ${experiments.racecar}
+      exp: ${experiments}
       trial: ${protocol.trials}
     cmd:
       - mkdir -p data/runs/${item.exp.suite}/${item.exp.algo}-${item.exp.model}/trial${item.trial}
@@ -134,6 +47,7 @@ stages:
       - avlib/pipeline.py
       - avlib/rollout.py
       - avlib/video.py
+      - avlib/names.py  # display names, read from the registries (the schema imports it through the analysis config)
       - avlib/analysis/__init__.py  # the schema of params.yaml's analysis block, read by every stage
       - avlib/analysis/config.py
       - avlib/train
@@ -152,12 +66,10 @@ stages:
       - avlib/models/actor_q.py
       - avlib/models/policy.py
       - avlib/models/${item.exp.model}.py
-      - avlib/envs/__init__.py
-      - avlib/envs/episode.py
-      - avlib/envs/bullet.py
-      - avlib/envs/racecar
-      - avlib/envs/vista/__init__.py
-      - avlib/envs/vista/config.py
+      - avlib/envs
+      # the trace's recipe (recorder digest and settings), not its frames, which differ in the last bit between
+      # CPUs (avlib.envs.vista.recorder.RECIPE_FILE): committed runs stay up to date on a fresh clone elsewhere
+      - data/traces/synthetic/${traces.hard_trace}/recipe.json
     params:
       - profile
       - profiles.${profile}
@@ -170,7 +82,8 @@ stages:
       - models.min_sigma
       - models.clip_grad
       - models.precision
-      - envs.racecar
+      - envs.${item.exp.task}
+      - traces.hard_trace
     outs:  # committed with the source; the checkpoint lives in data/checkpoints (avlib.paths.pipeline_checkpoint)
       - data/runs/${item.exp.suite}/${item.exp.algo}-${item.exp.model}/trial${item.trial}:
           cache: false

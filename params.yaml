@@ -17,43 +17,50 @@ profiles:
     trace_seconds: 10.0               # the shortest drive that holds the obstacle 50-60 m ahead with room to pass it
     max_episode_steps: 60
 
-# The suites: sets of runs analysed together, each on one task (the envs entry its experiments are listed under)
+# The suites: sets of runs analysed together, each on one task (the task its experiments name)
 # with task overrides, an episode budget per profile and a convergence bar. Converged = the rolling mean stays at
 # or above the bar (paper: "consistently 100 or more", a VISTA return). Rule for other reward scales: the same
 # fraction of a scripted driver's return as 100 is of VISTA's scripted lane follower (mean 143.6 over 20
 # obstacle-task episodes): 100 / 143.6 = 0.696. Runs go to data/runs/<suite>; adding a suite here and its
-# configurations under experiments is all it takes to train and analyse it.
+# configurations to experiments is all it takes to train and analyse it. The title names it in tables and figures.
 suites:
   vista:                              # the paper's VISTA rows (Table 1)
+    title: VISTA
     episodes: {paper: 250, quick: 6, smoke: 2}
     convergence_bar: 100.0
     overrides: {}
   vista_well_posed:                   # beyond the paper: the CNN rows under the well-posed reward (README), not in Table 1
+    title: VISTA (well-posed reward)
     episodes: {paper: 100, quick: 6, smoke: 2}
     convergence_bar: 177.2            # 0.696 x the lane follower's 254.6 under the well-posed reward
     overrides: {reward: well_posed}
   vista_off_policy:                   # beyond the paper (its future work): SAC, TD3, DDPG on the well-posed obstacle task
+    title: VISTA off-policy (well-posed reward)
     # A gradient step on a batch of 256 images takes seconds on a CPU: a GPU job, skipped by quick and smoke.
     episodes: {paper: 100, quick: 0, smoke: 0}
     convergence_bar: 177.2            # the well-posed reward's (vista_well_posed)
     overrides: {reward: well_posed}
   vista_overtake:                     # beyond the paper: overtaking a slower lead car (README)
+    title: VISTA overtaking
     # A pass needs 20 s of road ahead of a start and ~250 steps: the quick and smoke profiles' 20 s / 10 s traces
     # and 100 / 60-step caps cannot hold one, so they skip the suite (0 episodes).
     episodes: {paper: 100, quick: 0, smoke: 0}
     convergence_bar: 115.3            # 0.696 x the scripted overtaker's 165.6 (50 evaluation seeds, hard trace)
     overrides: {}
   vista_overtake_off_policy:          # beyond the paper: SAC and TD3 on the overtaking task (GPU jobs, as vista_off_policy)
+    title: VISTA overtaking off-policy
     episodes: {paper: 100, quick: 0, smoke: 0}
     convergence_bar: 115.3            # the overtaking task's (vista_overtake)
     overrides: {}
   racecar:                            # the paper's Racecar run (Figure 3)
+    title: Racecar
     episodes: {paper: 500, quick: 3, smoke: 2}
     # The pure-pursuit driver scores 56.65 on the default austria track (lap finished in 2487 of 3000 steps, same
     # on every seed; at most 68.37 = track length), so 0.696 x 56.65 = 39.4. Re-derive it when the track changes.
     convergence_bar: 39.4
     overrides: {}
   racecar_off_policy:                 # beyond the paper: SAC and TD3 with the ResNet50 in Racecar (GPU jobs)
+    title: Racecar off-policy
     episodes: {paper: 500, quick: 0, smoke: 0}
     convergence_bar: 39.4             # Racecar's
     overrides: {}
@@ -76,6 +83,7 @@ traces:
     - {name: road2_overcast, road: 2, reverse: false, lighting: overcast, seed: 3}
     - {name: road2_reverse_morning, road: 2, reverse: true, lighting: morning, seed: 4}
 
+# Task settings: one entry per registered task (avlib/envs/tasks.py), its `id` one of the task's Gymnasium ids.
 envs:
   vista:
     id: avlib/VistaLaneObstacle-v0
@@ -231,32 +239,30 @@ algos:
     max_grad_norm: 2.0
     exploration_noise: 0.1            # Gaussian instead of Ornstein-Uhlenbeck noise
 
-# The configurations to train, listed under the task (envs entry) they train on, each in its suite; learning rates
-# from the paper's Table 1. DVC stage train_<task> is a matrix over its list x protocol.trials.
+# The configurations to train: each names its task (an envs entry, a registered task: avlib/envs/tasks.py), its
+# suite, algorithm, network and learning rate (from the paper's Table 1). The DVC stage group `train` is a matrix
+# over this list x protocol.trials; a configuration added here trains with no other edit.
 experiments:
-  vista:
-    - {suite: vista, algo: reinforce, model: cnn, lr: 5.0e-5}
-    - {suite: vista, algo: a2c, model: cnn, lr: 5.0e-5}
-    - {suite: vista, algo: ppo, model: cnn, lr: 5.0e-5}
-    - {suite: vista, algo: a2c, model: vit, lr: 5.0e-6}
-    - {suite: vista, algo: ppo, model: vit, lr: 5.0e-6}
-    - {suite: vista_well_posed, algo: reinforce, model: cnn, lr: 5.0e-5}
-    - {suite: vista_well_posed, algo: a2c, model: cnn, lr: 5.0e-5}
-    - {suite: vista_well_posed, algo: ppo, model: cnn, lr: 5.0e-5}
-    - {suite: vista_off_policy, algo: sac, model: cnn, lr: 5.0e-5}
-    - {suite: vista_off_policy, algo: td3, model: cnn, lr: 5.0e-5}
-    - {suite: vista_off_policy, algo: ddpg, model: cnn, lr: 5.0e-5}
-  vista_overtake:
-    - {suite: vista_overtake, algo: a2c, model: cnn, lr: 5.0e-5}
-    - {suite: vista_overtake, algo: ppo, model: cnn, lr: 5.0e-5}
-    - {suite: vista_overtake, algo: a2c, model: vit, lr: 5.0e-6}
-    - {suite: vista_overtake, algo: ppo, model: vit, lr: 5.0e-6}
-    - {suite: vista_overtake_off_policy, algo: sac, model: cnn, lr: 5.0e-5}
-    - {suite: vista_overtake_off_policy, algo: td3, model: cnn, lr: 5.0e-5}
-  racecar:
-    - {suite: racecar, algo: a2c, model: resnet50, lr: 5.0e-5}
-    - {suite: racecar_off_policy, algo: sac, model: resnet50, lr: 5.0e-5}
-    - {suite: racecar_off_policy, algo: td3, model: resnet50, lr: 5.0e-5}
+  - {task: vista, suite: vista, algo: reinforce, model: cnn, lr: 5.0e-5}
+  - {task: vista, suite: vista, algo: a2c, model: cnn, lr: 5.0e-5}
+  - {task: vista, suite: vista, algo: ppo, model: cnn, lr: 5.0e-5}
+  - {task: vista, suite: vista, algo: a2c, model: vit, lr: 5.0e-6}
+  - {task: vista, suite: vista, algo: ppo, model: vit, lr: 5.0e-6}
+  - {task: vista, suite: vista_well_posed, algo: reinforce, model: cnn, lr: 5.0e-5}
+  - {task: vista, suite: vista_well_posed, algo: a2c, model: cnn, lr: 5.0e-5}
+  - {task: vista, suite: vista_well_posed, algo: ppo, model: cnn, lr: 5.0e-5}
+  - {task: vista, suite: vista_off_policy, algo: sac, model: cnn, lr: 5.0e-5}
+  - {task: vista, suite: vista_off_policy, algo: td3, model: cnn, lr: 5.0e-5}
+  - {task: vista, suite: vista_off_policy, algo: ddpg, model: cnn, lr: 5.0e-5}
+  - {task: vista_overtake, suite: vista_overtake, algo: a2c, model: cnn, lr: 5.0e-5}
+  - {task: vista_overtake, suite: vista_overtake, algo: ppo, model: cnn, lr: 5.0e-5}
+  - {task: vista_overtake, suite: vista_overtake, algo: a2c, model: vit, lr: 5.0e-6}
+  - {task: vista_overtake, suite: vista_overtake, algo: ppo, model: vit, lr: 5.0e-6}
+  - {task: vista_overtake, suite: vista_overtake_off_policy, algo: sac, model: cnn, lr: 5.0e-5}
+  - {task: vista_overtake, suite: vista_overtake_off_policy, algo: td3, model: cnn, lr: 5.0e-5}
+  - {task: racecar, suite: racecar, algo: a2c, model: resnet50, lr: 5.0e-5}
+  - {task: racecar, suite: racecar_off_policy, algo: sac, model: resnet50, lr: 5.0e-5}
+  - {task: racecar, suite: racecar_off_policy, algo: td3, model: resnet50, lr: 5.0e-5}
 
 # The analysis stage: Table 1 and the statistics beyond the paper.
 analysis:

@@ -10,6 +10,7 @@ import argparse
 import importlib
 import sys
 
+from avlib import __version__
 from avlib.schema import ParamsError
 
 COMMANDS = {
@@ -36,7 +37,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _version() -> str:
-    from avlib import __version__
 
     return f"avlib {__version__}"
 

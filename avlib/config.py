@@ -13,17 +13,18 @@ Example:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import yaml
 
 from avlib import paths
-from avlib.algos.config import AlgosConfig
+from avlib.algos import ALGORITHMS, AlgosConfig
 from avlib.analysis.config import AnalysisConfig
-from avlib.envs.racecar.config import RacecarEnvConfig
-from avlib.envs.vista.config import OvertakeConfig, TracesConfig, VistaEnvConfig
+from avlib.envs import tasks
+from avlib.envs.vista.config import TracesConfig
+from avlib.models import NETWORKS
 from avlib.models.config import ModelsConfig
 from avlib.schema import ParamsError, bounded, compose_yaml, from_data, quote, read_yaml, to_data
 
@@ -64,29 +65,28 @@ class SuiteConfig:
                                      "same fraction of a scripted driver's return as the paper's 100 on VISTA)")
     overrides: dict[str, Any] = field(default_factory=dict)
     """Task settings merged over the ``envs`` entry for this suite's runs (e.g. ``{reward: well_posed}``)."""
-
-
-def _default_suites() -> dict[str, SuiteConfig]:
-    return {
-        "vista": SuiteConfig(),
-        "vista_well_posed": SuiteConfig({"paper": 100, "quick": 6, "smoke": 2}, 177.2, {"reward": "well_posed"}),
-        "vista_off_policy": SuiteConfig({"paper": 100, "quick": 0, "smoke": 0}, 177.2, {"reward": "well_posed"}),
-        "vista_overtake": SuiteConfig({"paper": 100, "quick": 0, "smoke": 0}, 115.3),
-        "vista_overtake_off_policy": SuiteConfig({"paper": 100, "quick": 0, "smoke": 0}, 115.3),
-        "racecar": SuiteConfig({"paper": 500, "quick": 3, "smoke": 2}, 39.4),
-        "racecar_off_policy": SuiteConfig({"paper": 500, "quick": 0, "smoke": 0}, 39.4),
-    }
+    title: str | None = None
+    """Display name in tables, figures and the paper README (null: the suite's name in capitals)."""
 
 
 @dataclass
 class Experiment:
-    """One configuration of the protocol in one suite: an (algorithm, network) pair and its learning rate."""
+    """One configuration of the protocol: an (algorithm, network) pair and its learning rate, on a task, in a suite."""
 
+    task: str
+    """The registered task (:mod:`avlib.envs.tasks`, its ``envs`` entry) the configuration trains on."""
     suite: str
-    """The ``suites`` entry the configuration's runs belong to."""
-    algo: Literal["reinforce", "a2c", "ppo", "sac", "td3", "ddpg"]
-    model: Literal["cnn", "vit", "resnet50"]
+    """The ``suites`` entry the configuration's runs belong to (all runs of a suite train on one task)."""
+    algo: str
+    """A registered algorithm (:data:`avlib.algos.ALGORITHMS`)."""
+    model: str
+    """A registered network (:data:`avlib.models.NETWORKS`)."""
     lr: float = bounded(5e-5, 0.0, 1.0, lo_open=True, doc="Adam learning rate")
+
+    def __post_init__(self) -> None:
+        for key, value, registry in (("algo", self.algo, ALGORITHMS), ("model", self.model, NETWORKS)):
+            if value not in registry:
+                raise ParamsError(f"{key}: {quote(value)} is not registered; choose one of {', '.join(registry)}")
 
     @property
     def name(self) -> str:
@@ -94,32 +94,8 @@ class Experiment:
         return f"{self.algo}-{self.model}"
 
 
-def _table1(suite: str, *rows: tuple[str, str, float]) -> list[Experiment]:
-    return [Experiment(suite, algo, model, lr) for algo, model, lr in rows]  # type: ignore[arg-type]
-
-
-def _default_experiments() -> dict[str, list[Experiment]]:
-    cnn_rows = (("reinforce", "cnn", 5e-5), ("a2c", "cnn", 5e-5), ("ppo", "cnn", 5e-5))
-    return {
-        "vista": [*_table1("vista", *cnn_rows, ("a2c", "vit", 5e-6), ("ppo", "vit", 5e-6)),
-                  *_table1("vista_well_posed", *cnn_rows),
-                  *_table1("vista_off_policy", ("sac", "cnn", 5e-5), ("td3", "cnn", 5e-5), ("ddpg", "cnn", 5e-5))],
-        "vista_overtake": [*_table1("vista_overtake", ("a2c", "cnn", 5e-5), ("ppo", "cnn", 5e-5), ("a2c", "vit", 5e-6),
-                                    ("ppo", "vit", 5e-6)),
-                           *_table1("vista_overtake_off_policy", ("sac", "cnn", 5e-5), ("td3", "cnn", 5e-5))],
-        "racecar": [*_table1("racecar", ("a2c", "resnet50", 5e-5)),
-                    *_table1("racecar_off_policy", ("sac", "resnet50", 5e-5), ("td3", "resnet50", 5e-5))],
-    }
-
-
-@dataclass
-class Envs:
-    """Environment settings per suite."""
-
-    vista: VistaEnvConfig = field(default_factory=VistaEnvConfig)
-    racecar: RacecarEnvConfig = field(default_factory=RacecarEnvConfig)
-    vista_overtake: OvertakeConfig = field(default_factory=OvertakeConfig)
-    """Beyond the paper: the overtaking task (``avlib/VistaOvertake-v0``)."""
+def _default_envs() -> dict[str, Any]:
+    return {name: task.settings() for name, task in tasks.TASKS.items()}
 
 
 @dataclass
@@ -144,15 +120,17 @@ class Params:
     """Episode budgets and seeds per profile."""
     protocol: Protocol = field(default_factory=Protocol)
     traces: TracesConfig = field(default_factory=TracesConfig)
-    envs: Envs = field(default_factory=Envs)
+    envs: dict[str, Any] = field(default_factory=_default_envs)
+    """The settings of each registered task (:mod:`avlib.envs.tasks`), by task name: an instance of the task's
+    settings class; a task the file leaves out takes its defaults."""
     models: ModelsConfig = field(default_factory=ModelsConfig)
     algos: AlgosConfig = field(default_factory=AlgosConfig)
-    suites: dict[str, SuiteConfig] = field(default_factory=_default_suites)
-    """The suites, in the order tables list them."""
-    experiments: dict[str, list[Experiment]] = field(default_factory=_default_experiments)
-    """The configurations to train, listed under the ``envs`` entry (the task) they train on; each names its
-    suite. Lists of mappings, so DVC's ``matrix`` hands each stage its entry (``${item.exp.algo}``) and the stage
-    can declare exactly the parameters it reads."""
+    suites: dict[str, SuiteConfig] = field(default_factory=dict)
+    """The suites, in the order tables list them (``params.yaml`` holds the shipped ones)."""
+    experiments: list[Experiment] = field(default_factory=list)
+    """The configurations to train, each naming its task and suite. One list of mappings, so DVC's ``matrix``
+    hands each training stage its entry (``${item.exp.algo}``) and the stage can declare exactly the parameters
+    it reads (``envs.${item.exp.task}``)."""
     analysis: AnalysisConfig = field(default_factory=AnalysisConfig)
     """Final-performance window, bootstrap settings and figure band of the analysis stage."""
 
@@ -160,6 +138,10 @@ class Params:
         if self.profile not in self.profiles:
             choices = quote(", ".join(self.profiles))[1:-1]
             raise ParamsError(f"profile: {quote(self.profile)} is not defined; choose one of {choices}")
+        unknown = [name for name in self.models.clip_grad if name not in NETWORKS]
+        if unknown:
+            raise ParamsError(f"models.clip_grad: {quote(unknown[0])} is not a registered network; choose from "
+                              f"{', '.join(NETWORKS)}")
         for name, prof in self.profiles.items():
             if len(prof.seeds) > len(self.protocol.trials):
                 raise ParamsError(f"profiles.{name}.seeds: {quote(prof.seeds)} has more seeds than protocol.trials "
@@ -173,27 +155,26 @@ class Params:
             if missing:
                 raise ParamsError(f"suites.{name}.episodes: no budget for profile {quote(missing[0])}; give one per "
                                   f"profile ({', '.join(self.profiles)})")
+        self.envs = {**_default_envs(), **{name: _task_settings(name, value) for name, value in self.envs.items()}}
         self.analysis.convergence_bar = {name: suite.convergence_bar for name, suite in self.suites.items()}
+        self.analysis.suite_titles = {name: suite.title for name, suite in self.suites.items() if suite.title}
         self._suite_tasks: dict[str, str] = {}
-        tasks = [f.name for f in fields(Envs)]
-        for task, experiments in self.experiments.items():
-            if task not in tasks:
-                raise ParamsError(f"experiments.{task}: not a task of envs ({', '.join(tasks)}); list each "
-                                  "configuration under the task it trains on")
-            seen: set[tuple[str, str]] = set()
-            for k, exp in enumerate(experiments):
-                where = f"experiments.{task}[{k}]"
-                if exp.suite not in self.suites:
-                    raise ParamsError(f"{where}.suite: {quote(exp.suite)} is not defined in suites "
-                                      f"({', '.join(self.suites)}); add it there")
-                other = self._suite_tasks.setdefault(exp.suite, task)
-                if other != task:
-                    raise ParamsError(f"{where}.suite: {quote(exp.suite)} already has runs on task {other!r}; a "
-                                      f"suite is one task, so give the {task} runs a suite of their own")
-                if (exp.suite, exp.name) in seen:
-                    raise ParamsError(f"{where}: configuration {quote(exp.name)} is listed twice in suite "
-                                      f"{quote(exp.suite)}")
-                seen.add((exp.suite, exp.name))
+        seen: set[tuple[str, str]] = set()
+        for k, exp in enumerate(self.experiments):
+            where = f"experiments[{k}]"
+            if exp.task not in tasks.TASKS:
+                raise ParamsError(f"{where}.task: {quote(exp.task)} is not a registered task ({', '.join(tasks.TASKS)}); "
+                                  "register it in avlib.envs.tasks")
+            if exp.suite not in self.suites:
+                raise ParamsError(f"{where}.suite: {quote(exp.suite)} is not defined in suites "
+                                  f"({', '.join(self.suites)}); add it there")
+            other = self._suite_tasks.setdefault(exp.suite, exp.task)
+            if other != exp.task:
+                raise ParamsError(f"{where}.suite: {quote(exp.suite)} already has runs on task {other!r}; a suite is "
+                                  f"one task, so give the {exp.task} runs a suite of their own")
+            if (exp.suite, exp.name) in seen:
+                raise ParamsError(f"{where}: configuration {quote(exp.name)} is listed twice in suite {quote(exp.suite)}")
+            seen.add((exp.suite, exp.name))
         for name, compared in self.analysis.comparisons.items():
             self._check_comparison(name, compared)
 
@@ -258,7 +239,11 @@ class Params:
 
     def suite_env(self, suite: str) -> tuple[str, dict[str, Any]]:
         """``(env id, task overrides)`` of ``suite``'s runs."""
-        return getattr(self.envs, self.task_of(suite)).id, dict(self.suites[suite].overrides)
+        return self.envs[self.task_of(suite)].id, dict(self.suites[suite].overrides)
+
+    def assumed_steps(self, suite: str) -> int:
+        """Steps per episode the estimates assume for ``suite`` before any of its runs is timed: its task's."""
+        return tasks.get(self.task_of(suite)).assumed_steps
 
     def suite_experiments(self, suite: str) -> list[Experiment]:
         """The configurations of ``suite``, in ``params.yaml`` order."""
@@ -266,7 +251,7 @@ class Params:
 
     def all_experiments(self) -> list[Experiment]:
         """Every configuration of every suite."""
-        return [exp for exps in self.experiments.values() for exp in exps]
+        return list(self.experiments)
 
     def experiment(self, suite: str, name: str) -> Experiment:
         """The configuration ``name`` (e.g. ``"ppo-cnn"``) of ``suite``; a clear error if it is not defined."""
@@ -277,15 +262,28 @@ class Params:
         return table[name]
 
 
-DERIVED = ("analysis", "convergence_bar")
-"""The one schema key a params file never holds: the analysis takes each suite's bar from ``suites``."""
+def _task_settings(name: str, value: Any) -> Any:
+    """``envs.<name>`` as its task's settings class (plain data from a file is validated here)."""
+    if name not in tasks.TASKS:
+        raise ParamsError(f"envs.{name}: not a registered task ({', '.join(tasks.TASKS)}); register it in "
+                          "avlib.envs.tasks or remove the entry")
+    task = tasks.get(name)
+    settings = value if isinstance(value, task.settings) else from_data(task.settings, value, f"envs.{name}")
+    if settings.id not in task.environments:
+        raise ParamsError(f"envs.{name}.id: {quote(settings.id)} is not allowed; choose one of "
+                          f"{', '.join(task.environments)}")
+    return settings
+
+
+DERIVED = (("analysis", "convergence_bar"), ("analysis", "suite_titles"))
+"""The schema keys a params file never holds: the analysis takes each suite's bar and title from ``suites``."""
 
 
 def parse(data: object, source: str = "params.yaml") -> Params:
     """Validate plain data (a parsed YAML document) into :class:`Params`; errors name ``source``."""
-    section, key = DERIVED
-    if isinstance(data, dict) and isinstance(data.get(section), dict) and key in data[section]:
-        raise ParamsError(f"{source}: {section}.{key}: set each suite's bar in suites.<suite>.{key} instead")
+    for section, key in DERIVED:
+        if isinstance(data, dict) and isinstance(data.get(section), dict) and key in data[section]:
+            raise ParamsError(f"{source}: {section}.{key}: set each suite's value in suites.<suite> instead")
     try:
         return from_data(Params, data)
     except ParamsError as exc:
@@ -331,6 +329,8 @@ def undocumented_differences(text: str) -> list[str]:
     found: list[str] = []
 
     def walk(node: yaml.Node, default: object, path: tuple[str, ...]) -> None:
+        if default in ({}, []):
+            return  # data with no code default (suites, experiments): nothing to differ from
         if isinstance(node, yaml.MappingNode) and isinstance(default, dict):
             for key_node, value_node in node.value:
                 key = key_node.value
@@ -351,5 +351,6 @@ def undocumented_differences(text: str) -> list[str]:
 def dump(params: Params) -> str:
     """The YAML text of ``params`` (round-trips through :func:`parse`)."""
     data = to_data(params)
-    data[DERIVED[0]].pop(DERIVED[1], None)
+    for section, key in DERIVED:
+        data[section].pop(key, None)
     return yaml.safe_dump(data, sort_keys=False)

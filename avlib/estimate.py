@@ -3,7 +3,8 @@ the throughput measured in ``bench/train_speed.csv``.
 
 A finished or partial run of the same (suite, configuration) gives the best figure: its ``run.json`` records the
 wall time of the episodes it holds, evaluation included. Without one, the estimate multiplies an assumed number
-of environment steps per episode (:data:`ASSUMED_STEPS`) by the benchmark's steps/s for the algorithm, network,
+of environment steps per episode (the suite's, :meth:`avlib.config.Params.assumed_steps`: its own or its task's,
+:attr:`avlib.envs.tasks.Task.assumed_steps`) by the benchmark's steps/s for the algorithm, network,
 precision and device. Both are rough: episodes lengthen as a policy learns to stay on the road.
 """
 
@@ -13,15 +14,9 @@ import csv
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from avlib import paths
-from avlib.bench.common import fmt_rate
-
-ASSUMED_STEPS = {"vista": 200, "vista_well_posed": 300, "racecar": 600}
-"""Environment steps per protocol episode (training and evaluation together) when no run has been recorded yet:
-VISTA learning runs average ~100 training steps per episode early on (``bench/learning``), the well-posed reward
-keeps the car driving longer, and a Racecar A2C episode is three workers' episodes."""
-
 
 STAGE_OVERHEAD_S = 10.0
 """Seconds a training stage spends outside its episodes: papermill starting a kernel, imports, building the
@@ -78,18 +73,28 @@ def bench_rate(env_id: str, algo: str, model: str, precision: str, device: str,
     return None
 
 
+def fmt_rate(value: Any) -> str:
+    """A rate (steps/s) with one decimal, or three significant digits below 1 (an off-policy step on a CPU takes
+    seconds); ``""`` for a missing value."""
+    try:
+        rate = float(value)
+    except (TypeError, ValueError):
+        return ""
+    return f"{rate:.1f}" if abs(rate) >= 1 else f"{rate:.3g}"
+
+
 def estimate(runs_dir: Path, suite: str, env_id: str, algo: str, model: str, precision: str, device: str,
-             max_episode_steps: int | None = None) -> Estimate:
+             max_episode_steps: int | None = None, assumed_steps: int = 200) -> Estimate:
     """The best available figure for one configuration (see the module docstring); ``max_episode_steps`` is the
-    profile's cap on episode length, which bounds the assumed steps (a training and an evaluation episode)."""
+    profile's cap on episode length, which bounds ``assumed_steps`` (environment steps per protocol episode,
+    training and evaluation together, used when no run has been recorded yet)."""
     recorded = from_runs(runs_dir, suite, f"{algo}-{model}")
     if recorded:
         return recorded
     measured = bench_rate(env_id, algo, model, precision, device)
     if measured and measured[0] > 0:
         rate, where = measured
-        steps = ASSUMED_STEPS.get(suite, ASSUMED_STEPS["vista"])
-        steps = min(steps, 2 * max_episode_steps) if max_episode_steps else steps
+        steps = min(assumed_steps, 2 * max_episode_steps) if max_episode_steps else assumed_steps
         on = "" if where == env_id else f" on {where}"
         return Estimate(steps / rate, f"bench/train_speed.csv {fmt_rate(rate)} steps/s{on} x {steps} steps/episode")
     return Estimate(None, "no measurement")

@@ -13,7 +13,18 @@ from pathlib import Path
 
 import numpy as np
 
-from avlib import paths
+import avlib  # noqa: F401
+from avlib import config, paths
+from avlib.envs.vista.dynamics import compose
+from avlib.envs.vista.pursuit import VistaOvertaker
+from avlib.envs.vista.recorder import record_trace
+from avlib.envs.vista.regions import full_region
+from avlib.envs.vista.routes import SIM_SIZE
+from avlib.envs.vista.synthesis import CameraModel, synthesize
+from avlib.envs.vista.trace import Trace, TraceError
+from avlib.envs.vista.world import RoadWorld
+from avlib.envs.vista_real.metrics import psnr
+from avlib.rollout import rollout
 
 STAND_IN_DIR = paths.DATA / "explore"
 """Where :func:`trace_folder` records stand-in traces (not a pipeline output)."""
@@ -29,9 +40,6 @@ def trace_folder(trace: str | Path) -> Path:
     The stand-in is a :data:`STAND_IN_SECONDS` s, :data:`STAND_IN_SIZE` recording of the same drive of
     ``params.yaml`` (the hard trace if ``trace`` names none of them), made once under :data:`STAND_IN_DIR`.
     """
-    from avlib import config
-    from avlib.envs.vista.recorder import record_trace
-    from avlib.envs.vista.trace import Trace, TraceError
 
     folder = paths.ROOT / trace
     if folder.is_dir():
@@ -52,7 +60,6 @@ def trace_folder(trace: str | Path) -> Path:
 
 def trace_strip(trace_dir: str | Path, n: int = 5) -> list[tuple[str, np.ndarray]]:
     """``n`` recorded frames spread over the trace, labelled with their time."""
-    from avlib.envs.vista.trace import Trace
 
     trace = Trace.load(trace_dir)
     frames = trace.frames()
@@ -67,12 +74,6 @@ def offset_views(trace_dir: str | Path, frame: int, offsets: list[tuple[float, f
     With ``with_truth`` (traces recorded by avlib, which store their 3-D world), each view is followed by the
     true view rendered from the world at the same pose — the error of data-driven synthesis made visible.
     """
-    from avlib.bench.fidelity import psnr
-    from avlib.envs.vista.dynamics import compose
-    from avlib.envs.vista.routes import SIM_SIZE
-    from avlib.envs.vista.synthesis import CameraModel, full_region, synthesize
-    from avlib.envs.vista.trace import Trace
-    from avlib.envs.vista.world import RoadWorld
 
     trace = Trace.load(trace_dir)
     camera = trace.camera.resized(*SIM_SIZE)
@@ -100,8 +101,6 @@ def obstacle_views(trace_dir: str | Path, seed: int = 0, n: int = 4, max_steps: 
     straight drive on a curved road leaves the lane) or ``max_steps``. The first label says how the drive ended.
     """
     import gymnasium
-
-    import avlib  # noqa: F401
 
     env = gymnasium.make("avlib/VistaLaneObstacle-v0", trace_paths=[str(trace_dir)], render_mode="rgb_array")
     try:
@@ -141,9 +140,6 @@ def overtaking(trace_dir: str | Path, seed: int = 0, n: int = 4, min_steps_ahead
     """
     import gymnasium
     import matplotlib.pyplot as plt
-
-    import avlib  # noqa: F401
-    from avlib.baselines import VistaOvertaker
 
     env = gymnasium.make("avlib/VistaOvertake-v0", trace_paths=[str(trace_dir)], render_mode="rgb_array",
                          min_steps_ahead=min_steps_ahead)
@@ -186,8 +182,6 @@ def racecar_views(track: str = "austria", seed: int = 0, image_size: int = 128) 
     """The Racecar chase-camera frame and the on-board camera image at the start of an episode."""
     import gymnasium
 
-    import avlib  # noqa: F401
-
     env = gymnasium.make("avlib/RacecarLane-v0", track=track, image_size=image_size, render_mode="rgb_array")
     obs, _ = env.reset(seed=seed)
     views = [(f"{track}: chase camera", env.render()), (f"on-board camera ({image_size}x{image_size})", obs)]
@@ -200,7 +194,6 @@ def policy_rollout(run_dir: str | Path, seed: int = 0, n: int = 6) -> list[tuple
 
     When the run has no checkpoint yet, prints one line saying how to train it and returns no frames.
     """
-    from avlib.rollout import rollout
 
     try:
         episode = rollout(run_dir, seed=seed, frame_every=1)

@@ -20,9 +20,9 @@ RUNS = DATA / "runs"
 CHECKPOINTS = DATA / "checkpoints"
 """The pipeline's checkpoints, ``<suite>/<algo>-<model>/trial<k>/checkpoint.pt`` beside the run folders: working
 state that lets an interrupted stage resume, never a stage output (a run folder holds only what is committed)."""
-ANALYSIS = DATA / "analysis"
-PAPER = ROOT / "paper"
 BENCH = ROOT / "bench"
+RUN_VIDEO = "eval.mp4"
+"""The evaluation video a configuration's trial slot 0 writes into its run folder (the paper stage copies it)."""
 
 
 def pipeline_checkpoint(run_dir: str | Path, root: str | Path = ROOT) -> Path:

@@ -17,11 +17,11 @@ from pathlib import Path
 import pandas as pd
 
 from avlib.io import atomic_open
+from avlib.names import config_color, config_title, suite_title, suites_title
 from avlib.spread import SPREAD_TEXT
 
-ALGO_COLORS = {"ppo": "#1f77b4", "a2c": "#d62728", "reinforce": "#2ca02c", "sac": "#ff7f0e", "td3": "#17becf",
-               "ddpg": "#bcbd22"}
-"""One colour per algorithm, the same in every figure."""
+COMPARISON_PREFIX = "compare_"
+"""A comparison's figure is ``compare_<name>``."""
 BASELINE_STYLES = {"zero": {"color": "0.55", "linestyle": ":"}, "scripted": {"color": "black", "linestyle": "-."},
                    "avoider": {"color": "#9467bd", "linestyle": (0, (5, 2, 1, 2, 1, 2))}}
 """Line style of each baseline's reference line; another baseline gets :data:`OTHER_BASELINE_STYLE`."""
@@ -62,9 +62,7 @@ class FigureResult:
 
 
 def _label(config: str) -> str:
-    from avlib.analysis.summary import config_name
-
-    return config_name(config)
+    return config_title(config)
 
 
 def _draw(ax, c: pd.DataFrame, config: str, color: str, spread: str) -> None:
@@ -115,7 +113,7 @@ def plot_learning_curves(curve: pd.DataFrame, spec: FigureSpec, out_dir: str | P
         if c.empty:
             result.missing.append(config)
             continue
-        _draw(ax, c, config, ALGO_COLORS.get(config.split("-")[0], "#7f7f7f"), spread)
+        _draw(ax, c, config, config_color(config), spread)
         result.plotted.append(config)
     levels = _draw_baselines(ax, baselines, spec.suite)
     if not result.plotted:
@@ -150,50 +148,24 @@ def save_figure(fig, stem: Path) -> list[Path]:
     return files
 
 
-def plot_paper_figures(curve: pd.DataFrame, out_dir: str | Path, *, window: int, bars: Mapping[str, float],
-                       spread: str = "minmax", baselines: pd.DataFrame | None = None,
-                       comparisons: Mapping[str, Sequence[str]] | None = None) -> list[FigureResult]:
-    """All of :data:`FIGURES`, then :func:`suite_figures`, then one figure per comparison; figures whose
-    configurations are all missing are still written (with a note).
-
-    ``bars`` is the suites' convergence bars (``suites.<suite>.convergence_bar``, see
-    :func:`avlib.analysis.config.suite_bar`);
-    ``baselines`` the baselines table, or ``None``;
-    ``comparisons`` the suites analysed together (``analysis.comparisons``), each drawn as ``compare_<name>``.
-    """
-    from avlib.analysis import comparisons as compare
-    from avlib.analysis.config import suite_bar
-
-    comparisons = comparisons or {}
-    compared = comparison_figures(curve, comparisons)
-    drawn = {spec.suite: comparisons[spec.suite] for spec in compared}
-    specs = [*FIGURES, *suite_figures(curve), *compared]
-    curve = pd.concat([curve, compare.pooled(curve, drawn)], ignore_index=True)
-    bars = dict(bars) | compare.bars(bars, drawn)
-    if baselines is not None:
-        baselines = pd.concat([baselines, compare.pooled_baselines(baselines, drawn)], ignore_index=True)
-    return [plot_learning_curves(curve, spec, out_dir, window=window, bar=suite_bar(bars, spec.suite), spread=spread,
-                                 baselines=baselines) for spec in specs]
-
-
-def comparison_figures(curve: pd.DataFrame, comparisons: Mapping[str, Sequence[str]]) -> list[FigureSpec]:
+def comparison_figures(curve: pd.DataFrame, comparisons: Mapping[str, Sequence[str]],
+                       titles: Mapping[str, str]) -> list[FigureSpec]:
     """A learning-curve figure ``compare_<name>`` for each comparison of which at least two suites have runs in
     ``curve`` (with one, the suite's own figure shows them all), with every configuration of its suites, suite by
-    suite."""
-    from avlib.analysis import comparisons as compare
-
+    suite; ``titles`` are the suites' display names."""
     specs = []
     for name, suites in comparisons.items():
         configs = [dict.fromkeys(curve.loc[curve["suite"] == suite, "config"]) for suite in suites]
         if sum(map(bool, configs)) >= 2:
-            specs.append(FigureSpec(f"{compare.FIGURE_PREFIX}{name}", name, tuple(c for cs in configs for c in cs),
-                                    compare.title(suites), "beyond the paper"))
+            specs.append(FigureSpec(f"{COMPARISON_PREFIX}{name}", name, tuple(c for cs in configs for c in cs),
+                                    suites_title(list(suites), titles), "beyond the paper"))
     return specs
 
 
-def suite_figures(curve: pd.DataFrame) -> list[FigureSpec]:
+def suite_figures(curve: pd.DataFrame, titles: Mapping[str, str]) -> list[FigureSpec]:
     """A learning-curve figure for each suite of ``curve`` that no paper figure shows (beyond the paper: a suite
     added in ``params.yaml`` gets one with every configuration it ran), named ``suite_<suite>``."""
     shown = {spec.suite for spec in FIGURES}
-    return [FigureSpec(f"suite_{suite}", str(suite), tuple(dict.fromkeys(rows["config"])), f"Every configuration of {suite}",
-                       "beyond the paper") for suite, rows in curve.groupby("suite", sort=False) if suite not in shown]
+    return [FigureSpec(f"suite_{suite}", str(suite), tuple(dict.fromkeys(rows["config"])),
+                       f"Every configuration of {suite_title(str(suite), titles)}", "beyond the paper")
+            for suite, rows in curve.groupby("suite", sort=False) if suite not in shown]

@@ -40,9 +40,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from avlib import lockfile, paths
+from avlib import config, lockfile, paths
 from avlib.estimate import Estimate, estimate
 from avlib.executors import STARTED, LocalExecutor, RayExecutor
+from avlib.stages.train import write_skipped
 from avlib.train.loop import format_duration
 
 if TYPE_CHECKING:
@@ -141,8 +142,6 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
     import torch
     from dvc.repo import Repo
 
-    from avlib import config
-
     params = config.load(root / "params.yaml")
     device = "cuda" if torch.cuda.is_available() else "cpu"
     runs_dir = root / "data" / "runs"
@@ -181,7 +180,7 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
         else:
             left = params.episodes(suite) - (done if has_ckpt else 0)
             est = estimate(runs_dir, suite, env_id, algo, model, params.models.precision, device,
-                           params.budget.max_episode_steps)
+                           params.budget.max_episode_steps, params.assumed_steps(suite))
         cmds = stage.cmd if isinstance(stage.cmd, list) else [stage.cmd]
         training.append(TrainingStage(stage.addressing, cmds, out, suite, cfg, trial, reason, max(left, 0), est,
                                       unused_slot))
@@ -276,7 +275,6 @@ class Runner:
         notebook each) and record them in ``dvc.lock`` at once; returns those not recorded."""
         if not stages:
             return []
-        from avlib.pipeline import write_skipped
 
         for stage in stages:
             shutil.rmtree(stage.out, ignore_errors=True)  # as for every stage, the output folder goes first
@@ -382,7 +380,6 @@ PAPER_STAGES = ("analysis", "paper")
 def run_in_profile_copy(root: Path, profile: str | None, argv: list[str]) -> int | None:
     """If ``profile`` is not ``root``'s own, run ``avlib ARGV`` in its copy (:func:`profile_copy`) and return the
     exit status; else ``None`` (the caller goes on here)."""
-    from avlib import config
 
     if not profile or profile == config.load(root / "params.yaml").profile:
         return None
@@ -397,7 +394,6 @@ def train_matrix(root: Path, make_executor: Callable[[], LocalExecutor | RayExec
     """Steps 1 and 2 of the module docstring: record the traces, print the plan, train its stages with the
     executor ``make_executor`` gives (recording each in ``dvc.lock``). Returns an exit status to stop with
     (a failure or an interruption, or ``plan_only``), or ``None`` when every planned stage trained."""
-    from avlib import config
 
     params = config.load(root / "params.yaml")
     if not plan_only and dvc_repro(root, child_env(root, params.protocol.threads), "trace_prep"):
@@ -437,7 +433,6 @@ def reproduce(root: Path | None = None, jobs: int | None = None, profile: str | 
     ``training=False`` (``make paper``) trains nothing: it rebuilds only the analysis and ``paper/`` from the runs
     already in ``data/runs`` (committed or local), whatever state the training stages are in.
     """
-    from avlib import config
 
     root = Path(root or paths.ROOT)
     env = child_env(root, config.load(root / "params.yaml").protocol.threads)

@@ -13,6 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from avlib import paths
+from avlib.envs import tasks
+
 
 @dataclass
 class Rollout:
@@ -68,7 +71,6 @@ def load_policy(run_dir: str | Path, render_mode: str | None = None,
 def checkpoint_file(run: str | Path) -> Path:
     """The checkpoint of ``run``: the file itself, ``run/checkpoint.pt`` (``avlib train``), or for a pipeline run
     folder under ``data/runs`` its checkpoint under ``data/checkpoints``."""
-    from avlib import paths
 
     run = Path(run)
     if run.is_file() or (run / "checkpoint.pt").is_file():
@@ -83,14 +85,13 @@ def _rebuild(spec: Any, weights: dict[str, Any], env_id: str | None, render_mode
     """The environment and the policy with ``weights`` of a checked spec (errors name what in it is wrong)."""
     import torch
 
-    from avlib.envs import _ENTRY_POINTS
     from avlib.train import checkpoint
     from avlib.train.build import MAX_CHECKPOINT_PARAMS, build_policy
     from avlib.train.envs import make_env, missing_traces
 
-    if env_id is None and spec.env_id not in _ENTRY_POINTS:
-        raise ValueError(f"spec.env_id {spec.env_id!r} is not an avlib environment (one of {', '.join(_ENTRY_POINTS)}); "
-                         f"pass env_id= to load_policy to make it anyway")
+    if env_id is None and tasks.of_environment(spec.env_id) is None:
+        raise ValueError(f"spec.env_id {spec.env_id!r} is not an avlib environment (one of "
+                         f"{', '.join(tasks.environments())}); pass env_id= to load_policy to make it anyway")
     missing = missing_traces(spec.env_kwargs)
     if missing:
         raise ValueError(f"the trace {missing[0]} of spec.env_kwargs.trace_paths is missing; put the trace there "

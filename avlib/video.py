@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from avlib.io import atomic_open
+from avlib.io import atomic_open, new_file_mode
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
 
@@ -65,7 +65,6 @@ def _write_mp4(arr: np.ndarray, path: Path, fps: float) -> None:
     import cv2
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    from avlib.io import new_file_mode
 
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".mp4")
     os.fchmod(fd, new_file_mode())  # as open() would, not mkstemp's private 0600

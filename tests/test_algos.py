@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from avlib.algos import ALGORITHMS, create_algorithm
+from avlib.algos import ALGORITHMS, AlgosConfig, create_algorithm
 from avlib.algos.buffer import RolloutBuffer
-from avlib.algos.config import AlgosConfig
 from avlib.algos.returns import discounted_returns, gae
 
 

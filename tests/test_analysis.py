@@ -6,22 +6,25 @@ import argparse
 import json
 import math
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 from scipy import stats as sps
+from synthetic_runs import write_run, write_synthetic_runs
 
-from avlib.analysis import AnalysisConfig, RunsError, analyze, load_runs, stats, trend
-from avlib.analysis.config import from_params
-from avlib.analysis.load import read_run
+from avlib import config as avlib_config
+from avlib.analysis import stats, trend
+from avlib.analysis.config import AnalysisConfig, from_params
+from avlib.analysis.load import RunsError, load_runs, read_run
 from avlib.analysis.paper import build_paper, write_video
-from avlib.analysis.synthetic import write_run, write_synthetic_runs
+from avlib.analysis.pipeline import analyze
 
 SMALL = {("vista", "ppo-cnn"): (5e-5, 100.0, 150.0), ("vista", "a2c-cnn"): (5e-5, 40.0, 160.0),
          ("vista", "reinforce-cnn"): (5e-5, 20.0, 40.0), ("racecar", "a2c-resnet50"): (5e-5, 10.0, 25.0)}
-FAST = AnalysisConfig(bootstrap_reps=300)
+FAST, _ = from_params(avlib_config.load(), bootstrap_reps=300)  # the shipped suites' bars and titles, few resamples
 
 
 @pytest.fixture(scope="module")
@@ -315,9 +318,7 @@ def test_analysis_outputs_are_deterministic(runs_root: Path, analysis, tmp_path:
 
 
 def test_settings_from_params_and_flags() -> None:
-    from avlib import config
-
-    params = config.Params()
+    params = avlib_config.load()
     params.analysis.rolling_window = 7
     cfg, lrs = from_params(params, last_k=5, convergence_bar={"racecar": 30.0})
     assert (cfg.rolling_window, cfg.last_k) == (7, 5)
@@ -466,7 +467,7 @@ def test_an_incomplete_run_puts_all_runs_on_their_common_episodes(cut_runs: Path
 
 def test_excluding_incomplete_runs_keeps_the_complete_ones(cut_runs: Path, tmp_path: Path) -> None:
     loaded = load_runs(cut_runs).episodes
-    result = analyze(cut_runs, tmp_path / "out", AnalysisConfig(bootstrap_reps=300, incomplete="exclude"), figures=False)
+    result = analyze(cut_runs, tmp_path / "out", replace(FAST, incomplete="exclude"), figures=False)
     row = result.table1.iloc[0]
     assert row.pearson_r == pytest.approx(_pearson_of_mean(loaded, [0, 1, 2], PLANNED), abs=1e-12)
     assert (row.trials, row.episodes, row.basis) == (3, PLANNED, "3 complete, 1 incomplete excluded")
@@ -505,21 +506,20 @@ def test_the_convergence_bar_is_per_suite(tmp_path: Path) -> None:
     assert result.metrics["racecar/a2c-resnet50"]["convergence_episode"] == 0
     assert result.metrics["vista/ppo-cnn"]["convergence_episode"] is None
     manifest = json.loads((tmp_path / "out" / "tables" / "manifest.json").read_text())
-    assert manifest["settings"]["convergence_bar"] == {"vista": 100.0, "racecar": 39.4, "vista_well_posed": 177.2}
-    assert "convergence bar per suite: VISTA 100, Racecar 39.4" in build_paper(tmp_path / "out", tmp_path / "p").read_text()
+    shipped = avlib_config.load().suites
+    assert manifest["settings"]["convergence_bar"] == {name: s.convergence_bar for name, s in shipped.items()}
+    readme = build_paper(tmp_path / "out", tmp_path / "p").read_text()
+    assert "convergence bar per suite: VISTA 100, " in readme and ", Racecar 39.4, " in readme
 
 
 def test_a_suite_without_a_bar_is_an_error_unless_there_is_a_default() -> None:
     from avlib import config, paths
     from avlib.analysis.config import suite_bar
-    from avlib.schema import ParamsError
 
     cfg = AnalysisConfig(convergence_bar={"vista": 100.0})
     with pytest.raises(KeyError, match="none for suite 'racecar'.*add suite 'racecar' with its convergence_bar"):
         cfg.bar("racecar")
     assert suite_bar({"vista": 100.0, "default": 5.0}, "vista_well_posed") == 5.0
-    with pytest.raises(ParamsError, match="empty"):
-        AnalysisConfig(convergence_bar={})
     params, _ = from_params(config.load(paths.ROOT / "params.yaml"))
     assert params.bar("vista") == 100.0 and params.bar("racecar") < 56.65  # below the scripted driver's lap
     assert params.incomplete in ("common", "exclude")
@@ -584,7 +584,7 @@ ENV_IDS = {"vista": "avlib/VistaLaneObstacle-v0", "racecar": "avlib/RacecarLane-
 
 
 def _write_baselines(folder: Path, episodes: int = 8) -> Path:
-    from avlib.baselines import COLUMNS
+    from avlib.columns import BASELINE_COLUMNS as COLUMNS
 
     folder.mkdir(parents=True, exist_ok=True)
     for suite in ("vista", "racecar"):

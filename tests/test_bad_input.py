@@ -277,7 +277,7 @@ def test_one_psnr_and_no_readme_plots_import():
 
 
 def test_analyze_into_a_read_only_folder(tmp_path, monkeypatch, capsys):
-    from avlib.analysis.synthetic import write_synthetic_runs
+    from synthetic_runs import write_synthetic_runs
 
     write_synthetic_runs(tmp_path / "runs", episodes=30, seeds=(0, 1), configs={("vista", "ppo-cnn"): (5e-5, 1.0, 2.0)})
     refuse_writes(monkeypatch)

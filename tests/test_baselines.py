@@ -12,6 +12,7 @@ import pytest
 from vista_sim_fixtures import plane_cache, plane_trace  # noqa: F401
 
 from avlib import baselines, config
+from avlib.columns import BASELINE_COLUMNS
 from avlib.envs import VISTA_OBSTACLE
 from avlib.train.envs import make_env
 
@@ -19,7 +20,7 @@ from avlib.train.envs import make_env
 def test_scripted_lane_follower_keeps_the_lane_and_zero_action_follows_the_straight_road(plane_cache: Path) -> None:  # noqa: F811
     env = make_env("avlib/VistaLane-v0", {"trace_paths": [plane_cache]}, 100)
     try:
-        scripted = baselines.drive_baseline(env, baselines.policy_for("scripted", "avlib/VistaLane-v0"), 10_000)
+        scripted = baselines.drive_baseline(env, baselines.policy_for("scripted", "vista"), 10_000)
         assert scripted["steps"] == 100 and scripted["terminal"] == "time_limit"
         assert scripted["return"] > 99.0  # within centimetres of the recorded path on every step
     finally:
@@ -30,8 +31,8 @@ def test_avoider_passes_the_obstacle_that_the_lane_follower_crashes_into(plane_c
     ahead = {"obstacle_distance_m": (30.0, 30.0), "obstacle_lateral_m": (0.5, 0.5)}
     env = make_env(VISTA_OBSTACLE, {"trace_paths": [plane_cache], **ahead}, None)
     try:
-        follower = baselines.drive_baseline(env, baselines.policy_for("scripted", VISTA_OBSTACLE), 1)
-        avoider = baselines.drive_baseline(env, baselines.policy_for("avoider", VISTA_OBSTACLE), 1)
+        follower = baselines.drive_baseline(env, baselines.policy_for("scripted", "vista"), 1)
+        avoider = baselines.drive_baseline(env, baselines.policy_for("avoider", "vista"), 1)
     finally:
         env.close()
     assert follower["terminal"] == "crash"
@@ -46,7 +47,7 @@ def test_evaluate_uses_the_protocols_evaluation_seeds(plane_cache: Path) -> None
     offset = params.protocol.eval_seed_offset
     assert seeds == [(s, e + 1, eval_seed(s, e, offset)) for s in params.budget.seeds for e in range(2)]
     rows = baselines.baseline_episodes(params, "vista_well_posed", episodes=2, traces=[plane_cache])
-    assert [tuple(r) for r in rows] == [baselines.COLUMNS] * len(rows)
+    assert [tuple(r) for r in rows] == [BASELINE_COLUMNS] * len(rows)
     assert {r["baseline"] for r in rows} == set(baselines.BASELINES) and len(rows) == 2 * len(seeds)
     assert {r["suite"] for r in rows} == {"vista_well_posed"} and {r["reward"] for r in rows} == {"well_posed"}
     assert all(r["steps"] <= params.budget.max_episode_steps for r in rows)
@@ -57,7 +58,7 @@ def test_cli_writes_files_the_analysis_reads(tmp_path: Path, plane_cache: Path) 
 
     params = config.Params()
     params.profile = "smoke"
-    params.envs.racecar.image_size = 16
+    params.envs["racecar"].image_size = 16
     path = tmp_path / "params.yaml"
     path.write_text(config.dump(params))
     out = tmp_path / "baselines"
@@ -74,5 +75,7 @@ def test_cli_writes_files_the_analysis_reads(tmp_path: Path, plane_cache: Path) 
 
 
 def test_unknown_baseline_is_named() -> None:
-    with pytest.raises(ValueError, match="'avoider' is not defined for avlib/RacecarLane-v0"):
-        baselines.policy_for("avoider", "avlib/RacecarLane-v0")
+    with pytest.raises(ValueError, match="'avoider' is not defined for task 'racecar'; choose zero, scripted$"):
+        baselines.policy_for("avoider", "racecar")
+    with pytest.raises(ValueError, match="task 'nosuch' is not registered; choose one of vista, vista_overtake, racecar"):
+        baselines.policy_for("scripted", "nosuch")

@@ -17,8 +17,8 @@ import pytest
 
 from avlib import cli, paths
 from avlib.analysis.stats import stratified_bootstrap_ci
+from avlib.analysis.transfer import summary_table
 from avlib.bench import transfer as tr
-from avlib.bench.transfer_summary import summary_table
 from avlib.envs import VISTA_OBSTACLE
 from avlib.envs.vista_real.compat import available
 
@@ -30,7 +30,7 @@ STEPS = 6
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A run folder: REINFORCE-CNN, one training episode on an 8 s straight road; caches in the temp folder."""
-    from avlib.envs.vista_real.roadtrace import write_road_trace
+    from road_trace import write_road_trace
 
     root = tmp_path_factory.mktemp("transfer")
     saved, paths.DATA = paths.DATA, root / "data"
@@ -209,7 +209,7 @@ def _policies(gaps: dict[str, float], order_kept: bool) -> pd.DataFrame:
 
 
 def test_pooled_difference_rank_and_agreement_by_hand() -> None:
-    from avlib.bench.transfer_summary import pooled
+    from avlib.analysis.transfer import pooled_transfer as pooled
 
     row = pooled(_policies({"a/ppo-cnn/trial0": 2.0, "a/ppo-cnn/trial1": 2.0, "a/a2c-cnn/trial0": 2.0}, True)).iloc[0]
     assert row["policies"] == 3 and row["episodes"] == 12 and row["terminal_agreement"] == 1.0

@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 from avlib import config, paths
+from avlib.envs import tasks
 from avlib.schema import ParamsError
 
 
@@ -37,7 +38,8 @@ def test_params_file_holds_every_key_of_the_schema(data: dict) -> None:
             return set()
         return set().union(*({f"{prefix}{k}"} | keys(v, f"{prefix}{k}.") for k, v in node.items()))
 
-    assert keys(yaml.safe_load(config.dump(config.parse({})))) == keys(data)
+    assert keys(yaml.safe_load(config.dump(config.parse(data)))) == keys(data)
+    assert set(data["envs"]) == set(tasks.TASKS)  # every registered task's settings, spelled out
 
 
 def test_round_trip(data: dict) -> None:
@@ -88,11 +90,15 @@ def test_bad_values_name_the_key(data: dict, path: str, value: object, message: 
 @pytest.mark.parametrize(
     ("edit", "message"),
     [
-        (lambda d: d["experiments"]["vista"][0].update(suite="nope"),
-         "experiments.vista[0].suite: 'nope' is not defined in suites (vista, vista_well_posed, vista_off_policy"),
-        (lambda d: d["experiments"]["racecar"][0].update(suite="vista"),
-         "experiments.racecar[0].suite: 'vista' already has runs on task 'vista'"),
-        (lambda d: d["experiments"].update(nope=[]), "experiments.nope: not a task of envs"),
+        (lambda d: d["experiments"][0].update(suite="nope"),
+         "experiments[0].suite: 'nope' is not defined in suites (vista, vista_well_posed, vista_off_policy"),
+        (lambda d: d["experiments"][17].update(suite="vista"),
+         "experiments[17].suite: 'vista' already has runs on task 'vista'"),
+        (lambda d: d["experiments"][0].update(task="nope"),
+         "experiments[0].task: 'nope' is not a registered task (vista, vista_overtake, racecar)"),
+        (lambda d: d["experiments"][0].update(algo="nope"), "experiments[0].algo: 'nope' is not registered; choose one of"),
+        (lambda d: d["envs"].update(nope={}), "envs.nope: not a registered task (vista, vista_overtake, racecar)"),
+        (lambda d: d["models"].update(clip_grad=["vit", "nope"]), "models.clip_grad: 'nope' is not a registered network"),
         (lambda d: d["suites"]["vista"]["episodes"].pop("smoke"),
          "suites.vista.episodes: no budget for profile 'smoke'"),
         # a comparison's suites must score on one scale
@@ -108,7 +114,7 @@ def test_bad_values_name_the_key(data: dict, path: str, value: object, message: 
          "analysis.comparisons.vista: 'vista' is also a suite's name"),
         (lambda d: d["analysis"]["comparisons"].update(c=["vista", "vista"]),
          "comparisons.c: ['vista', 'vista'] must name at least two different suites"),
-        (lambda d: d["experiments"]["vista"].append({"suite": "vista_off_policy", "algo": "ppo", "model": "cnn"}),
+        (lambda d: d["experiments"].append({"task": "vista", "suite": "vista_off_policy", "algo": "ppo", "model": "cnn"}),
          "analysis.comparisons.on_vs_off_policy_vista: configuration 'ppo-cnn' is in more than one of its suites"),
     ],
 )
@@ -125,7 +131,7 @@ def test_a_suite_is_data(data: dict) -> None:
     more = copy.deepcopy(data)
     more["suites"]["vista_near"] = {"episodes": {"paper": 40, "quick": 3, "smoke": 1}, "convergence_bar": 80.0,
                                     "overrides": {"obstacle_distance_m": [30.0, 35.0]}}
-    more["experiments"]["vista"].append({"suite": "vista_near", "algo": "ppo", "model": "cnn", "lr": 1e-4})
+    more["experiments"].append({"task": "vista", "suite": "vista_near", "algo": "ppo", "model": "cnn", "lr": 1e-4})
     params = config.parse(more)
     assert params.suite_env("vista_near") == ("avlib/VistaLaneObstacle-v0", {"obstacle_distance_m": [30.0, 35.0]})
     assert params.episodes("vista_near") == 40 and params.experiment("vista_near", "ppo-cnn").lr == 1e-4
@@ -148,12 +154,12 @@ def test_experiment_keys_and_trials(data: dict) -> None:
     with pytest.raises(ParamsError, match="suite vista: configuration 'dqn-cnn' is not defined"):
         params.experiment("vista", "dqn-cnn")
     bad = copy.deepcopy(data)
-    bad["experiments"]["vista"][2]["algo"] = "a2c"
-    with pytest.raises(ParamsError, match=r"experiments\.vista\[2\]: configuration 'a2c-cnn' is listed twice in suite "
+    bad["experiments"][2]["algo"] = "a2c"
+    with pytest.raises(ParamsError, match=r"experiments\[2\]: configuration 'a2c-cnn' is listed twice in suite "
                                           "'vista'"):
         config.parse(bad)
-    bad["experiments"]["vista"][1]["algo"] = "dqn"
-    with pytest.raises(ParamsError, match=r"experiments\.vista\[1\]\.algo: 'dqn' is not allowed"):
+    bad["experiments"][1]["algo"] = "dqn"
+    with pytest.raises(ParamsError, match=r"experiments\[1\]\.algo: 'dqn' is not registered; choose one of reinforce"):
         config.parse(bad)
     smoke = config.parse(dict(data, profile="smoke"))
     assert [smoke.seed_of_trial(k) for k in params.protocol.trials] == [0, 1, None, None]

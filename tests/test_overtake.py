@@ -55,7 +55,7 @@ def test_scripted_overtaker_passes_and_the_zero_action_never_does(trace):
     env = make(trace, synthesis="vista")
     outcomes = {}
     for name in ("scripted", "zero"):  # the scripted driver of the overtaking task is the overtaker
-        policy = policy_for(name, VISTA_OVERTAKE)
+        policy = policy_for(name, "vista_overtake")
         outcomes[name] = [drive_baseline(env, policy, seed)["terminal"] for seed in range(50)]
     passed = outcomes["scripted"].count("passed")
     assert passed >= 45 and "crash" not in outcomes["scripted"], outcomes["scripted"]
@@ -101,7 +101,7 @@ def test_terminal_rewards_and_the_step_reward_bound(trace):
     env = make(trace)
     rewards = {}
     for name, seed in (("scripted", 0), ("lane_follower", 0)):  # the lane follower ignores the lead car: a crash
-        policy = policy_for(name, VISTA_OVERTAKE)
+        policy = policy_for(name, "vista_overtake")
         env.reset(seed=seed)
         policy.reset(env)
         steps = []
@@ -154,11 +154,11 @@ def test_a_short_trace_says_what_to_do(trace, tmp_path):
 
 def test_passing_pays_more_than_lingering_in_the_passing_lane_or_crashing(trace):
     """The reward is well posed: a pass ends the episode, so staying in the passing lane must earn less."""
-    from avlib.baselines import VistaOvertaker
+    from avlib.envs.vista.pursuit import VistaOvertaker
 
     env = make(trace)
     drivers = {"pass": VistaOvertaker(), "linger": VistaOvertaker(clearance_m=1e6),
-               "crash": policy_for("lane_follower", VISTA_OVERTAKE)}
+               "crash": policy_for("lane_follower", "vista_overtake")}
     returns = {name: [drive_baseline(env, driver, seed) for seed in range(8)] for name, driver in drivers.items()}
     assert {r["terminal"] for r in returns["linger"]} <= {"route_end", "time_limit"}
     mean = {name: np.mean([r["return"] for r in rs]) for name, rs in returns.items()}

@@ -7,13 +7,16 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from synthetic_runs import PAPER_LIKE, write_synthetic_runs
 
-from avlib.analysis import AnalysisConfig, analyze, claims
+from avlib import config as avlib_config
+from avlib.analysis import claims
+from avlib.analysis.config import from_params
 from avlib.analysis.paper import build_paper
+from avlib.analysis.pipeline import analyze
 from avlib.analysis.stats import Interval
-from avlib.analysis.synthetic import PAPER_LIKE, write_synthetic_runs
 
-FAST = AnalysisConfig(bootstrap_reps=300)
+FAST, _ = from_params(avlib_config.load(), bootstrap_reps=300)  # the shipped suites' bars and titles, few resamples
 SEEDS = (0, 1, 2, 3)
 HIGH, LOW = (5e-5, 140.0, 150.0), (5e-5, 20.0, 30.0)
 """(learning rate, start, end) of a configuration that clearly scores high, and of one that clearly scores low."""

@@ -144,7 +144,8 @@ USED_MODULES = """
 import json, sys, tempfile
 from pathlib import Path
 import torch
-from avlib import config, pipeline
+from avlib import config
+from avlib.stages import train as train_stage
 from avlib.train import run_experiment
 suite, algo, model = sys.argv[1:4]
 params = config.load(profile="smoke")
@@ -153,7 +154,7 @@ torch.set_num_threads(params.protocol.threads)  # as the stage: four of these sh
 work = Path(tempfile.mkdtemp())
 run_experiment(params, suite, config.Experiment(suite, algo, model, 5e-5), 0, work / "run", episodes=1, progress=False,
                checkpoint_path=work / "checkpoint.pt")
-pipeline.record_video(work / "checkpoint.pt", work / "eval.mp4", seed=9999)
+train_stage.record_video(work / "checkpoint.pt", work / "eval.mp4", seed=9999)
 print(json.dumps(sorted({m.__file__ for n, m in sys.modules.items() if n.startswith("avlib") and m.__file__})))
 """
 

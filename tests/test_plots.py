@@ -6,10 +6,12 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from synthetic_runs import write_synthetic_runs
 
 from avlib import plots
-from avlib.analysis import load_runs, summary
-from avlib.analysis.synthetic import write_synthetic_runs
+from avlib.analysis import summary
+from avlib.analysis.figures import draw_paper_figures
+from avlib.analysis.load import load_runs
 
 CONFIGS = {("vista", "ppo-cnn"): (5e-5, 100.0, 150.0), ("vista", "a2c-cnn"): (5e-5, 40.0, 160.0),
            ("vista", "ppo-vit"): (5e-6, 30.0, 110.0), ("racecar", "a2c-resnet50"): (5e-5, 10.0, 25.0)}
@@ -24,7 +26,7 @@ def curve(tmp_path_factory: pytest.TempPathFactory):
 
 
 def test_paper_figures_are_written_as_png_and_pdf(curve, tmp_path: Path) -> None:
-    results = plots.plot_paper_figures(curve, tmp_path, window=5, bars=BARS)
+    results = draw_paper_figures(curve, tmp_path, window=5, bars=BARS)
     assert [r.spec.name for r in results] == ["figure2", "figure1_left", "figure3"]
     for r in results:
         png, pdf = tmp_path / f"{r.spec.name}.png", tmp_path / f"{r.spec.name}.pdf"
@@ -63,14 +65,14 @@ def test_each_figure_draws_its_suites_bar_and_baselines(curve, tmp_path: Path) -
     baselines = pd.DataFrame({"suite": ["vista", "vista", "racecar", "racecar"],
                               "baseline": ["zero", "scripted", "zero", "scripted"],
                               "return_mean": [12.0, 143.6, 1.5, 56.6]})
-    fig2, fig1, fig3 = plots.plot_paper_figures(curve, tmp_path / "with", window=5, bars=BARS, baselines=baselines)
+    fig2, fig1, fig3 = draw_paper_figures(curve, tmp_path / "with", window=5, bars=BARS, baselines=baselines)
     assert fig2.references == ["zero baseline (12.0)", "scripted baseline (143.6)", "convergence bar (100)"]
     assert fig3.references == ["zero baseline (1.5)", "scripted baseline (56.6)", "convergence bar (39.4)"]
-    plain = plots.plot_paper_figures(curve, tmp_path / "without", window=5, bars=BARS)
+    plain = draw_paper_figures(curve, tmp_path / "without", window=5, bars=BARS)
     assert [r.references for r in plain] == [["convergence bar (100)"]] * 2 + [["convergence bar (39.4)"]]
     assert (tmp_path / "with" / "figure3.png").read_bytes() != (tmp_path / "without" / "figure3.png").read_bytes()
     with pytest.raises(KeyError, match="none for suite 'racecar'"):
-        plots.plot_paper_figures(curve, tmp_path, window=5, bars={"vista": 100.0})
+        draw_paper_figures(curve, tmp_path, window=5, bars={"vista": 100.0})
 
 
 def test_baseline_lines_have_distinct_styles() -> None:

@@ -7,13 +7,13 @@ import os
 import numpy as np
 import pytest
 import yaml
+from racecar_export import write_scene_folder
 from racecar_scene_fixtures import HALF_WIDTH, RADIUS, npz_with_header, starting_poses, write_racecar_gym_folder
 from scipy.spatial import cKDTree
 
 from avlib.envs.racecar import scene_folder
 from avlib.envs.racecar.driver import PurePursuit, drive
 from avlib.envs.racecar.env import RacecarLaneEnv
-from avlib.envs.racecar.export import write_scene_folder
 from avlib.envs.racecar.progress import LapCounter
 from avlib.envs.racecar.scene_folder import SceneFolderError
 from avlib.envs.racecar.track import MIN_RADIUS_M, SHAPES, TrackCenterline, generate_track, self_clearance

@@ -151,8 +151,8 @@ def test_racecar_reward_scale_follows_the_task_time_limit_not_the_profile_cap() 
     from avlib.train.envs import env_factory
 
     params = config.load(profile="quick")  # caps episodes at 100 steps
-    params.envs.racecar.max_episode_steps = 2000
-    params.envs.racecar.image_size = 16
+    params.envs["racecar"].max_episode_steps = 2000
+    params.envs["racecar"].image_size = 16
     spec = run_spec(params, RACECAR_LANE, "a2c", "cnn", 0, episodes=1)
     env = env_factory(spec.env_id, spec.env_kwargs, spec.max_episode_steps)()
     try:
@@ -177,8 +177,7 @@ def test_only_the_ac_vit_clips_gradients_by_default() -> None:
 
 @pytest.mark.parametrize("clip", [False, True])
 def test_an_unclipped_update_steps_on_the_raw_gradient(clip: bool) -> None:
-    from avlib.algos import create_algorithm
-    from avlib.algos.config import AlgosConfig
+    from avlib.algos import AlgosConfig, create_algorithm
 
     torch.manual_seed(0)
     policy = torch.nn.Linear(4, 2)

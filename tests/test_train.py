@@ -15,13 +15,13 @@ from image_env import ENV_ID
 from avlib import config
 from avlib.algos import ALGORITHMS, algorithm_class
 from avlib.algos.base import TrainingDiverged
-from avlib.models import POLICIES
+from avlib.models import NETWORKS
 from avlib.train import Trainer, loop, records, run_spec, train
 from avlib.train import checkpoint as ckpt
 from avlib.train.records import TIME_COLUMNS, columns
 
 SIZES = {"cnn": 64, "vit": 32, "resnet50": 32}
-PAIRS = list(itertools.product(ALGORITHMS, POLICIES))
+PAIRS = list(itertools.product(ALGORITHMS, NETWORKS))
 """Every registered pair, the protocol's six and the other three."""
 
 

@@ -64,8 +64,9 @@ def road(tmp_path_factory: pytest.TempPathFactory) -> Path:
     caches redirected to a temp folder."""
     if not VISTA_OK:
         pytest.skip(f"real VISTA not usable here: {WHY_NOT}")
+    from road_trace import write_road_trace
+
     from avlib import paths
-    from avlib.envs.vista_real.roadtrace import write_road_trace
 
     root = tmp_path_factory.mktemp("vista_real")
     saved, paths.DATA = paths.DATA, root / "data"
@@ -239,8 +240,9 @@ def test_same_actions_same_poses(road: Path) -> None:
 
 @needs_vista
 def test_curved_drive_differs_only_by_vistas_wheel_base(tmp_path: Path) -> None:
+    from road_trace import write_road_trace
+
     from avlib.bench.vista_compare import drive
-    from avlib.envs.vista_real.roadtrace import write_road_trace
 
     curve = write_road_trace(tmp_path / "curve", seconds=6.0, size=(60, 96), speed=10.0, curvature=0.03)
     _, shipped = drive(curve, seconds=4.0, seed=1)

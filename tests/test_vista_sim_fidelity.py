@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from avlib.envs.vista.dynamics import compose
-from avlib.envs.vista.synthesis import CameraModel, cnn_region, synthesize
+from avlib.envs.vista.regions import cnn_region
+from avlib.envs.vista.synthesis import CameraModel, synthesize
 
 EDGE_LINE = -3.85
 """Road-centre offset of the recorder's right edge line (``world.markings()``), m."""

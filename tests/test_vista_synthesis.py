@@ -11,7 +11,8 @@ from vista_sim_fixtures import LINE_Y, plane_view, psnr
 from avlib.envs.vista.camera import CameraParams
 from avlib.envs.vista.dynamics import compose
 from avlib.envs.vista.obstacle import GLASS, PAINTS, TYRE, ObstacleCar
-from avlib.envs.vista.synthesis import CameraModel, Region, cnn_region, full_region, synthesize, vit_region
+from avlib.envs.vista.regions import Region, cnn_region, full_region, vit_region
+from avlib.envs.vista.synthesis import CameraModel, synthesize
 
 CAM = CameraParams.rig(400, 640)
 
@@ -176,7 +177,7 @@ VISTA_OFFSETS = [(0.0, 0.0, 0.0), (1.5, 0.0, math.radians(10)), (-1.5, 0.4, math
 
 
 def _road(camera: CameraParams) -> np.ndarray:
-    from avlib.envs.vista_real.roadtrace import render_frame
+    from road_trace import render_frame
 
     return render_frame(camera, (0.0, 0.0, 0.0), 0.0, np.random.default_rng(0).random((256, 256)))
 

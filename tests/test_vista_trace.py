@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import shutil
 from pathlib import Path
 
@@ -16,12 +17,12 @@ from avlib.envs.vista.trace import CameraParams, Trace, TraceError
 
 def test_rig_resized_matches_vista_sizes():
     cam = CameraParams.rig(400, 640)
-    assert cam.roi == (180, 176, 270, 486) and cam.roi_shape == (90, 310)
+    assert cam.roi == (180, 176, 270, 486) and (cam.roi[2] - cam.roi[0], cam.roi[3] - cam.roi[1]) == (90, 310)
     assert CameraParams.rig(200, 320).roi == (90, 88, 135, 243)
     assert cam.fx == pytest.approx(262.242074 * 640 / 960) and cam.cy == pytest.approx(285.741420 * 400 / 600)
     assert cam.height_m == pytest.approx(1.7653)
     assert np.degrees(cam.pitch) == pytest.approx(5.0, abs=1e-3)
-    back = CameraParams(640, 400, 1, 1, 0, 0, quaternion=CameraParams.quaternion_for_pitch(0.1))
+    back = CameraParams(640, 400, 1, 1, 0, 0, quaternion=(0.0, 0.0, -math.sin(0.05), math.cos(0.05)))  # 0.1 rad down
     assert back.pitch == pytest.approx(0.1)
     assert np.allclose(cam.K, [[cam.fx, 0, cam.cx], [0, cam.fy, cam.cy], [0, 0, 1]])
 

@@ -98,8 +98,7 @@ def write_foreign_trace(out: Path, seconds: float = 2.0, size: tuple[int, int] =
     textured road driven straight at ``speed``, ``camera_front.csv`` (``#frame_num,ros_time``) and headerless
     ``speed.csv`` / ``imu.csv`` (yaw rate in column 6)."""
     import cv2
-
-    from avlib.envs.vista_real.roadtrace import render_frame
+    from road_trace import render_frame
 
     h, w = size
     s = w / 960.0, h / 600.0

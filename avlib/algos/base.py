@@ -17,6 +17,8 @@ from typing import Any, ClassVar
 import torch
 from torch import nn
 
+from avlib.models import create_policy
+
 
 class TrainingDiverged(ValueError):
     """A loss, gradient or parameter became NaN/inf; the run stops and keeps its last good checkpoint."""
@@ -45,7 +47,6 @@ class Algorithm:
     @classmethod
     def build_networks(cls, model: str, obs_space: Any, act_space: Any, models_cfg: Any, cfg: Any) -> nn.Module:
         """The networks this algorithm trains, with ``model``'s image encoder (default: the Gaussian actor-critic)."""
-        from avlib.models import create_policy
 
         return create_policy(model, obs_space, act_space, models_cfg)
 

@@ -1,8 +1,9 @@
-"""Algorithm hyperparameters (``params.yaml: algos``). Learning rates live with the experiments (Table 1)."""
+"""Algorithm hyperparameters (``params.yaml: algos``), one settings class per algorithm; :data:`avlib.algos.ALGORITHMS`
+registers each with its algorithm. Learning rates live with the experiments (Table 1)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import ClassVar, Literal
 
 from avlib.schema import bounded
@@ -125,15 +126,3 @@ class DDPGConfig(ReplayConfig):
 
     exploration_noise: float = bounded(0.1, 0.0, 10.0, doc="std of the Gaussian exploration noise, in units of the "
                                        "action half-range (Fujimoto et al.'s DDPG: 0.1, instead of Ornstein-Uhlenbeck)")
-
-
-@dataclass
-class AlgosConfig:
-    """One entry per registered algorithm."""
-
-    reinforce: ReinforceConfig = field(default_factory=ReinforceConfig)
-    a2c: A2CConfig = field(default_factory=A2CConfig)
-    ppo: PPOConfig = field(default_factory=PPOConfig)
-    sac: SACConfig = field(default_factory=SACConfig)
-    td3: TD3Config = field(default_factory=TD3Config)
-    ddpg: DDPGConfig = field(default_factory=DDPGConfig)

@@ -18,7 +18,7 @@ import pandas as pd
 from avlib.analysis import load, stats
 from avlib.analysis.config import AnalysisConfig
 from avlib.analysis.summary import SUITE_ORDER, cause_shares, rank, terminal_causes
-from avlib.baselines import COLUMNS
+from avlib.columns import BASELINE_COLUMNS as COLUMNS
 
 TEXT_COLUMNS = ("suite", "env_id", "reward", "baseline", "terminal")
 FINITE_COLUMNS = ("episode", "seed", "return", "steps", "completion")

@@ -17,7 +17,8 @@ import pandas as pd
 
 from avlib.analysis.published import PAPER_CLAIMS, Claim, Part
 from avlib.analysis.stats import Interval
-from avlib.analysis.summary import KEYS, TRAINED, config_name
+from avlib.analysis.summary import KEYS, TRAINED
+from avlib.names import config_title
 
 MIN_RUNS = 3
 """Fewest runs per side for a verdict: a bootstrap over one or two runs gives an interval that says little."""
@@ -117,11 +118,11 @@ def _part_row(part: Part, tabs: dict[str, pd.DataFrame], table: pd.DataFrame) ->
     x, y = _side(table, "x_", part.suite, part.config), _side(table, "y_", part.suite, part.than)
     side = "above" if part.above else "below"
     if part.than is None:  # final performance against the suite's convergence bar
-        text, statistic, reference = f"{config_name(part.config)} {side} the convergence bar", "final IQM", x["x_bar"]
+        text, statistic, reference = f"{config_title(part.config)} {side} the convergence bar", "final IQM", x["x_bar"]
         interval = None if missing else Interval(x["x_iqm"], x["x_iqm_low"], x["x_iqm_high"])
         runs = x["x_runs"]
     else:  # two configurations
-        text = f"{config_name(part.config)} {side} {config_name(part.than)}"
+        text = f"{config_title(part.config)} {side} {config_title(part.than)}"
         statistic, reference = "P(X > Y)", IMPROVEMENT_REFERENCE
         interval = None if missing else improvement(tabs["improvement"], part.suite, part.config, part.than)
         runs = min(x["x_runs"], y["y_runs"])

@@ -15,9 +15,6 @@ import pandas as pd
 from avlib.analysis import summary
 from avlib.analysis.config import AnalysisConfig, suite_bar
 
-FIGURE_PREFIX = "compare_"
-"""A comparison's figure is ``compare_<name>``."""
-
 
 def pooled(df: pd.DataFrame, comparisons: Mapping[str, Sequence[str]]) -> pd.DataFrame:
     """The rows of each comparison's suites, relabelled ``suite = <comparison name>``, one comparison after the
@@ -60,6 +57,3 @@ def bars(suite_bars: Mapping[str, float], comparisons: Mapping[str, Sequence[str
     return {name: suite_bar(suite_bars, suites[0]) for name, suites in comparisons.items()}
 
 
-def title(suites: Sequence[str]) -> str:
-    """The figure title of a comparison of ``suites``, e.g. ``VISTA (well-posed reward) vs VISTA off-policy``."""
-    return " vs ".join(summary.display(s, summary.SUITE_NAMES) for s in suites)

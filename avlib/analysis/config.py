@@ -7,10 +7,11 @@ A plain dataclass with validated ranges, read from the ``analysis:`` key of ``pa
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
-from avlib.schema import ParamsError, bounded, quote
+from avlib.names import suite_title, suites_title
+from avlib.schema import ParamsError, bounded, from_data, quote
 
 DEFAULT_BAR_KEY = "default"
 """Key of :attr:`AnalysisConfig.convergence_bar` used for a suite that has no bar of its own."""
@@ -22,7 +23,7 @@ class AnalysisConfig:
 
     last_k: int = bounded(20, 1, 100000, doc="final performance = mean eval return over the last K episodes of a run")
     rolling_window: int = bounded(20, 1, 10000, doc="window of the trailing rolling mean (figures, convergence)")
-    convergence_bar: dict[str, float] = bounded({"vista": 100.0, "racecar": 39.4, "vista_well_posed": 177.2}, None, None,
+    convergence_bar: dict[str, float] = bounded({}, None, None,
                                                 doc="cumulative eval reward that counts as converged, per suite")
     """Convergence bar per suite (runs folder name); a ``default`` key, if given, serves every other suite. A
     params file gives each suite's bar in ``suites.<suite>.convergence_bar`` (:class:`avlib.config.Params` fills
@@ -53,10 +54,7 @@ class AnalysisConfig:
     spread: Literal["minmax", "std"] = "minmax"
     """Band drawn around the mean curve: range over trials (``minmax``) or mean +- one std (``std``)."""
     comparisons: dict[str, list[str]] = bounded(
-        {"on_vs_off_policy_vista": ["vista_well_posed", "vista_off_policy"],
-         "on_vs_off_policy_overtake": ["vista_overtake", "vista_overtake_off_policy"],
-         "on_vs_off_policy_racecar": ["racecar", "racecar_off_policy"]}, None, None,
-        doc="suites analysed together: P(improvement) across them and one figure each")
+        {}, None, None, doc="suites analysed together: P(improvement) across them and one figure each")
     """Suites whose runs are compared with each other, by comparison name: the improvement table adds P(X > Y)
     for every pair of configurations from different suites of a comparison (as the row's ``suite``, the
     comparison's name), and the figures add ``compare_<name>`` with all their configurations. Suites of a
@@ -65,9 +63,11 @@ class AnalysisConfig:
     of ``vista_well_posed`` against the off-policy rows of ``vista_off_policy``, kept in separate suites so that
     neither changes the other's tables."""
 
+    suite_titles: dict[str, str] = field(default_factory=dict)
+    """Display name per suite. Like :attr:`convergence_bar`, :class:`avlib.config.Params` fills it from
+    ``suites.<suite>.title``; a params file never sets it here."""
+
     def __post_init__(self) -> None:
-        if not self.convergence_bar:
-            raise ParamsError("convergence_bar: {} is empty; give a bar per suite, e.g. {vista: 100.0, racecar: 39.4}")
         for name, suites in self.comparisons.items():
             if len(set(suites)) < 2:
                 raise ParamsError(f"comparisons.{name}: {quote(suites)} must name at least two different suites")
@@ -75,6 +75,15 @@ class AnalysisConfig:
     def bar(self, suite: str) -> float:
         """The convergence bar of ``suite`` (see :func:`suite_bar`)."""
         return suite_bar(self.convergence_bar, suite)
+
+    def titles(self) -> dict[str, str]:
+        """Display names of the suites and of the comparisons (``A vs B``), by name."""
+        return titles_of(self.suite_titles, self.comparisons)
+
+
+def titles_of(suite_titles: Mapping[str, str], comparisons: Mapping[str, list[str]]) -> dict[str, str]:
+    """Display names of suites (their ``title``) and of comparisons (their suites' titles joined by ``vs``)."""
+    return {**suite_titles, **{name: suites_title(suites, suite_titles) for name, suites in comparisons.items()}}
 
 
 def suite_bar(bars: Mapping[str, float], suite: str) -> float:
@@ -91,11 +100,9 @@ def suite_bar(bars: Mapping[str, float], suite: str) -> float:
                    "with its convergence_bar (on that suite's reward scale) to params.yaml's suites")
 
 
-def bars_text(bars: Mapping[str, float]) -> str:
-    """The bars as one phrase, e.g. ``VISTA 100, Racecar 39.4``."""
-    from avlib.analysis.summary import SUITE_NAMES, display
-
-    return ", ".join(f"{display(suite, SUITE_NAMES) if suite != DEFAULT_BAR_KEY else 'other suites'} {bar:g}"
+def bars_text(bars: Mapping[str, float], titles: Mapping[str, str]) -> str:
+    """The bars as one phrase, e.g. ``VISTA 100, Racecar 39.4`` (``titles``: the suites' display names)."""
+    return ", ".join(f"{suite_title(suite, titles) if suite != DEFAULT_BAR_KEY else 'other suites'} {bar:g}"
                      for suite, bar in bars.items())
 
 
@@ -111,8 +118,6 @@ def from_params(params: object | None = None, **overrides: object) -> tuple[Anal
         The validated settings and the learning rates.
     """
     from dataclasses import asdict
-
-    from avlib.schema import from_data
 
     values: dict = {}
     lrs: dict[tuple[str, str], float] = {}

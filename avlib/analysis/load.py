@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from avlib.paths import portable
+
 REQUIRED_COLUMNS = (
     "episode", "train_return", "train_steps", "eval_return", "eval_steps", "eval_completion", "eval_terminal",
     "env_steps", "wall_s",
@@ -26,7 +28,7 @@ REQUIRED_COLUMNS = (
 """Columns every ``episodes.csv`` must have (the trainer writes more: its algorithm's diagnostics among them)."""
 FINITE_COLUMNS = ("episode", "eval_return", "eval_steps", "eval_completion")
 """Columns the analysis computes with: they must be numbers on every row."""
-OPTIONAL_NUMERIC = ("eval_distance_m", "train_distance_m")
+OPTIONAL_NUMERIC = ("eval_distance_m",)
 ID_COLUMNS = ("suite", "config", "algo", "model", "seed", "env_id", "lr")
 TIME_LIMIT = "time_limit"
 """Terminal cause recorded for an evaluation episode that was truncated (empty cell in the CSV)."""
@@ -102,7 +104,6 @@ def load_runs(root: str | Path, lrs: dict[tuple[str, str], float] | None = None)
     Returns:
         The table (sorted by suite, config, seed, episode) and loading notes.
     """
-    from avlib.paths import portable
 
     frames, notes, seen, states = [], [], {}, []
     for run_dir in discover(root):

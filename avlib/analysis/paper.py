@@ -15,8 +15,14 @@ from pathlib import Path
 import pandas as pd
 
 from avlib import paths
-from avlib.analysis.tables import fmt_num
+from avlib.analysis.baselines import read_table
+from avlib.analysis.config import titles_of
+from avlib.analysis.figures import draw_paper_figures
+from avlib.analysis.pipeline import read_curves
+from avlib.analysis.readme import render
+from avlib.analysis.tables import fmt_budget, fmt_ci, fmt_converged, fmt_num, fmt_p
 from avlib.io import atomic_open, write_text
+from avlib.names import suite_title
 from avlib.video import VIDEO_SUFFIXES, write_video
 
 __all__ = ["VIDEO_SUFFIXES", "build_paper", "readme_text", "write_video"]
@@ -53,10 +59,6 @@ def build_paper(analysis_dir: str | Path, paper_dir: str | Path, analysis_stage:
     Returns:
         The README's path.
     """
-    from avlib import plots
-    from avlib.analysis.baselines import read_table
-    from avlib.analysis.pipeline import read_curves
-
     analysis_dir, paper_dir = Path(analysis_dir), Path(paper_dir)
     manifest = _read_manifest(analysis_dir)
     manifest["location"] = Path(os.path.relpath(analysis_dir.resolve(), paper_dir.resolve().parent)).as_posix()
@@ -64,9 +66,10 @@ def build_paper(analysis_dir: str | Path, paper_dir: str | Path, analysis_stage:
         for name in table["files"]:
             _copy(analysis_dir / "tables" / name, paper_dir / "tables" / name)
     settings = manifest["settings"]
-    figs = plots.plot_paper_figures(read_curves(analysis_dir), paper_dir / "figures", window=settings["rolling_window"],
-                                    bars=settings["convergence_bar"], spread=settings["spread"],
-                                    baselines=read_table(analysis_dir), comparisons=settings.get("comparisons", {}))
+    figs = draw_paper_figures(read_curves(analysis_dir), paper_dir / "figures", window=settings["rolling_window"],
+                              bars=settings["convergence_bar"], spread=settings["spread"],
+                              baselines=read_table(analysis_dir), comparisons=settings.get("comparisons", {}),
+                              suite_titles=settings.get("suite_titles", {}))
     figures = [{"name": f.spec.name, "paper_ref": f.spec.paper_ref, "title": f.spec.title, "plotted": f.plotted,
                 "missing": f.missing, "references": f.references,
                 "files": [p.relative_to(paper_dir).as_posix() for p in f.files]} for f in figs]
@@ -76,12 +79,9 @@ def build_paper(analysis_dir: str | Path, paper_dir: str | Path, analysis_stage:
     return readme
 
 
-def _headline(analysis_dir: Path, confidence: float) -> list[str]:
+def _headline(analysis_dir: Path, confidence: float, titles: dict[str, str]) -> list[str]:
     """One line per configuration (Table 1's PC, p-value and basis, final IQM with its CI, convergence), then
-    one per suite with baselines."""
-    from avlib.analysis.summary import SUITE_NAMES, display
-    from avlib.analysis.tables import fmt_budget, fmt_ci, fmt_converged, fmt_p
-
+    one per suite with baselines (``titles``: the suites' display names)."""
     keys = ["suite", "config"]
     t1 = pd.read_csv(analysis_dir / "tables" / "table1.csv")
     iqm = pd.read_csv(analysis_dir / "tables" / "final_iqm.csv").set_index(keys)
@@ -90,7 +90,7 @@ def _headline(analysis_dir: Path, confidence: float) -> list[str]:
     for _, row in t1.iterrows():
         key = (row["suite"], row["config"])
         q, c = iqm.loc[key], conv.loc[key]
-        lines.append(f"- {display(row['suite'], SUITE_NAMES)} {row['algorithm']}-{row['network']}: "
+        lines.append(f"- {suite_title(row['suite'], titles)} {row['algorithm']}-{row['network']}: "
                      f"PC {fmt_num(row['pearson_r'])} (p {fmt_p(row['p_value'])}; paper: PC {fmt_num(row['paper_pc'])}, "
                      f"p {fmt_p(row['paper_p_value'])}; {fmt_budget(row['trials'], row['episodes'], row['basis'])}); "
                      f"final IQM {fmt_num(q['iqm'], 1)} ({fmt_ci(q['ci_low'], q['ci_high'], confidence)}, "
@@ -101,9 +101,6 @@ def _headline(analysis_dir: Path, confidence: float) -> list[str]:
 
 def _baseline_headline(analysis_dir: Path, confidence: float) -> list[str]:
     """One line per suite with baselines: each baseline's mean return and its CI."""
-    from avlib.analysis.baselines import read_table
-    from avlib.analysis.tables import fmt_ci
-
     table = read_table(analysis_dir)
     if table is None:
         return []
@@ -118,9 +115,9 @@ def _baseline_headline(analysis_dir: Path, confidence: float) -> list[str]:
 def readme_text(analysis_dir: Path, paper_dir: Path, manifest: dict, figures: list[dict], analysis_stage: str,
                 paper_stage: str, transfer_dir: Path | None = None) -> str:
     """The text of ``paper/README.md`` (see :func:`build_paper`)."""
-    from avlib.analysis.readme import render
-
     videos = sorted(p.relative_to(paper_dir).as_posix() for p in (paper_dir / "videos").glob("*")
                     if p.suffix.lower() in VIDEO_SUFFIXES) if (paper_dir / "videos").is_dir() else []
-    headline = _headline(analysis_dir, manifest["settings"]["confidence"])
+    settings = manifest["settings"]
+    headline = _headline(analysis_dir, settings["confidence"],
+                         titles_of(settings.get("suite_titles", {}), settings.get("comparisons", {})))
     return render(analysis_dir, manifest, figures, videos, headline, analysis_stage, paper_stage, transfer_dir)

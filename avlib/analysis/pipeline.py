@@ -4,7 +4,6 @@
 the files it writes ``tables/manifest.json``, the index the paper README is generated from.
 
 Layout of the output folder (``data/analysis`` in the pipeline)::
-
     tables/       table1.{csv,md,tex}, final_iqm, improvement, trend, convergence, driving, claims (.csv + .md),
                   baselines (.csv + .md, when a baselines folder is given),
                   final_scores.csv (per run), curves_<suite>.csv (wide), manifest.json
@@ -21,6 +20,7 @@ from __future__ import annotations
 
 import math
 import shutil
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -29,6 +29,7 @@ import pandas as pd
 
 from avlib.analysis import baselines, basis, claims, comparisons, load, summary, tables
 from avlib.analysis.config import AnalysisConfig
+from avlib.analysis.figures import draw_paper_figures
 from avlib.folders import make_temporary, swap_in
 from avlib.io import OutputError, atomic_open, output_error, write_json, write_text
 
@@ -160,14 +161,15 @@ def _columns(name: str, df: pd.DataFrame) -> list:
             "claims": tables.CLAIMS_COLUMNS}.get(name) or tables.driving_columns(df)
 
 
-def write_tables(tabs: dict[str, pd.DataFrame], out: Path) -> dict[str, list[str]]:
-    """Each table as CSV and Markdown (Table 1 also as LaTeX); returns the file names per table."""
+def write_tables(tabs: dict[str, pd.DataFrame], out: Path, titles: Mapping[str, str]) -> dict[str, list[str]]:
+    """Each table as CSV and Markdown (Table 1 also as LaTeX; ``titles``: the suites' display names there);
+    returns the file names per table."""
     files: dict[str, list[str]] = {}
     for name, df in tabs.items():
         _write_csv(df, out / f"{name}.csv")
-        write_text(out / f"{name}.md", tables.markdown(df, _columns(name, df)))
+        write_text(out / f"{name}.md", tables.markdown(df, _columns(name, df), titles))
         files[name] = [f"{name}.csv", f"{name}.md"]
-    write_text(out / "table1.tex", tables.table1_latex(tabs["table1"]))
+    write_text(out / "table1.tex", tables.table1_latex(tabs["table1"], titles))
     files["table1"].append("table1.tex")
     return files
 
@@ -248,17 +250,14 @@ def _publish(result: Analysis, cfg: AnalysisConfig, out: Path, figures: bool, ru
 
 def _write_outputs(result: Analysis, cfg: AnalysisConfig, out: Path, figures: bool, runs_loaded: int) -> None:
     """Every output file of ``result`` into ``out`` (a fresh folder); adds the figures and their notes to it."""
-    from avlib import plots
-
     tabs = result.tables
-    files = write_tables(tabs, out / "tables")
+    files = write_tables(tabs, out / "tables", cfg.titles())
     _write_csv(result.final, out / "tables" / "final_scores.csv")
     curve_files = write_curves(result.curves, out)
     write_json(out / "metrics.json", result.metrics)
-    result.figures = plots.plot_paper_figures(result.curves, out / "figures", window=cfg.rolling_window,
-                                              bars=cfg.convergence_bar, spread=cfg.spread,
-                                              baselines=tabs.get("baselines"), comparisons=cfg.comparisons
-                                              ) if figures else []
+    result.figures = draw_paper_figures(result.curves, out / "figures", window=cfg.rolling_window,
+                                        bars=cfg.convergence_bar, spread=cfg.spread, baselines=tabs.get("baselines"),
+                                        comparisons=cfg.comparisons, suite_titles=cfg.suite_titles) if figures else []
     missing = sorted({c for f in result.figures for c in f.missing})
     result.notes += [f"figures: no runs for {', '.join(missing)} (skipped)"] if missing else []
     manifest = {

@@ -7,9 +7,10 @@ from pathlib import Path
 import pandas as pd
 
 from avlib.analysis.claims import NOT_RUN, RULE_TEXT
-from avlib.analysis.config import bars_text
-from avlib.analysis.summary import SUITE_NAMES, config_name, display
+from avlib.analysis.config import bars_text, titles_of
 from avlib.analysis.tables import fmt_budget, fmt_ci, fmt_converged, fmt_count, fmt_num
+from avlib.analysis.transfer import pooled_transfer
+from avlib.names import config_title, suite_title
 from avlib.spread import SPREAD_TEXT
 
 INCOMPLETE_TEXT = {
@@ -47,16 +48,16 @@ def _claim_side(part: pd.Series, prefix: str, confidence: float) -> str:
     """One side of a claim's part: final IQM with CI, the budget behind it, and its convergence."""
     side = {col.removeprefix(prefix): value for col, value in part.items() if col.startswith(prefix)}
     config = part["x"] if prefix == "x_" else part["y"]
-    return (f"{config_name(config)}: final IQM {fmt_num(side['iqm'], 1)} "
+    return (f"{config_title(config)}: final IQM {fmt_num(side['iqm'], 1)} "
             f"({fmt_ci(side['iqm_low'], side['iqm_high'], confidence)}; "
             f"{fmt_budget(side['trials'], side['episodes'], side['basis'])}; last {fmt_count(side['k'])} episodes of "
             f"{fmt_count(side['runs'])} runs), converged {fmt_converged(side['converged_at'])} "
             f"({fmt_count(side['runs_converged'])} of {fmt_count(side['runs'])} runs on their own)")
 
 
-def _claim_part(part: pd.Series, confidence: float) -> str:
+def _claim_part(part: pd.Series, confidence: float, titles: dict[str, str]) -> str:
     """A part of a claim: its verdict, the statistic with its CI against the reference, and both sides."""
-    head = f"{part['part']} ({display(part['suite'], SUITE_NAMES)}): **{part['verdict']}**"
+    head = f"{part['part']} ({suite_title(part['suite'], titles)}): **{part['verdict']}**"
     if part["verdict"] == NOT_RUN:
         return f"{head} ({part['note']})."
     bar = pd.isna(part["y"])
@@ -69,14 +70,14 @@ def _claim_part(part: pd.Series, confidence: float) -> str:
             + "; ".join(sides) + "." + note)
 
 
-def _claims(analysis_dir: Path, files: list[str], stage: str, confidence: float) -> list[str]:
+def _claims(analysis_dir: Path, files: list[str], stage: str, confidence: float, titles: dict[str, str]) -> list[str]:
     """The section "Claims of the paper": the verdict rule, then each claim's verdict and its parts, from ``claims.csv``."""
     table = pd.read_csv(analysis_dir / "tables" / "claims.csv")
     lines = ["## Claims of the paper", "", _made_by("claims", stage, files), "", RULE_TEXT, ""]
     for key, parts in table.groupby("claim", sort=False):
         claim = parts.iloc[0]
         lines.append(f"- **({key}) {claim['claim_text']}: {claim['claim_verdict']}.** The paper: \"{claim['quote']}\"")
-        lines += [f"  - {_claim_part(part, confidence)}" for _, part in parts.iterrows()]
+        lines += [f"  - {_claim_part(part, confidence, titles)}" for _, part in parts.iterrows()]
     return lines + [""]
 
 
@@ -104,10 +105,8 @@ def _transfer(transfer_dir: Path | None, analysis_dir: Path, confidence: float) 
     if episodes_csv is None or not episodes_csv.is_file():
         return lines + ["Not run yet: `avlib bench transfer RUN...` (after `make vista`) drives trained policies in "
                         "both simulators; its results go to `bench/transfer/`.", ""]
-    from avlib.bench.transfer_summary import pooled
-
     where = Path("..") / transfer_dir.relative_to(transfer_dir.parents[1])
-    table = pooled(pd.read_csv(episodes_csv))
+    table = pooled_transfer(pd.read_csv(episodes_csv))
     if table.empty:
         return lines + [f"`{episodes_csv}` holds no episodes driven in both simulators yet.", ""]
     runs = sorted(pd.read_csv(episodes_csv)["run"].unique())
@@ -172,6 +171,7 @@ def render(analysis_dir: Path, manifest: dict, figures: list[dict], videos: list
            analysis_stage: str, paper_stage: str, transfer_dir: Path | None = None) -> str:
     """Assemble the README from the manifest, the Markdown tables and the headline sentences."""
     settings = manifest["settings"]
+    titles = titles_of(settings.get("suite_titles", {}), settings.get("comparisons", {}))
     lines = [
         "# Paper outputs", "",
         f"Every file in this folder is a pipeline output: stage `{analysis_stage}` computes the tables and the curves "
@@ -180,7 +180,7 @@ def render(analysis_dir: Path, manifest: dict, figures: list[dict], videos: list
         f"`dvc repro {paper_stage}`; do not edit by hand.", "",
         f"Runs analysed: {manifest['runs']}. Final performance = mean evaluation return over the last "
         f"{settings['last_k']} episodes of each run (fewer when runs are shorter); rolling window "
-        f"{settings['rolling_window']} episodes; convergence bar per suite: {bars_text(settings['convergence_bar'])}; "
+        f"{settings['rolling_window']} episodes; convergence bar per suite: {bars_text(settings['convergence_bar'], titles)}; "
         f"incomplete runs (`analysis.incomplete: {settings['incomplete']}`): {INCOMPLETE_TEXT[settings['incomplete']]}; "
         f"{settings['bootstrap_reps']} bootstrap resamples (seed {settings['bootstrap_seed']}), "
         f"{settings['confidence']:.0%} intervals; figure band: {SPREAD_TEXT.get(settings['spread'], settings['spread'])}.", "",
@@ -188,7 +188,7 @@ def render(analysis_dir: Path, manifest: dict, figures: list[dict], videos: list
     ]
     claims = next((t for t in manifest["tables"] if t["name"] == "claims"), None)
     if claims:
-        lines += _claims(analysis_dir, claims["files"], analysis_stage, settings["confidence"])
+        lines += _claims(analysis_dir, claims["files"], analysis_stage, settings["confidence"], titles)
     lines += _figures(figures, paper_stage)
     lines += ["## Tables", ""]
     for table in manifest["tables"]:

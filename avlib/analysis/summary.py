@@ -15,16 +15,8 @@ import pandas as pd
 from avlib.analysis import stats, trend
 from avlib.analysis.config import AnalysisConfig
 from avlib.analysis.published import paper_table1
+from avlib.names import algorithm_title, network_title
 
-ALGO_NAMES = {"reinforce": "REINFORCE", "a2c": "A2C", "ppo": "PPO"}
-MODEL_NAMES = {"cnn": "CNN", "vit": "AC-ViT", "resnet50": "ResNet50"}
-SUITE_NAMES = {"vista": "VISTA", "racecar": "Racecar", "vista_well_posed": "VISTA (well-posed reward)",
-               "vista_off_policy": "VISTA off-policy (well-posed reward)", "vista_overtake": "VISTA overtaking",
-               "vista_overtake_off_policy": "VISTA overtaking off-policy", "racecar_off_policy": "Racecar off-policy",
-               "on_vs_off_policy_vista": "VISTA on- vs off-policy (well-posed reward)",
-               "on_vs_off_policy_overtake": "VISTA overtaking on- vs off-policy",
-               "on_vs_off_policy_racecar": "Racecar on- vs off-policy"}
-"""Display names of the shipped suites and comparisons; another name is shown in capitals."""
 CONFIG_ORDER = ("reinforce-cnn", "a2c-cnn", "a2c-vit", "ppo-cnn", "ppo-vit", "a2c-resnet50")
 """Paper order (Table 1 rows, then Figure 3); other configurations follow alphabetically."""
 SUITE_ORDER = ("vista", "racecar", "vista_well_posed")
@@ -34,17 +26,6 @@ SUCCESS_CAUSES = ("passed",)
 KEYS = ["suite", "config"]
 TRAINED = "trained"
 """``kind`` of a final-performance row of trained runs (baselines are ``baseline``)."""
-
-
-def display(name: str, table: dict[str, str]) -> str:
-    """The paper's spelling of an algorithm, network or suite (``vit`` -> ``AC-ViT``)."""
-    return table.get(name, name.upper())
-
-
-def config_name(config: str) -> str:
-    """The paper's name of a configuration (``ppo-vit`` -> ``PPO-AC-ViT``)."""
-    algo, _, model = config.partition("-")
-    return f"{display(algo, ALGO_NAMES)}-{display(model, MODEL_NAMES)}"
 
 
 def rank(values: pd.Series, order: tuple[str, ...]) -> pd.Series:
@@ -93,8 +74,8 @@ def table1(runs: pd.DataFrame, curve: pd.DataFrame, basis: pd.DataFrame) -> pd.D
         lrs = r["lr"].dropna().unique()
         algo, model = r.algo.iloc[0], r.model.iloc[0]
         paper_pc, paper_p = paper_table1(suite, algo, model)
-        rows.append({"suite": suite, "config": config, "algorithm": display(algo, ALGO_NAMES),
-                     "network": display(model, MODEL_NAMES), "lr": lrs[0] if len(lrs) == 1 else np.nan,
+        rows.append({"suite": suite, "config": config, "algorithm": algorithm_title(algo),
+                     "network": network_title(model), "lr": lrs[0] if len(lrs) == 1 else np.nan,
                      "pearson_r": pc, "p_value": p, "paper_pc": paper_pc, "paper_p_value": paper_p,
                      "trials": r.seed.nunique(), "episodes": len(c), "basis": texts[(suite, config)]})
     return pd.DataFrame(rows)

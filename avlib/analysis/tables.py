@@ -6,11 +6,11 @@ Written by hand (no tabulate/jinja2) so the output is stable across library vers
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import pandas as pd
 
-from avlib.analysis.summary import SUITE_NAMES, display
+from avlib.names import suite_title
 
 Column = tuple[str, str, Callable[[object], str]]
 """(DataFrame column, header, formatter)."""
@@ -58,7 +58,7 @@ def fmt_count(value: object) -> str:
 
 
 TABLE1_COLUMNS: list[Column] = [
-    ("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)),
+    ("suite", "Suite", _text),
     ("algorithm", "Algorithm", _text),
     ("network", "NN", _text),
     ("lr", "LR", fmt_lr),
@@ -91,16 +91,19 @@ def fmt_converged(episode: object) -> str:
     return ep if ep == "never" else f"from episode {ep}"
 
 
-def cells(df: pd.DataFrame, columns: Sequence[Column]) -> tuple[list[str], list[list[str]]]:
-    """Header and formatted body of ``df`` for ``columns``."""
+def cells(df: pd.DataFrame, columns: Sequence[Column],
+          titles: Mapping[str, str] | None = None) -> tuple[list[str], list[list[str]]]:
+    """Header and formatted body of ``df`` for ``columns``; a ``suite`` column shows the suites' ``titles``."""
+    if titles is not None and "suite" in df:
+        df = df.assign(suite=df["suite"].map(lambda name: suite_title(str(name), titles)))
     header = [h for _, h, _ in columns]
     body = [[f(row[c]) for c, _, f in columns] for _, row in df.iterrows()]
     return header, body
 
 
-def markdown(df: pd.DataFrame, columns: Sequence[Column]) -> str:
-    """A GitHub-flavoured Markdown table."""
-    header, body = cells(df, columns)
+def markdown(df: pd.DataFrame, columns: Sequence[Column], titles: Mapping[str, str] | None = None) -> str:
+    """A GitHub-flavoured Markdown table (``titles``: see :func:`cells`)."""
+    header, body = cells(df, columns, titles)
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(row) + " |" for row in body]
     return "\n".join(lines) + "\n"
@@ -115,12 +118,13 @@ def latex_escape(text: str) -> str:
     return "".join(_LATEX_ESCAPES.get(ch, ch) for ch in text)
 
 
-def latex(df: pd.DataFrame, columns: Sequence[Column], caption: str, label: str, spec: str | None = None) -> str:
+def latex(df: pd.DataFrame, columns: Sequence[Column], caption: str, label: str, spec: str | None = None,
+          titles: Mapping[str, str] | None = None) -> str:
     """A ``table`` environment with a booktabs ``tabular`` (needs ``\\usepackage{booktabs}``).
 
-    ``spec`` aligns the columns (default: three left, the rest right).
+    ``spec`` aligns the columns (default: three left, the rest right); ``titles``: see :func:`cells`.
     """
-    header, body = cells(df, columns)
+    header, body = cells(df, columns, titles)
     spec = spec or "l" * 3 + "r" * (len(header) - 3)
     lines = [r"\begin{table}[t]", r"\centering", rf"\caption{{{latex_escape(caption)}}}", rf"\label{{{label}}}",
              rf"\begin{{tabular}}{{{spec}}}", r"\toprule", " & ".join(latex_escape(h) for h in header) + r" \\", r"\midrule"]
@@ -133,10 +137,10 @@ TABLE1_CAPTION = ("Algorithms, networks and learning rates of the benchmark, wit
                   "between episode number and the evaluation reward averaged over the trials, and its p-value.")
 
 
-def table1_latex(df: pd.DataFrame) -> str:
+def table1_latex(df: pd.DataFrame, titles: Mapping[str, str] | None = None) -> str:
     """Table 1 as LaTeX."""
     spec = "l" * 3 + "r" * (len(TABLE1_COLUMNS) - 4) + "l"  # the basis is text
-    return latex(df, TABLE1_COLUMNS, TABLE1_CAPTION, "tab:pearson", spec)
+    return latex(df, TABLE1_COLUMNS, TABLE1_CAPTION, "tab:pearson", spec, titles)
 
 
 def _cfg(v: object) -> str:
@@ -144,18 +148,18 @@ def _cfg(v: object) -> str:
 
 
 IQM_COLUMNS: list[Column] = [
-    ("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)), ("config", "Configuration", _cfg), ("kind", "Kind", _text),
+    ("suite", "Suite", _text), ("config", "Configuration", _cfg), ("kind", "Kind", _text),
     ("iqm", "IQM", lambda v: fmt_num(v, 1)), ("ci_low", "CI low", lambda v: fmt_num(v, 1)),
     ("ci_high", "CI high", lambda v: fmt_num(v, 1)), ("mean", "Mean", lambda v: fmt_num(v, 1)),
     ("runs", "Runs (baseline: episodes)", _text), ("k", "Last K", fmt_count),
 ]
 """Final performance; baseline rows (kind ``baseline``) score evaluation episodes instead of runs."""
 IMPROVEMENT_COLUMNS: list[Column] = [
-    ("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)), ("x", "X", _cfg), ("y", "Y", _cfg),
+    ("suite", "Suite", _text), ("x", "X", _cfg), ("y", "Y", _cfg),
     ("p_improvement", "P(X > Y)", fmt_num), ("ci_low", "CI low", fmt_num), ("ci_high", "CI high", fmt_num),
 ]
 TREND_COLUMNS: list[Column] = [
-    ("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)), ("config", "Configuration", _cfg),
+    ("suite", "Suite", _text), ("config", "Configuration", _cfg),
     ("pearson_r", "Pearson r", fmt_num), ("pearson_p", "p", fmt_p), ("pearson_p_neff", "p (n_eff)", fmt_p),
     ("n_eff", "n_eff", lambda v: fmt_num(v, 1)), ("spearman_rho", "Spearman rho", fmt_num), ("spearman_p", "p", fmt_p),
     ("mk_tau", "Kendall tau", fmt_num), ("mk_p_hamed_rao", "p (Hamed-Rao)", fmt_p),
@@ -169,7 +173,7 @@ CLAIMS_COLUMNS: list[Column] = [
 ]
 """The paper's claims, one row per part (:func:`avlib.analysis.claims.claims_table`); Y is empty for a bar."""
 CONVERGENCE_COLUMNS: list[Column] = [
-    ("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)), ("config", "Configuration", _cfg),
+    ("suite", "Suite", _text), ("config", "Configuration", _cfg),
     ("episode", "Converged at episode", fmt_episode), ("runs_converged", "Runs converged", _text), ("runs", "Runs", _text),
     ("final_rolling", "Final rolling mean", lambda v: fmt_num(v, 1)),
 ]
@@ -182,7 +186,7 @@ def share_columns(df: pd.DataFrame) -> list[Column]:
 
 def driving_columns(df: pd.DataFrame) -> list[Column]:
     """Columns of the driving table; one share column per terminal cause present."""
-    cols: list[Column] = [("suite", "Suite", lambda v: display(str(v), SUITE_NAMES)), ("config", "Configuration", _cfg),
+    cols: list[Column] = [("suite", "Suite", _text), ("config", "Configuration", _cfg),
                           ("completion_mean", "Completion", fmt_num), ("completion_final", "Completion (last K)", fmt_num)]
     success = [("success_steps", "Steps to success", lambda v: fmt_num(v, 0))] \
         if "success_steps" in df and df["success_steps"].notna().any() else []

@@ -8,6 +8,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from avlib import config, paths, schema
+
 
 def add_params_arguments(parser: argparse.ArgumentParser) -> None:
     """``--params FILE`` and ``--set KEY=VALUE``: the settings a benchmark measures."""
@@ -27,8 +29,6 @@ def load_params(args: argparse.Namespace):
     """:class:`~avlib.config.Params` from ``--params`` (default ``params.yaml``, or the defaults outside a checkout)
     with each ``--set KEY=VALUE`` applied, then validated again, so a bad key or value is one line naming it."""
     import yaml
-
-    from avlib import config, paths, schema
 
     params = config.load(args.params) if args.params or paths.PARAMS.exists() else config.Params()
     overrides = args.overrides or []
@@ -75,13 +75,3 @@ def optional_flags(pairs: Iterable[tuple[str, Any]], traces: list[str] | None) -
     """``--flag value`` for each pair whose value is set, then ``--trace DIR`` for each trace."""
     out = [part for flag, value in pairs if value is not None for part in (flag, str(value))]
     return out + [part for trace in traces or [] for part in ("--trace", trace)]
-
-
-def fmt_rate(value: Any) -> str:
-    """A rate (steps/s) with one decimal, or three significant digits below 1 (an off-policy step on a CPU takes
-    seconds); ``""`` for a missing value."""
-    try:
-        rate = float(value)
-    except (TypeError, ValueError):
-        return ""
-    return f"{rate:.1f}" if abs(rate) >= 1 else f"{rate:.3g}"

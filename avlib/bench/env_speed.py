@@ -14,6 +14,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+import avlib  # noqa: F401  (registers the environments)
+from avlib.io import write_text
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``avlib bench env``."""
@@ -50,8 +53,6 @@ def measure(env_id: str, steps: int, warmup: int = 50, seed: int = 0, **env_kwar
     """
     import gymnasium
     import numpy as np
-
-    import avlib  # noqa: F401  (registers the environments)
 
     env = gymnasium.make(env_id, **env_kwargs)
     rng = np.random.default_rng(seed)
@@ -104,8 +105,6 @@ def run(args: argparse.Namespace) -> int:
     for phase, ms in {**result["split_ms"], "other": result["other_ms"]}.items():
         print(f"  {phase:<10} {ms:8.3f} ms/step  {100 * ms / result['ms_per_step']:5.1f} %")
     if args.out:
-        from avlib.io import write_text
-
         out = args.out / "env_speed.jsonl" if args.out.is_dir() or not args.out.suffix else args.out
         previous = out.read_text() if out.exists() else ""
         write_text(out, previous + json.dumps(result) + "\n")

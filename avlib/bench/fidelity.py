@@ -21,7 +21,15 @@ import math
 from pathlib import Path
 
 from avlib import paths
+from avlib.bench.vista_compare import COMPARED, compare, speed
+from avlib.envs.vista.dynamics import compose
+from avlib.envs.vista.regions import cnn_region, full_region
+from avlib.envs.vista.routes import SIM_SIZE
+from avlib.envs.vista.synthesis import CameraModel, synthesize
+from avlib.envs.vista.trace import Trace
+from avlib.envs.vista.world import RoadWorld
 from avlib.envs.vista_real.metrics import psnr
+from avlib.io import atomic_open
 
 METRICS = ["psnr_roi_db", "psnr_roi_lowpass_db", "psnr_full_db", "black_roi_pct"]
 """Per-offset metrics, for the ``exact`` convention; the ``vista`` convention's carry a ``_vista`` suffix."""
@@ -55,8 +63,6 @@ def _scores(model, frame, true, rel: tuple, roi, full, true_roi) -> tuple[float,
     """(ROI PSNR, low-passed ROI PSNR, full-frame PSNR, black ROI fraction) of one synthesized view."""
     import cv2
 
-    from avlib.envs.vista.synthesis import synthesize
-
     synth_roi = synthesize(model, frame, rel, roi)
     blur = [cv2.GaussianBlur(x, (0, 0), LOWPASS_SIGMA_PX) for x in (synth_roi, true_roi)]
     full_score = psnr(synthesize(model, frame, rel, full), true)
@@ -66,12 +72,6 @@ def _scores(model, frame, true, rel: tuple, roi, full, true_roi) -> tuple[float,
 def measure(trace_dir: Path, n_frames: int, sweep: list[tuple[str, float, float]]) -> list[dict]:
     """Mean PSNR of synthesized (both conventions) against true views per offset, over ``n_frames`` frames."""
     import numpy as np
-
-    from avlib.envs.vista.dynamics import compose
-    from avlib.envs.vista.routes import SIM_SIZE
-    from avlib.envs.vista.synthesis import CameraModel, cnn_region, full_region, synthesize
-    from avlib.envs.vista.trace import Trace
-    from avlib.envs.vista.world import RoadWorld
 
     trace, world = Trace.load(trace_dir), RoadWorld.load(trace_dir)
     frames = trace.frames()
@@ -117,8 +117,6 @@ def run(args: argparse.Namespace) -> int:
     """Measure, print the table and write ``<out>/fidelity_<trace>.csv``; 2 on a trace without a world."""
     import pandas as pd
 
-    from avlib.io import atomic_open
-
     if args.against == "vista":
         return _against_vista(args)
     if args.frames < 1 or args.lateral_steps < 1 or args.yaw_steps < 1:
@@ -144,8 +142,6 @@ def run(args: argparse.Namespace) -> int:
 def _against_vista(args: argparse.Namespace) -> int:
     """Both conventions and the dynamics against the real VISTA on the same trace (tables and figure into --out)."""
     import json
-
-    from avlib.bench.vista_compare import COMPARED, compare, speed
 
     try:
         summary, files = compare(args.trace, args.out)

@@ -29,7 +29,11 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from avlib import baselines, paths, seeding
+from avlib import io as avio
 from avlib.bench.common import add_params_arguments, bench_spec, child_command, optional_flags, params_flags
+from avlib.bench.train_speed import sb3_model
+from avlib.models.config import PRECISIONS
 
 COLUMNS = ("impl", "precision", "seed", "episode", "train_return", "train_steps", "eval_return", "eval_steps",
            "eval_terminal", "env_steps", "wall_s")
@@ -37,7 +41,6 @@ COLUMNS = ("impl", "precision", "seed", "episode", "train_return", "train_steps"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``avlib bench learning``."""
-    from avlib.models.config import PRECISIONS
 
     parser.add_argument("--env", required=True, help="Gymnasium id, e.g. avlib/VistaLane-v0")
     parser.add_argument("--algo", required=True, choices=("ppo", "a2c", "sac", "td3", "ddpg"),
@@ -68,12 +71,10 @@ def run(args: argparse.Namespace) -> int:
     """Train every (impl, seed) run, then write and print the comparison."""
     if args.one:
         impl, seed, path = args.one.split(":", 2)
-        from avlib import io as avio
 
         rows = (_run_avlib if impl == "avlib" else _run_sb3)(args, int(seed))
         avio.write_text(Path(path), json.dumps(rows))
         return 0
-    from avlib import paths
 
     bench_spec(args, args.seeds[0], args.episodes)  # bad settings: one line here, before any child starts
     out = Path(args.out) if args.out else paths.BENCH / "learning"
@@ -131,7 +132,6 @@ def _run_avlib(args: argparse.Namespace, seed: int) -> list[dict[str, Any]]:
 
 def baseline_rows(args: argparse.Namespace, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Each baseline on the evaluation seeds of the learners' last ``--last`` episodes, as rows of :data:`COLUMNS`."""
-    from avlib import baselines, seeding
     from avlib.train.envs import env_factory
 
     names = args.baselines or list(baselines.BASELINES)
@@ -140,7 +140,7 @@ def baseline_rows(args: argparse.Namespace, rows: list[dict[str, Any]]) -> list[
     out = []
     try:
         for name in names:
-            policy = baselines.policy_for(name, spec.env_id)
+            policy = baselines.policy_for(name, spec.task)
             for seed in args.seeds:
                 episodes = sorted({int(r["episode"]) for r in rows if int(r["seed"]) == seed})[-args.last:]
                 for episode in episodes:
@@ -160,8 +160,6 @@ def _run_sb3(args: argparse.Namespace, seed: int) -> list[dict[str, Any]]:
     import numpy as np
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from avlib import seeding
-    from avlib.bench.train_speed import sb3_model
     from avlib.train.envs import env_factory
 
     spec = _spec(args, seed)
@@ -253,7 +251,6 @@ def _summary_lines(summary: dict[str, dict[str, Any]], args: argparse.Namespace)
 
 def _write(out: Path, name: str, rows: list[dict[str, Any]], summary: dict[str, dict[str, Any]],
            args: argparse.Namespace) -> None:
-    from avlib import io as avio
 
     out.mkdir(parents=True, exist_ok=True)
     with avio.atomic_open(out / f"learning_{name}.csv", "w") as fh:

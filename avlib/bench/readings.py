@@ -17,6 +17,11 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+from avlib import baselines, config
+from avlib.io import write_text
+from avlib.models import create_policy
+from avlib.models.config import ModelsConfig
+
 SETTINGS: dict[str, dict[str, Any]] = {
     "params.yaml (paper reward, steering-wheel limit, controller box)": {},
     "action box = steering limit": {"action_box": "steering_limit"},
@@ -42,8 +47,6 @@ class UntrainedPolicy:
     def __init__(self, init_sigma: float, env: Any, seed: int) -> None:
         import torch
 
-        from avlib.models import create_policy
-        from avlib.models.config import ModelsConfig
         from avlib.train.envs import ActionScaler
 
         torch.manual_seed(seed)
@@ -117,7 +120,6 @@ def measure(traces: list[str], episodes: int, sigmas: list[float]) -> list[dict[
     the task's own (no profile cap)."""
     import numpy as np
 
-    from avlib import baselines, config
     from avlib.train.envs import env_kwargs, make_env
 
     params = config.load()
@@ -126,11 +128,11 @@ def measure(traces: list[str], episodes: int, sigmas: list[float]) -> list[dict[
     seeds = [10_000 + i for i in range(episodes)]
     rows = []
     for setting, overrides in SETTINGS.items():
-        env = make_env(env_id, {**env_kwargs(env_id, "cnn", params, traces), **overrides}, None)
+        env = make_env(env_id, {**env_kwargs("vista", "cnn", params, traces), **overrides}, None)
         try:
             policies = [(f"untrained (sigma {sigma:g})", UntrainedPolicy(sigma, env, 0)) for sigma in sigmas]
             policies.append(("uniform over the box (SB3's off-policy warm-up)", UniformPolicy(env, 0)))
-            policies += [(name, Scripted(baselines.policy_for(name, env_id))) for name in ("zero", "scripted", "avoider")]
+            policies += [(name, Scripted(baselines.policy_for(name, "vista"))) for name in ("zero", "scripted", "avoider")]
             for name, policy in policies:
                 results = [_episode(env, policy, s, gamma) for s in seeds]
                 causes = Counter(r["terminal"] for r in results)
@@ -160,8 +162,6 @@ def markdown(rows: list[dict[str, Any]]) -> str:
 def run(args: argparse.Namespace) -> int:
     """Measure every setting and write ``readings.{json,md}`` into ``--out``."""
     import torch
-
-    from avlib.io import write_text
 
     torch.set_num_threads(1)
     rows = measure(args.trace, args.episodes, args.sigmas)

@@ -14,6 +14,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from avlib import config
+from avlib.io import write_text
+
 SCHEDULES = ("update", "carry")
 
 
@@ -33,7 +36,6 @@ def measure(env_id: str, model: str, episodes: int, seed: int, traces: list[str]
     import numpy as np
     import torch
 
-    from avlib import config
     from avlib.train import Trainer, run_spec
 
     torch.set_num_threads(1)
@@ -74,7 +76,6 @@ def markdown(rows: list[dict[str, Any]], command: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Measure both schedules and write ``ppo_schedule.{json,md}``."""
-    from avlib.io import write_text
 
     rows = [measure(args.env, args.model, args.episodes, args.seed, args.trace, s) for s in SCHEDULES]
     traces = " ".join(f"--trace {t}" for t in args.trace or [])

@@ -19,6 +19,9 @@ import sys
 import time
 from pathlib import Path
 
+from avlib import config, paths
+from avlib.io import atomic_open, write_text
+
 EXECUTORS = {
     "serial": ["--backend", "local", "--jobs", "1"],
     "parallel": ["--backend", "local"],
@@ -41,8 +44,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import pandas as pd
 
-    from avlib import config, paths
-    from avlib.io import atomic_open, write_text
     from avlib.reproduce import child_env, dvc_repro, profile_copy
 
     root = paths.ROOT

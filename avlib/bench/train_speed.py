@@ -18,7 +18,12 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from avlib.bench.common import add_params_arguments, bench_spec, child_command, fmt_rate, optional_flags, params_flags
+from avlib import io as avio
+from avlib import paths
+from avlib.bench.common import add_params_arguments, bench_spec, child_command, optional_flags, params_flags
+from avlib.estimate import fmt_rate
+from avlib.models import create_policy
+from avlib.models.config import PRECISIONS
 
 SB3_ALGORITHMS = ("ppo", "a2c", "sac", "td3")
 """The algorithms with a Stable-Baselines3 counterpart configured like avlib's."""
@@ -28,7 +33,6 @@ FIELDS = ("env", "obs", "algo", "model", "impl", "precision", "schedule", "setti
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``avlib bench train``."""
-    from avlib.models.config import PRECISIONS
 
     parser.add_argument("--env", required=True, help="Gymnasium id")
     parser.add_argument("--algo", required=True, help="reinforce, a2c, ppo (on-policy), sac, td3 or ddpg (off-policy)")
@@ -184,7 +188,6 @@ def sb3_model(spec, args: argparse.Namespace) -> tuple[Any, Any]:
     from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    from avlib.models import create_policy
     from avlib.train.envs import env_factory, probe_spaces
 
     if spec.algo not in SB3_ALGORITHMS:
@@ -260,9 +263,6 @@ def _sb3_off_policy(spec, cfg, env, encoder: type, head: int, activation: type, 
 
 def _record(results: list[dict[str, Any]], out_dir: Path | None) -> None:
     import csv
-
-    from avlib import io as avio
-    from avlib import paths
 
     out = out_dir or paths.BENCH
     path = out / "train_speed.csv"

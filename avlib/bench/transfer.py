@@ -34,12 +34,15 @@ import gymnasium as gym
 import numpy as np
 
 from avlib import paths
+from avlib.columns import REAL_SIMULATOR, TRANSFER_FILES
 from avlib.envs import VISTA_OBSTACLE, VISTA_REAL_OBSTACLE
+from avlib.envs.vista_real.compat import available
+from avlib.io import write_json, write_text
+from avlib.rollout import checkpoint_file, load_policy
+from avlib.seeding import eval_seed
 
 CONVENTIONS = ("vista", "exact")
 """avlib's synthesis conventions (the env kwarg ``synthesis``), each evaluated on the avlib side."""
-REAL = "vista"
-"""``simulator`` of the real-VISTA rows (avlib's are ``avlib``)."""
 NO_CONVENTION = "-"
 """``synthesis`` of the real-VISTA rows: its own renderer, the same for every convention."""
 COLUMNS = ["run", "seed", "episode", "eval_seed", "synthesis", "simulator", "return", "steps", "terminal",
@@ -47,8 +50,6 @@ COLUMNS = ["run", "seed", "episode", "eval_seed", "synthesis", "simulator", "ret
 """``episodes.csv``: the run (folder as given, relative to the project when inside it), its training seed, the
 evaluation episode (1-based) and its env seed, the convention, the simulator, the return, the length, the
 terminal cause and the mean over steps of ``|info["lateral_m"]|`` (distance from the lane centre)."""
-FILES = {"episodes": "episodes.csv", "settings": "settings.json", "summary": "summary.csv", "table": "summary.md",
-         "figure": "returns"}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -67,8 +68,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Drive every run's missing episodes, then write the summary and the figure (bad input raises one line)."""
     import torch
-
-    from avlib.envs.vista_real.compat import available
 
     if args.episodes < 1:
         raise ValueError("--episodes must be >= 1")
@@ -98,7 +97,6 @@ def checkpoint(run: Path) -> str:
         FileNotFoundError: ``run`` has no checkpoint.
         ValueError: its ``run.json`` says training has not finished (the checkpoint is not the final policy).
     """
-    from avlib.rollout import checkpoint_file
 
     path = checkpoint_file(run)
     if not path.is_file():
@@ -125,10 +123,11 @@ def transfer(runs: dict[str, Path], digests: dict[str, str], out: Path, episodes
         The files written.
     """
     out = Path(out)
-    table = EpisodeTable(out / FILES["episodes"])
+    table = EpisodeTable(out / TRANSFER_FILES["episodes"])
     record_settings(out, {"against": real_env_id, "synthesis": list(conventions)}, digests, table)
     plans = {label: missing(table, label, episodes, conventions) for label in runs}
-    progress = Progress(sum(len(p) for p in plans.values()), sum(e.simulator == REAL for p in plans.values() for e in p))
+    progress = Progress(sum(len(p) for p in plans.values()),
+                        sum(e.simulator == REAL_SIMULATOR for p in plans.values() for e in p))
     for label, plan in plans.items():
         if plan:
             drive_run(label, runs[label], plan, table, progress, real_env_id)
@@ -154,7 +153,7 @@ class Episode:
 def missing(table: EpisodeTable, label: str, episodes: int, conventions: Sequence[str]) -> list[Episode]:
     """The episodes of run ``label`` not in ``table``, in driving order: per episode avlib's conventions, then VISTA."""
     wanted = [e for k in range(1, episodes + 1)
-              for e in (*(Episode(k, c, "avlib") for c in conventions), Episode(k, NO_CONVENTION, REAL))]
+              for e in (*(Episode(k, c, "avlib") for c in conventions), Episode(k, NO_CONVENTION, REAL_SIMULATOR))]
     return [e for e in wanted if e.key(label) not in table]
 
 
@@ -183,7 +182,6 @@ class EpisodeTable:
 
     def add(self, row: dict[str, Any]) -> None:
         """Append ``row`` and rewrite the file atomically (floats as ``repr``, which reads back exactly)."""
-        from avlib.io import write_text
 
         text = {k: repr(v) if isinstance(v, float) else str(v) for k, v in row.items()}
         self.rows.append(text)
@@ -212,9 +210,8 @@ def record_settings(out: Path, settings: dict[str, Any], digests: dict[str, str]
     Raises:
         ValueError: ``out`` holds rows of other settings, of another checkpoint of a run, or without settings.
     """
-    from avlib.io import write_json
 
-    path = out / FILES["settings"]
+    path = out / TRANSFER_FILES["settings"]
     old = json.loads(path.read_text()) if path.is_file() else None
     if old is None and len(table):
         raise ValueError(f"{table.path} has no {path.name} beside it (unknown settings); use another --out")
@@ -250,8 +247,6 @@ class LateralRecorder(gym.Wrapper):
 def drive_run(label: str, run: Path, plan: list[Episode], table: EpisodeTable, progress: Progress,
               real_env_id: str) -> None:
     """Drive ``plan`` with ``run``'s final policy, adding each episode's row to ``table`` as it ends."""
-    from avlib.rollout import load_policy
-    from avlib.seeding import eval_seed
 
     env, policy, spec = load_policy(run)
     env.close()
@@ -280,7 +275,7 @@ def _make(spec: dict[str, Any], e: Episode, real_env_id: str) -> LateralRecorder
     from avlib.train.envs import make_env
 
     kwargs = dict(spec["env_kwargs"])
-    if e.simulator == REAL:
+    if e.simulator == REAL_SIMULATOR:
         return LateralRecorder(make_env(real_env_id, kwargs, spec["max_episode_steps"]))
     return LateralRecorder(make_env(spec["env_id"], {**kwargs, "synthesis": e.synthesis}, spec["max_episode_steps"]))
 
@@ -300,8 +295,8 @@ class Progress:
     """One line per episode, with an ETA from this invocation's mean time per avlib and per VISTA episode."""
 
     def __init__(self, total: int, real: int, emit: Callable[[str], None] | None = None) -> None:
-        self.left = {"avlib": total - real, REAL: real}
-        self.spent: dict[str, list[float]] = {"avlib": [], REAL: []}
+        self.left = {"avlib": total - real, REAL_SIMULATOR: real}
+        self.spent: dict[str, list[float]] = {"avlib": [], REAL_SIMULATOR: []}
         self.total, self.emit = total, emit or (lambda line: print(line, flush=True))
 
     def done(self, row: dict[str, Any], seconds: float) -> None:
@@ -312,7 +307,7 @@ class Progress:
         self.spent[sim].append(seconds)
         eta = sum(n * (np.mean(self.spent[s]) if self.spent[s] else float("nan")) for s, n in self.left.items() if n)
         rate = f", {row['steps'] / seconds:.1f} steps/s" if seconds > 0 else ""
-        name = "VISTA" if sim == REAL else f"avlib {row['synthesis']}"
+        name = "VISTA" if sim == REAL_SIMULATOR else f"avlib {row['synthesis']}"
         done = self.total - sum(self.left.values())
         self.emit(f"transfer {row['run']} episode {row['episode']} (seed {row['eval_seed']}) {name}: return "
                   f"{row['return']:.1f}, {row['steps']} steps, {row['terminal']}, |lateral| {row['lateral_abs_mean_m']:.2f} m "

@@ -28,6 +28,20 @@ from typing import Any
 
 import numpy as np
 
+from avlib.envs.vista.dynamics import CarGeometry, compose, relative_state
+from avlib.envs.vista.env import VistaLaneEnv, VistaLaneObstacleEnv
+from avlib.envs.vista.regions import cnn_region
+from avlib.envs.vista.routes import SIM_SIZE, StartSampler
+from avlib.envs.vista.synthesis import CameraModel, synthesize
+from avlib.envs.vista.trace import Trace
+from avlib.envs.vista.world import RoadWorld
+from avlib.envs.vista_real.compat import import_vista
+from avlib.envs.vista_real.env import VistaRealLaneObstacleEnv
+from avlib.envs.vista_real.metrics import psnr, ssim
+from avlib.envs.vista_real.task import load_route_paths, vista_pointer
+from avlib.envs.vista_real.views import VistaViews, vista_homography_view
+from avlib.io import atomic_open, write_json, write_text
+
 DEFAULT_LATERAL = (-1.5, -0.75, 0.0, 0.75, 1.5)
 """Lateral offsets of the fidelity grid, metres (positive = right)."""
 DEFAULT_YAW_DEG = (-10.0, -5.0, 0.0, 5.0, 10.0)
@@ -56,8 +70,6 @@ def _truth_renderer(trace_dir: Path, camera: Any, frame: int) -> Any:
     """``f(relative) -> full RGB view`` from the trace's 3-D world, or None when the trace has none."""
     if not (trace_dir / "avlib_world.json").is_file():
         return None
-    from avlib.envs.vista.dynamics import compose
-    from avlib.envs.vista.world import RoadWorld
 
     world = RoadWorld.load(trace_dir)
     ref = tuple(float(v) for v in world.human_poses[frame])
@@ -67,7 +79,6 @@ def _truth_renderer(trace_dir: Path, camera: Any, frame: int) -> Any:
 def _grid_row(frame: int, lat: float, yd: float, views: dict[str, np.ndarray], truth: np.ndarray | None) -> dict:
     """Metrics of one offset: each of avlib's conventions and the per-pixel model against the real VISTA, and
     everything against the true view when there is one."""
-    from avlib.envs.vista_real.metrics import psnr, ssim
 
     real = views["real"]
     row = {"frame": frame, "lateral_m": lat, "yaw_deg": yd}
@@ -91,10 +102,6 @@ def fidelity_grid(trace_dir: str | Path, lateral: tuple[float, ...] = DEFAULT_LA
     Returns:
         (rows, ``{(lateral, yaw): {"exact", "vista", "model", "real", "truth"} -> ROI image or None}``).
     """
-    from avlib.envs.vista.routes import SIM_SIZE
-    from avlib.envs.vista.synthesis import CameraModel, cnn_region, synthesize
-    from avlib.envs.vista.trace import Trace
-    from avlib.envs.vista_real.views import VistaViews, vista_homography_view
 
     trace_dir = Path(trace_dir)
     trace = Trace.load(trace_dir)
@@ -164,11 +171,6 @@ def drive(trace_dir: str | Path, seconds: float = 10.0, seed: int = 0,
     Returns:
         (per-step rows, summary with the largest position and yaw differences).
     """
-    from avlib.envs.vista.dynamics import CarGeometry
-    from avlib.envs.vista.env import VistaLaneEnv
-    from avlib.envs.vista.routes import StartSampler
-    from avlib.envs.vista_real.compat import import_vista
-    from avlib.envs.vista_real.task import load_route_paths, vista_pointer
 
     vista = import_vista()
     car = CarGeometry()
@@ -208,7 +210,6 @@ def drive(trace_dir: str | Path, seconds: float = 10.0, seed: int = 0,
 
 
 def _drive_row(i: int, dt: float, kappa: float, path: Any, start_pose: tuple, info: dict, theirs: Any) -> dict:
-    from avlib.envs.vista.dynamics import compose, relative_state
 
     idx = int(np.clip(np.searchsorted(path.frames, info["frame"]), 0, len(path) - 1))
     a = relative_state(compose(path.pose(idx), info["lateral_m"], info["longitudinal_m"], info["yaw_rad"]), start_pose)
@@ -235,8 +236,6 @@ def _figure(images: dict, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from avlib.io import atomic_open
 
     keys = [k for k in FIGURE_OFFSETS if k in images]
     has_truth = any(images[k]["truth"] is not None for k in keys)
@@ -279,7 +278,6 @@ def compare(trace_dir: str | Path, out_dir: str | Path, lateral: tuple[float, ..
     Returns:
         (the JSON summary, the files written).
     """
-    from avlib.io import write_json, write_text
 
     out, name = Path(out_dir), Path(trace_dir).name
     table, images = fidelity_grid(trace_dir, lateral, yaw_deg, frame)
@@ -327,8 +325,6 @@ def speed(trace_dir: str | Path, steps: int = 30, seed: int = 0, avlib_steps: in
     gentle actions; only ``step()`` is timed. avlib's env runs ``avlib_steps`` (default ``max(50 * steps,
     500)``) steps so its timing is not dominated by clock resolution.
     """
-    from avlib.envs.vista.env import VistaLaneObstacleEnv
-    from avlib.envs.vista_real.env import VistaRealLaneObstacleEnv
 
     avlib_steps = avlib_steps or max(50 * steps, 500)
     rng = np.random.default_rng(seed)

@@ -4,18 +4,21 @@ from __future__ import annotations
 
 import argparse
 
+from avlib import config
+from avlib.analysis.config import from_params
+
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the arguments of ``avlib analyze`` to ``parser``."""
     parser.add_argument("runs", help="runs folder: <suite>/<algo>-<model>/seed<k>/episodes.csv below it (e.g. data/runs)")
     parser.add_argument("--out", required=True, help="output folder for tables, metrics.json, curves.csv and figures/")
     parser.add_argument("--params", default=None,
-                        help="params file: learning rates for runs without one, and the analysis section")
+                        help="params file (default: params.yaml): the suites' bars and titles, learning rates for runs "
+                             "without one, and the analysis section")
     parser.add_argument("--last-k", type=int, default=None, help="final performance over the last K episodes (default 20)")
     parser.add_argument("--window", type=int, default=None, help="rolling-mean window (default: params or 20)")
     parser.add_argument("--bar", type=_suite_bar, action="append", default=None, metavar="SUITE=BAR",
-                        help="convergence bar of one suite, e.g. racecar=39.4 (repeatable; default: params, "
-                             "vista=100, racecar=39.4)")
+                        help="convergence bar of one suite, e.g. racecar=39.4 (repeatable; default: the params file's)")
     parser.add_argument("--incomplete", choices=("common", "exclude"), default=None,
                         help="incomplete runs: analyse all runs on their common episodes, or exclude them "
                              "(default: params or common)")
@@ -41,15 +44,9 @@ def _suite_bar(text: str) -> tuple[str, float]:
 
 
 def settings(args: argparse.Namespace):
-    """The analysis settings and learning rates: flags override the params file, which overrides defaults."""
-    from avlib.analysis.config import from_params
-
-    params = None
-    if args.params is not None:
-        from avlib import config
-
-        params = config.load(args.params)
-    return from_params(params, last_k=args.last_k, rolling_window=args.window, convergence_bar=dict(args.bar or []),
+    """The analysis settings and learning rates: flags override the params file (default ``params.yaml``: its suites'
+    bars, titles and comparisons)."""
+    return from_params(config.load(args.params), last_k=args.last_k, rolling_window=args.window, convergence_bar=dict(args.bar or []),
                        incomplete=args.incomplete, bootstrap_reps=args.reps, bootstrap_seed=args.seed, spread=args.spread)
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from avlib import baselines, config
+
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``avlib baselines`` to ``parser``."""
@@ -21,7 +23,6 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from avlib import baselines, config
 
     if args.episodes < 1:
         raise ValueError(f"--episodes {args.episodes} must be at least 1")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from avlib import config
+
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Add ``check`` and ``show`` to ``parser``."""
@@ -18,7 +20,6 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from avlib import config
 
     params = config.load(args.file)
     budgets = " / ".join(f"{params.episodes(s)} {s}" for s in params.suites)
@@ -27,7 +28,6 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from avlib import config
 
     print(config.dump(config.load(args.file, profile=args.profile)), end="")
     return 0

@@ -5,6 +5,12 @@ from __future__ import annotations
 import argparse
 import re
 
+from avlib import paths
+from avlib.envs.vista.config import TraceRecording
+from avlib.envs.vista.recorder import record_trace
+from avlib.envs.vista.routes import trace_folders
+from avlib.envs.vista.trace import Trace
+
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Add ``check`` and ``synth`` to ``parser``."""
@@ -30,8 +36,6 @@ def register(parser: argparse.ArgumentParser) -> None:
 def _lightings() -> list[str]:
     import typing
 
-    from avlib.envs.vista.config import TraceRecording
-
     return list(typing.get_args(typing.get_type_hints(TraceRecording)["lighting"]))
 
 
@@ -43,9 +47,6 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from avlib import paths
-    from avlib.envs.vista.routes import trace_folders
-    from avlib.envs.vista.trace import Trace
 
     dirs = args.dirs or trace_folders(paths.TRACES)
     if not dirs:
@@ -60,14 +61,11 @@ def _check(args: argparse.Namespace) -> int:
 def _synth(args: argparse.Namespace) -> int:
     import time
 
-    from avlib.envs.vista.recorder import record_trace
-
     road = "straight" if args.road == "straight" else int(args.road)
     start = time.perf_counter()
     out = record_trace(args.out, road=road, reverse=args.reverse, lighting=args.lighting, seconds=args.seconds,
                        size=args.size, seed=args.seed, fps=args.fps, progress=True)
     elapsed = time.perf_counter() - start
-    from avlib.envs.vista.trace import Trace
 
     s = Trace.load(out).summary()
     print(f"{out}: {s['frames']} frames at {s['size']} in {elapsed:.1f} s ({s['frames'] / elapsed:.1f} frames/s recorded), "

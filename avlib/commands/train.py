@@ -6,10 +6,12 @@ import argparse
 import shlex
 import sys
 
+from avlib import config
+from avlib.models.config import PRECISIONS
+
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``avlib train`` to ``parser``."""
-    from avlib.models.config import PRECISIONS
 
     parser.add_argument("--env", required=True, help="Gymnasium id, e.g. avlib/VistaLaneObstacle-v0")
     parser.add_argument("--algo", required=True, help="reinforce, a2c, ppo (on-policy), sac, td3 or ddpg (off-policy)")
@@ -34,7 +36,6 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from avlib import config
 
     params = config.load(args.params, profile=args.profile)
     if args.precision:

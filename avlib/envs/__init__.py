@@ -1,4 +1,4 @@
-"""Environment registry: the paper's two simulators behind the Gymnasium API.
+"""The simulators behind the Gymnasium API, and the task registry (:mod:`avlib.envs.tasks`) that names them.
 
 Entry points are strings, so registering costs nothing until an environment is made.
 """
@@ -7,42 +7,13 @@ from __future__ import annotations
 
 import gymnasium
 
-VISTA_OBSTACLE = "avlib/VistaLaneObstacle-v0"
-VISTA_LANE = "avlib/VistaLane-v0"
-VISTA_OVERTAKE = "avlib/VistaOvertake-v0"
-"""Beyond the paper: overtaking a slower lead car (:mod:`avlib.envs.vista.overtake`)."""
-RACECAR_LANE = "avlib/RacecarLane-v0"
-VISTA_REAL_OBSTACLE = "avlib/VistaRealLaneObstacle-v0"
-"""The same task on the real VISTA 2.0.6 simulator (optional extra: ``make vista``)."""
+from avlib.envs.tasks import RACECAR_LANE, VISTA_LANE, VISTA_OBSTACLE, VISTA_OVERTAKE, VISTA_REAL_OBSTACLE, environments
 
-_ENTRY_POINTS = {
-    VISTA_OBSTACLE: ("avlib.envs.vista.env:VistaLaneObstacleEnv", 1000),
-    VISTA_LANE: ("avlib.envs.vista.env:VistaLaneEnv", 1000),
-    VISTA_OVERTAKE: ("avlib.envs.vista.overtake:VistaOvertakeEnv", 1000),
-    RACECAR_LANE: ("avlib.envs.racecar.env:RacecarLaneEnv", 3000),
-    VISTA_REAL_OBSTACLE: ("avlib.envs.vista_real.env:VistaRealLaneObstacleEnv", 1000),
-}
+__all__ = ["RACECAR_LANE", "VISTA_LANE", "VISTA_OBSTACLE", "VISTA_OVERTAKE", "VISTA_REAL_OBSTACLE", "register_envs"]
 
 
 def register_envs() -> None:
-    """Register every avlib environment with Gymnasium (idempotent)."""
-    for env_id, (entry_point, max_steps) in _ENTRY_POINTS.items():
+    """Register every Gymnasium id of every registered task (idempotent; ids added since are registered too)."""
+    for env_id, env in environments().items():
         if env_id not in gymnasium.registry:
-            gymnasium.register(env_id, entry_point=entry_point, max_episode_steps=max_steps)
-
-
-SETTINGS_OF = {VISTA_OBSTACLE: "vista", VISTA_LANE: "vista", VISTA_REAL_OBSTACLE: "vista",
-               VISTA_OVERTAKE: "vista_overtake", RACECAR_LANE: "racecar"}
-"""Which ``params.envs`` entry holds the task settings of each avlib environment."""
-
-
-def suite_of(env_id: str) -> str:
-    """The ``params.envs`` entry (``"vista"``, ``"vista_overtake"`` or ``"racecar"``) an environment id takes its
-    settings from; other ids with ``Vista`` or ``Racecar`` in their name take the simulator's paper task's."""
-    if env_id in SETTINGS_OF:
-        return SETTINGS_OF[env_id]
-    if "Vista" in env_id:
-        return "vista"
-    if "Racecar" in env_id:
-        return "racecar"
-    raise ValueError(f"unknown environment id {env_id!r}; choose one of {', '.join(_ENTRY_POINTS)}")
+            gymnasium.register(env_id, entry_point=env.entry_point, max_episode_steps=env.max_episode_steps)

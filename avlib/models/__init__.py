@@ -16,6 +16,7 @@ Example:
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from avlib.models.config import ModelsConfig
@@ -50,15 +51,27 @@ def _resnet50(h: int, w: int, c: int, cfg: ModelsConfig) -> tuple[nn.Module, int
     return ResNet50Encoder(h, w, c, cfg.resnet50), cfg.resnet50.head_hidden, nn.ReLU
 
 
-POLICIES: dict[str, Callable[[int, int, int, ModelsConfig], tuple]] = {"cnn": _cnn, "vit": _vit, "resnet50": _resnet50}
-"""The registry: name -> builder of (encoder, head width, head activation)."""
+@dataclass(frozen=True)
+class NetworkEntry:
+    """One registered network."""
+
+    build: Callable[[int, int, int, ModelsConfig], tuple]
+    """``(height, width, channels, params.models)`` -> (encoder, head width, head activation class)."""
+    title: str
+    """Its name in tables and figures."""
+
+
+NETWORKS = {"cnn": NetworkEntry(_cnn, "CNN"), "vit": NetworkEntry(_vit, "AC-ViT"),
+            "resnet50": NetworkEntry(_resnet50, "ResNet50")}
+"""The registry: name -> :class:`NetworkEntry`. A new network is its encoder module, its entry here and its settings
+section in :class:`~avlib.models.config.ModelsConfig` (``params.yaml: models.<name>``)."""
 
 
 def create_policy(name: str, obs_space: object, action_space: object, cfg: ModelsConfig | None = None) -> ActorCritic:
     """Build the named policy for an environment's spaces.
 
     Args:
-        name: a key of :data:`POLICIES`.
+        name: a key of :data:`NETWORKS`.
         obs_space: a Box of HWC images (uint8 0..255).
         action_space: a 1-D Box; the policy's Gaussian lives in [-1, 1] per dimension.
         cfg: ``params.models``; defaults when omitted.
@@ -69,11 +82,11 @@ def create_policy(name: str, obs_space: object, action_space: object, cfg: Model
     from avlib.models.layers import image_shape
     from avlib.models.policy import ActorCritic
 
-    if name not in POLICIES:
-        raise ValueError(f"unknown model {name!r}; choose one of {', '.join(POLICIES)}")
+    if name not in NETWORKS:
+        raise ValueError(f"unknown model {name!r}; choose one of {', '.join(NETWORKS)}")
     action_dim = check_action_space(name, action_space)
     cfg = cfg or ModelsConfig()
-    encoder, hidden, act = POLICIES[name](*image_shape(obs_space, name), cfg)
+    encoder, hidden, act = NETWORKS[name].build(*image_shape(obs_space, name), cfg)
     return ActorCritic(encoder, action_dim, hidden, cfg.init_sigma, cfg.min_sigma, act=act, precision=cfg.precision)
 
 

@@ -15,6 +15,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from avlib.models import NETWORKS, check_action_space
 from avlib.models.config import PRECISIONS
 from avlib.models.layers import mlp
 
@@ -118,12 +119,11 @@ def create_actor_q(name: str, obs_space: object, action_space: object, cfg: obje
                    stochastic: bool) -> ActorQ:
     """:class:`ActorQ` with the encoder and head width of the registered network ``name`` (see
     :func:`avlib.models.create_policy`)."""
-    from avlib.models import POLICIES, check_action_space
     from avlib.models.layers import image_shape
 
-    if name not in POLICIES:
-        raise ValueError(f"unknown model {name!r}; choose one of {', '.join(POLICIES)}")
+    if name not in NETWORKS:
+        raise ValueError(f"unknown model {name!r}; choose one of {', '.join(NETWORKS)}")
     action_dim = check_action_space(name, action_space)
-    encoder, hidden, act = POLICIES[name](*image_shape(obs_space, name), cfg)
+    encoder, hidden, act = NETWORKS[name].build(*image_shape(obs_space, name), cfg)
     return ActorQ(encoder, action_dim, hidden, n_critics, stochastic, init_sigma=cfg.init_sigma, act=act,
                   precision=cfg.precision)

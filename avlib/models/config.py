@@ -63,7 +63,7 @@ class ModelsConfig:
                                 "the action range's half-width (VISTA, curvature box +-0.3354 1/m: 0.03 -> 0.010 1/m, "
                                 "well inside the 0.0559 1/m where the 130-degree steering-wheel limit ends an episode)")
     min_sigma: float = bounded(1e-3, 1e-6, 1.0, doc="lower bound on the Gaussian's standard deviation")
-    clip_grad: list[Literal["cnn", "vit", "resnet50"]] = field(default_factory=lambda: ["vit"])
+    clip_grad: list[str] = field(default_factory=lambda: ["vit"])
     """Networks whose updates clip the gradient norm at the algorithm's ``max_grad_norm``. The paper clips at 2.0
     for the AC-ViT only (``[vit]``); ``[cnn, vit, resnet50]`` clips every network (the norm is still reported)."""
     precision: Precision = "fp32"

@@ -49,8 +49,8 @@ def run_experiment(params: Params, suite: str, experiment: Experiment, seed: int
     Returns:
         The path of the run's ``episodes.csv``.
     """
-    env_id, overrides = params.suite_env(suite)
-    spec = run_spec(params, env_id, experiment.algo, experiment.model, seed,
+    task = params.task_of(suite)
+    spec = run_spec(params, params.envs[task].id, experiment.algo, experiment.model, seed,
                     episodes=episodes or params.episodes(suite), traces=traces, lr=experiment.lr,
-                    env_kwargs={**overrides, **(env_overrides or {})})
+                    env_kwargs={**params.suites[suite].overrides, **(env_overrides or {})}, task=task)
     return train(spec, out_dir, device=device, resume=resume, progress=progress, checkpoint_path=checkpoint_path)

@@ -1,7 +1,8 @@
 """Environments for training: observation settings per model, worker vectors, action scaling.
 
 The trainer is environment-agnostic: it gets a Gymnasium id plus keyword arguments; only
-:func:`env_kwargs` knows which observation each avlib simulator must produce for which network.
+:func:`env_kwargs` knows which settings a task (:mod:`avlib.envs.tasks`) takes and which observation it must
+produce for which network.
 """
 
 from __future__ import annotations
@@ -12,50 +13,47 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+import avlib  # noqa: F401 - registers the avlib ids inside subprocess workers
+from avlib import paths
+from avlib.schema import to_data
+
 if TYPE_CHECKING:
     import gymnasium
 
     from avlib.config import Params
 
 
-def env_kwargs(env_id: str, model: str, params: Params, traces: list[str | Path] | None = None) -> dict[str, Any]:
-    """Keyword arguments of ``gymnasium.make(env_id, ...)`` for training ``model`` on it.
+def env_kwargs(task: str | None, model: str, params: Params, traces: list[str | Path] | None = None) -> dict[str, Any]:
+    """Keyword arguments of ``gymnasium.make`` for training ``model`` on ``task`` (its ``params.envs`` entry).
 
-    The VISTA-style tasks render the ViT's 144x144 crop for ``vit`` and the 70x310 ROI for the CNNs, and take
-    their task settings from ``params.envs`` (``vista``, ``vista_overtake``); Racecar's camera size comes from
-    ``params.envs.racecar.image_size``.
-    Other ids (user or test environments) get none.
+    Every task takes its settings as keyword arguments, its own time limit included (Racecar derives its distance
+    reward from it); the profile's cap on episode length goes to the TimeLimit wrapper instead (see
+    :func:`max_episode_steps`), so it shortens episodes without changing the reward scale. A trace-driven task
+    (the VISTA-style ones) also gets its traces and the observation the network needs (the ViT's 144x144 crop
+    for ``vit``, the 70x310 ROI otherwise). ``task`` ``None`` (an environment no task lists: a user's or a
+    test's) gets none.
 
     Args:
-        env_id: Gymnasium id.
+        task: a registered task's name (:mod:`avlib.envs.tasks`), or ``None``.
         model: network name (``cnn``, ``vit``, ``resnet50``).
         params: the experiment parameters.
-        traces: VISTA trace folders; default the hard trace ``params.traces.hard_trace`` of the recorded traces.
+        traces: trace folders; default the hard trace ``params.traces.hard_trace`` of the recorded traces.
     """
-    from avlib import paths
-    from avlib.envs import suite_of
-    from avlib.schema import to_data
 
-    try:
-        suite = suite_of(env_id)
-    except ValueError:
+    if task is None:
         return {}
-    # Both simulators take their task settings (params.envs.<suite>) as keyword arguments, the task's own time limit
-    # included (Racecar derives its distance reward from it); the id picks the env. The profile's cap on episode
-    # length goes to the TimeLimit wrapper instead (see max_episode_steps), so it shortens episodes without
-    # changing the reward scale.
-    settings = getattr(params.envs, suite)
-    task = {k: v for k, v in to_data(settings).items() if k != "id"}
+    settings = params.envs[task]
+    kwargs = {k: v for k, v in to_data(settings).items() if k != "id"}
     if getattr(settings, "trace_driven", False):
         folders = traces or [paths.SYNTHETIC_TRACES / params.traces.hard_trace]
-        return {"trace_paths": [paths.portable(t) for t in folders], "obs": "vit" if model == "vit" else "cnn", **task}
-    return task  # includes image_size, the camera resolution the ResNet50 sees
+        return {"trace_paths": [paths.portable(t) for t in folders], "obs": "vit" if model == "vit" else "cnn",
+                **kwargs}
+    return kwargs  # includes image_size, the camera resolution the ResNet50 sees
 
 
 def portable_env_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
     """``kwargs`` as a run stores them: ``trace_paths`` relative to the project root when under it (see
     :func:`avlib.paths.portable`), so a checkpoint works from any folder and in any checkout."""
-    from avlib import paths
 
     if not isinstance(kwargs.get("trace_paths"), list | tuple):
         return dict(kwargs)
@@ -64,7 +62,6 @@ def portable_env_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
 
 def resolved_env_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
     """The constructor arguments of stored ``kwargs``: relative ``trace_paths`` resolved under the project root."""
-    from avlib import paths
 
     if not isinstance(kwargs.get("trace_paths"), list | tuple):
         return dict(kwargs)
@@ -76,17 +73,12 @@ def missing_traces(kwargs: dict[str, Any]) -> list[str]:
     return [t for t in resolved_env_kwargs(kwargs).get("trace_paths", []) if not Path(t).exists()]
 
 
-def max_episode_steps(env_id: str, params: Params) -> int | None:
-    """The time limit of an avlib environment: ``params.envs`` capped by the profile (``None`` for other ids)."""
-    from avlib.envs import suite_of
-
-    try:
-        suite = suite_of(env_id)
-    except ValueError:
+def max_episode_steps(task: str | None, params: Params) -> int | None:
+    """The time limit of ``task``'s runs: its ``params.envs`` entry capped by the profile (``None``: no task)."""
+    if task is None:
         return None
-    limit = getattr(params.envs, suite).max_episode_steps
-    cap = params.budget.max_episode_steps
-    return limit if cap is None else min(limit, cap)
+    limit, cap = params.envs[task].max_episode_steps, params.budget.max_episode_steps
+    return min(v for v in (limit, cap) if v is not None) if (limit, cap) != (None, None) else None
 
 
 def parse_env_kwargs(text: str | None) -> dict:
@@ -129,8 +121,6 @@ def make_env(env_id: str, kwargs: dict[str, Any], max_steps: int | None, **make_
     import importlib
 
     import gymnasium
-
-    import avlib  # noqa: F401 - registers the avlib ids inside subprocess workers
 
     try:
         module, _, name = env_id.rpartition(":")

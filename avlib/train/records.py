@@ -11,7 +11,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import avlib
 from avlib import io as avio
+from avlib import paths
 
 PROTOCOL_COLUMNS = ("episode", "train_return", "train_steps", "train_episodes", "eval_return", "eval_steps",
                     "eval_completion", "eval_terminal", "eval_distance_m", "env_steps", "updates")
@@ -67,8 +69,6 @@ def environment_info() -> dict[str, Any]:
     import numpy
     import torch
 
-    import avlib
-
     return {"python": sys.version.split()[0], "platform": platform.platform(), "avlib": avlib.__version__,
             "torch": str(torch.__version__), "numpy": numpy.__version__, "gymnasium": gymnasium.__version__,
             "torch_threads": torch.get_num_threads(), "cpu_simd": cpu_simd(), "git_commit": _git_commit()}
@@ -103,7 +103,6 @@ def sitting(first_episode: int, device: str) -> dict[str, Any]:
 
 
 def _git_commit() -> str | None:
-    from avlib import paths
 
     try:
         out = subprocess.run(["git", "-C", str(paths.ROOT), "rev-parse", "HEAD"], capture_output=True, text=True,

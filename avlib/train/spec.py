@@ -6,7 +6,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from avlib.algos.config import AlgosConfig
+from avlib.algos import ALGORITHMS, AlgosConfig
+from avlib.config import Experiment, Protocol
+from avlib.envs import tasks
+from avlib.models import NETWORKS
 from avlib.models.config import ModelsConfig
 from avlib.schema import from_data, to_data
 
@@ -37,12 +40,17 @@ class StoredSpec(RunIdentity):
     policy_head: dict[str, Any]
     protocol: dict[str, Any]
     deterministic: bool
+    task: str | None = None
+    """Absent from specs written before tasks were registered: the task whose ids include ``env_id``."""
 
 
 @dataclass
 class RunSpec(RunIdentity):
     """One (env, algorithm, model, seed, parameters) run; stored in ``run.json`` and the checkpoint."""
 
+    task: str | None = None
+    """The registered task (:mod:`avlib.envs.tasks`) whose settings ``env_kwargs`` hold; ``None`` for an
+    environment no task lists (a user's or a test's), which gets no settings."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     max_episode_steps: int | None = None
     algos: AlgosConfig = field(default_factory=AlgosConfig)
@@ -51,14 +59,11 @@ class RunSpec(RunIdentity):
     deterministic: bool = True
 
     def __post_init__(self) -> None:
-        from avlib.algos import ALGORITHMS
-        from avlib.config import Protocol
-        from avlib.models import POLICIES
 
         if self.algo not in ALGORITHMS:
             raise ValueError(f"--algo {self.algo!r} is unknown; choose one of {', '.join(ALGORITHMS)}")
-        if self.model not in POLICIES:
-            raise ValueError(f"--model {self.model!r} is unknown; choose one of {', '.join(POLICIES)}")
+        if self.model not in NETWORKS:
+            raise ValueError(f"--model {self.model!r} is unknown; choose one of {', '.join(NETWORKS)}")
         if self.episodes < 1:
             raise ValueError(f"--episodes {self.episodes} must be at least 1")
         self.protocol = self.protocol or Protocol()
@@ -74,7 +79,7 @@ class RunSpec(RunIdentity):
 
     def to_data(self) -> dict[str, Any]:
         """Plain data (JSON/YAML-ready, and loadable with ``torch.load(weights_only=True)``)."""
-        return {"env_id": self.env_id, "algo": self.algo, "model": self.model, "seed": self.seed,
+        return {"task": self.task, "env_id": self.env_id, "algo": self.algo, "model": self.model, "seed": self.seed,
                 "episodes": self.episodes, "lr": self.lr, "env_kwargs": to_data(self.env_kwargs),
                 "max_episode_steps": self.max_episode_steps, "algo_config": to_data(getattr(self.algos, self.algo)),
                 "model_config": to_data(getattr(self.models, self.model)),
@@ -89,36 +94,35 @@ class RunSpec(RunIdentity):
         Raises:
             ValueError: a missing or unknown key, or a value of the wrong type or out of range (naming ``where.key``).
         """
-        from avlib.config import Protocol
 
         stored = from_data(StoredSpec, data, where)
         algos = from_data(AlgosConfig, {stored.algo: stored.algo_config}, f"{where}.algo_config")
         models = from_data(ModelsConfig, {stored.model: stored.model_config, **stored.policy_head}, f"{where}.model_config")
         protocol = from_data(Protocol, stored.protocol, f"{where}.protocol")
-        return cls(env_id=stored.env_id, algo=stored.algo, model=stored.model, seed=stored.seed, episodes=stored.episodes,
-                   lr=stored.lr, env_kwargs=stored.env_kwargs, max_episode_steps=stored.max_episode_steps, algos=algos,
-                   models=models, protocol=protocol, deterministic=stored.deterministic)
+        if stored.task is None:
+            known = tasks.of_environment(stored.env_id)
+            stored.task = known.name if known else None
+        elif stored.task not in tasks.TASKS:
+            raise ValueError(f"{where}.task: {stored.task!r} is not a registered task ({', '.join(tasks.TASKS)})")
+        return cls(task=stored.task, env_id=stored.env_id, algo=stored.algo, model=stored.model, seed=stored.seed,
+                   episodes=stored.episodes, lr=stored.lr, env_kwargs=stored.env_kwargs,
+                   max_episode_steps=stored.max_episode_steps, algos=algos, models=models, protocol=protocol,
+                   deterministic=stored.deterministic)
 
 
-def experiment_lr(params: Params, env_id: str, algo: str, model: str) -> float:
-    """Learning rate of (algo, model) from ``params.experiments``: the env's task first, then any task."""
-    from avlib.config import Experiment
-    from avlib.envs import suite_of
+def experiment_lr(params: Params, task: str | None, algo: str, model: str) -> float:
+    """Learning rate of (algo, model) from ``params.experiments``: the task's first, then any task's."""
 
-    try:
-        task = suite_of(env_id)
-    except ValueError:
-        task = None
-    ordered = [*params.experiments.get(task, []), *params.all_experiments()]
+    ordered = sorted(params.experiments, key=lambda exp: exp.task != task)  # stable: the task's own first
     for exp in ordered:
         if (exp.algo, exp.model) == (algo, model):
             return exp.lr
-    return Experiment("", algo, model).lr  # type: ignore[arg-type]  (the schema default)
+    return Experiment("", "", algo, model).lr  # the schema default
 
 
 def run_spec(params: Params, env_id: str, algo: str, model: str, seed: int, episodes: int | None = None,
              traces: list[str | Path] | None = None, lr: float | None = None,
-             env_kwargs: dict[str, Any] | None = None) -> RunSpec:
+             env_kwargs: dict[str, Any] | None = None, task: str | None = None) -> RunSpec:
     """Resolve a run from parameters; explicit arguments override what ``params`` says.
 
     Args:
@@ -126,23 +130,32 @@ def run_spec(params: Params, env_id: str, algo: str, model: str, seed: int, epis
         env_id: Gymnasium id.
         algo, model: registry names.
         seed: the run's seed.
-        episodes: training episodes; default the budget of the suite named after the env's task.
+        episodes: training episodes; default the budget of the suite named after the task.
         traces: VISTA trace folders (default the hard trace).
         lr: learning rate; default from ``params.experiments``.
-        env_kwargs: extra ``gymnasium.make`` arguments, merged over the model's observation settings.
+        env_kwargs: extra ``gymnasium.make`` arguments, merged over the task's settings and the model's observation.
+        task: the registered task whose settings the run takes; default the task that lists ``env_id`` (none for
+            an id no task lists).
+
+    Raises:
+        ValueError: ``task`` is not registered or does not list ``env_id``; no budget for the run.
     """
-    from avlib.envs import suite_of
-    from avlib.train.envs import env_kwargs as model_env_kwargs
+    from avlib.train.envs import env_kwargs as task_env_kwargs
     from avlib.train.envs import max_episode_steps, portable_env_kwargs
 
+    if task is None:
+        known = tasks.of_environment(env_id)
+        task = known.name if known else None
+    elif env_id not in tasks.get(task).environments:
+        raise ValueError(f"environment {env_id!r} is not one of task {task!r}'s "
+                         f"({', '.join(tasks.get(task).environments)})")
     if episodes is None:
-        try:
-            episodes = params.episodes(suite_of(env_id))
-        except ValueError:
+        if task is None or task not in params.suites:
             raise ValueError(f"--episodes is required for {env_id!r}: no suite named after its task sets an "
-                             f"episode budget for profile {params.profile!r}") from None
-    kwargs = portable_env_kwargs({**model_env_kwargs(env_id, model, params, traces), **(env_kwargs or {})})
+                             f"episode budget for profile {params.profile!r}")
+        episodes = params.episodes(task)
+    kwargs = portable_env_kwargs({**task_env_kwargs(task, model, params, traces), **(env_kwargs or {})})
     return RunSpec(env_id=env_id, algo=algo, model=model, seed=seed, episodes=episodes,
-                   lr=lr if lr is not None else experiment_lr(params, env_id, algo, model), env_kwargs=kwargs,
-                   max_episode_steps=max_episode_steps(env_id, params), algos=params.algos, models=params.models,
+                   lr=lr if lr is not None else experiment_lr(params, task, algo, model), task=task, env_kwargs=kwargs,
+                   max_episode_steps=max_episode_steps(task, params), algos=params.algos, models=params.models,
                    protocol=params.protocol)

@@ -6,7 +6,6 @@ Modules, each with one job:
 - :mod:`~avlib.envs.racecar.texture`: the OpenCV-drawn ground (asphalt, edge lines, dashed centre line, verge).
 - :mod:`~avlib.envs.racecar.scene`: PyBullet floor and walls of a generated track.
 - :mod:`~avlib.envs.racecar.scene_folder`: loader for Racecar-Gym scene folders (and the ``track`` dispatch).
-- :mod:`~avlib.envs.racecar.export`: writes a generated track as a Racecar-Gym scene folder.
 - :mod:`~avlib.envs.racecar.car`: the MIT racecar with Racecar-Gym's actuators.
 - :mod:`~avlib.envs.racecar.camera`: on-board and chase cameras.
 - :mod:`~avlib.envs.racecar.progress`: signed progress, laps, wrong way.

@@ -16,9 +16,6 @@ import numpy as np
 
 from avlib.envs.racecar.texture import VERGE, GroundTexture
 
-SKY = np.array([255, 255, 255], np.uint8)
-"""TinyRenderer's clear colour, so a sky pixel looks the same either way."""
-
 
 class PinholeCamera:
     """A camera of ``width`` x ``height`` pixels with vertical field of view ``fov_deg``.

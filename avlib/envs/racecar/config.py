@@ -12,7 +12,7 @@ from avlib.schema import bounded
 class RacecarEnvConfig:
     """The paper's Racecar-Gym task: lane following on a closed track, A2C x ResNet50."""
 
-    id: Literal["avlib/RacecarLane-v0"] = "avlib/RacecarLane-v0"
+    id: str = "avlib/RacecarLane-v0"
     """Gymnasium id of the environment."""
     track: str = "austria"
     """Generated track shape (austria, oval, hairpin, ring), or a path to a Racecar-Gym scene folder."""

@@ -18,6 +18,8 @@ from typing import Any
 import numpy as np
 
 from avlib.envs.racecar.car import MAX_STEER_RAD
+from avlib.envs.racecar.env import RacecarLaneEnv
+from avlib.video import write_video
 
 WHEELBASE_M = 0.325
 """Front hinge to rear axle of the MIT racecar."""
@@ -60,6 +62,17 @@ class PurePursuit:
         self._hint = None
 
 
+class RacecarPursuit:
+    """:class:`PurePursuit` as a baseline policy: ``reset(env)`` binds a fresh driver, ``__call__(env)`` steers."""
+
+    def reset(self, env: Any) -> None:
+        """Bind a fresh driver to ``env`` (it keeps a search hint along the centre line)."""
+        self.driver = PurePursuit(env)
+
+    def __call__(self, env: Any) -> np.ndarray:
+        return self.driver()
+
+
 def drive(env: Any, driver: PurePursuit, seed: int = 0, max_steps: int | None = None,
           frames: list | None = None) -> tuple[list[dict], float]:
     """Run one episode with ``driver``; returns every step's info and the episode return.
@@ -84,7 +97,6 @@ def drive(env: Any, driver: PurePursuit, seed: int = 0, max_steps: int | None = 
 
 def main(argv: list[str] | None = None) -> None:
     """Drive one lap with pure pursuit and print the result; optionally save a chase-camera video."""
-    from avlib.envs.racecar.env import RacecarLaneEnv
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--track", default="austria", help="generated shape or Racecar-Gym scene folder")
@@ -112,8 +124,6 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{args.image_size}x{args.image_size}, ground {args.ground}: {len(infos) / wall:.0f} steps/s including the "
           f"driver{' and video frames' if frames else ''}; ms per step: {split}")
     if frames:
-        from avlib.video import write_video
-
         write_video(frames, args.video, fps=25)
         print(f"wrote {args.video}")
     env.close()

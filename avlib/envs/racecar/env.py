@@ -10,8 +10,12 @@ import numpy as np
 from gymnasium import spaces
 
 from avlib.envs.episode import ends_episodes
+from avlib.envs.racecar.camera import PinholeCamera, look_basis
+from avlib.envs.racecar.car import Racecar
 from avlib.envs.racecar.config import RacecarEnvConfig
 from avlib.envs.racecar.progress import LapCounter
+from avlib.envs.racecar.scene_folder import load_track
+from avlib.schema import from_data, to_data
 
 DT = 0.01
 """Physics step in seconds (Racecar-Gym's `time_step`); one env step is one physics step."""
@@ -46,7 +50,6 @@ class RacecarLaneEnv(gymnasium.Env):
     With ``c = distance_reward`` (default: track length / ``max_episode_steps``, so a whole episode of driving
     forward sums to one track length; the paper's value on its track is 0.11376564), ``ds`` the signed arc-length
     progress of this step along the centre line, ``d`` the lateral offset and ``w`` the lane half-width::
-
         r = c * [ds > 0] - lane_weight * c * (d / w) ** 2
 
     Driving backwards earns no distance reward (unlike Racecar-Gym's ``abs(delta)``); on the centre line at
@@ -81,7 +84,6 @@ class RacecarLaneEnv(gymnasium.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / DT))}
 
     def __init__(self, render_mode: str | None = None, config: RacecarEnvConfig | None = None, **overrides: Any) -> None:
-        from avlib.schema import from_data, to_data
 
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r} is not supported; use 'rgb_array' or None")
@@ -215,8 +217,6 @@ class _World:
 
     def __init__(self, cfg: RacecarEnvConfig) -> None:
         from avlib.envs.bullet import direct_client
-        from avlib.envs.racecar.camera import PinholeCamera
-        from avlib.envs.racecar.scene_folder import load_track
 
         self.cfg = cfg
         self.client = direct_client()
@@ -239,7 +239,6 @@ class _World:
         The car is loaded once; every episode first restores the physics state saved right after loading (joint
         states, contact caches), so an episode does not depend on the episodes before it, and then moves the car.
         """
-        from avlib.envs.racecar.car import Racecar
 
         xy, heading = self.scene.line.pose_at(s)
         xy = xy + lateral * self.scene.line.normal[self.scene.line.nearest_index(xy)]
@@ -254,7 +253,6 @@ class _World:
 
     def observe(self) -> np.ndarray:
         """The on-board camera frame."""
-        from avlib.envs.racecar.camera import look_basis
 
         pos, rot = self.car.camera_pose()
         forward, up = look_basis(rot[:, 0], rot[:, 2], self.cfg.camera_pitch_deg)

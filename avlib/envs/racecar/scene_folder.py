@@ -1,7 +1,6 @@
 """Racecar-Gym scene folders: ``<track>.yml``, the ``.sdf`` it names (models ``walls`` and ``floor``), meshes, maps.
 
 Racecar-Gym's own layout (``models/scenes/<track>/``; ``reference/racecar_gym.md`` §1)::
-
     name: austria
     sdf: austria.sdf
     map:
@@ -28,11 +27,9 @@ line naming the file, the field and the value (quoted values cut at 80 character
 
 from __future__ import annotations
 
-import math
 import os
 import re
 import xml.etree.ElementTree as ET
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,9 +37,11 @@ from typing import Any
 import numpy as np
 
 from avlib.envs.racecar.config import RacecarEnvConfig
-from avlib.envs.racecar.scene import Scene, build_generated
+from avlib.envs.racecar.scene import WALL_RGBA, Scene, build_generated
+from avlib.envs.racecar.scene_files import SceneFolderError, check_size, clip, load_npz, npz_headers
 from avlib.envs.racecar.texture import draw_map_ground
 from avlib.envs.racecar.track import SHAPES, TrackCenterline, generate_track
+from avlib.schema import quote
 
 MAP_KEYS = ("norm_distance_from_start", "norm_distance_to_obstacle", "drivable_area")
 RESOLUTION_RANGE = (0.005, 0.5)
@@ -57,12 +56,6 @@ MAX_TRACK_M = 5000.0
 MAX_TEXT_BYTES = 1 << 20
 """Largest ``.yml`` / ``.sdf`` / ``.mtl`` file."""
 MAX_MESH_BYTES = 64 << 20
-MAX_NPZ_BYTES = 256 << 20
-QUOTE_CHARS = 80
-
-
-class SceneFolderError(ValueError):
-    """A Racecar-Gym scene folder is missing a file or has one that cannot be used; the message names it."""
 
 
 @dataclass(frozen=True)
@@ -91,25 +84,6 @@ def load_track(client: Any, cfg: RacecarEnvConfig) -> Scene:
         return load_scene_folder(client, cfg.track)
     raise ValueError(f"track {quote(cfg.track)} is neither a generated shape ({', '.join(SHAPES)}) nor an existing "
                      "Racecar-Gym scene folder; give one of the shapes or the folder's path")
-
-
-def clip(text: str) -> str:
-    """The first line of ``text``, cut to :data:`QUOTE_CHARS` characters: what error messages show of a text."""
-    line = text.splitlines()[0] if text else ""
-    return line if len(line) <= QUOTE_CHARS and line == text else line[:QUOTE_CHARS - 3] + "..."
-
-
-def quote(value: Any) -> str:
-    """``repr(value)``, cut by :func:`clip`: what error messages show of a value."""
-    return clip(repr(value))
-
-
-def _check_size(path: Path, limit: int, what: str) -> None:
-    """Refuse a file larger than ``limit`` bytes before reading it."""
-    size = path.stat().st_size
-    if size > limit:
-        raise SceneFolderError(f"{path}: {size:,} bytes, over the {limit:,}-byte limit for a scene {what}; "
-                               "this is not a Racecar-Gym scene file")
 
 
 def inside(folder: Path, base: Path, value: Any, source: Path, field: str) -> Path:
@@ -170,7 +144,7 @@ def _read_yaml(path: Path) -> dict:
     """The yml file as a mapping."""
     import yaml
 
-    _check_size(path, MAX_TEXT_BYTES, "description (.yml)")
+    check_size(path, MAX_TEXT_BYTES, "description (.yml)")
     try:
         spec = yaml.safe_load(path.read_text(errors="replace"))
     except yaml.YAMLError as exc:
@@ -194,7 +168,7 @@ def read_meshes(folder: Path, sdf: Path) -> dict[str, Path]:
     """Mesh files of the ``walls`` and ``floor`` models in ``sdf``, checked to lie in ``folder`` and hold faces."""
     if not sdf.is_file():
         raise SceneFolderError(f"{sdf}: missing; a Racecar-Gym scene folder holds <track>.sdf with models walls, floor")
-    _check_size(sdf, MAX_TEXT_BYTES, "world (.sdf)")
+    check_size(sdf, MAX_TEXT_BYTES, "world (.sdf)")
     try:
         root = ET.parse(sdf).getroot()
     except ET.ParseError as exc:
@@ -219,75 +193,16 @@ def _check_obj(folder: Path, mesh: Path) -> None:
     """
     if not mesh.is_file():
         raise SceneFolderError(f"{mesh}: mesh file missing (named in the scene's .sdf)")
-    _check_size(mesh, MAX_MESH_BYTES, "mesh")
+    check_size(mesh, MAX_MESH_BYTES, "mesh")
     text = mesh.read_text(errors="replace")
     if "\nv " not in "\n" + text or "\nf " not in "\n" + text:
         raise SceneFolderError(f"{mesh}: not a Wavefront OBJ mesh with vertices and faces")
     for name in re.findall(r"^mtllib[ \t]+(.+?)\s*$", text, re.MULTILINE):
         mtl = inside(folder, mesh.parent, name, mesh, "mtllib")
         if mtl.is_file():
-            _check_size(mtl, MAX_TEXT_BYTES, "material (.mtl)")
+            check_size(mtl, MAX_TEXT_BYTES, "material (.mtl)")
             for texture in re.findall(r"^[ \t]*map_\w+.*?(\S+)\s*$", mtl.read_text(errors="replace"), re.MULTILINE):
                 inside(folder, mtl.parent, texture, mtl, "texture map")
-
-
-def npz_headers(path: Path, keys: tuple[str, ...], max_cells: int, advice: str) -> dict[str, tuple[int, ...]]:
-    """Shapes of the arrays ``keys`` in the ``.npz`` file ``path``, from their headers alone (no data is read).
-
-    Each array must hold numbers (bool, int, float) and at most ``max_cells`` of them (else the error ends with
-    ``advice``).
-    """
-    if not path.is_file():
-        raise SceneFolderError(f"{path}: missing (named in the scene's .yml)")
-    _check_size(path, MAX_NPZ_BYTES, "grid archive (.npz)")
-    try:
-        with zipfile.ZipFile(path) as archive:
-            members = {name.removesuffix(".npy"): name for name in archive.namelist()}
-            missing = [k for k in keys if k not in members]
-            if missing:
-                raise SceneFolderError(f"{path}: missing array(s) {', '.join(missing)}; found "
-                                       f"{clip(', '.join(members)) or 'none'}; expected {', '.join(keys)}")
-            shapes = {}
-            for key in keys:
-                shape, dtype = _npy_header(archive, members[key])
-                _check_array(path, key, shape, dtype, max_cells, advice)
-                shapes[key] = shape
-            return shapes
-    except SceneFolderError:
-        raise
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise SceneFolderError(f"{path}: not a readable .npz archive ({clip(str(exc))})") from None
-
-
-def _npy_header(archive: zipfile.ZipFile, member: str) -> tuple[tuple[int, ...], np.dtype]:
-    """Shape and dtype from the header of one ``.npy`` member."""
-    fmt = np.lib.format
-    with archive.open(member) as fp:
-        version = fmt.read_magic(fp)
-        read = {(1, 0): fmt.read_array_header_1_0, (2, 0): fmt.read_array_header_2_0}.get(version)
-        if read is None:
-            raise ValueError(f"unsupported .npy format version {version}")
-        shape, _, dtype = read(fp)
-    return shape, dtype
-
-
-def _check_array(path: Path, key: str, shape: tuple[int, ...], dtype: np.dtype, max_cells: int, advice: str) -> None:
-    """Refuse an array of non-numbers or of more than ``max_cells`` cells, before it is allocated."""
-    if dtype.kind not in "biuf":
-        raise SceneFolderError(f"{path}: '{key}' holds {quote(str(dtype))} values; scene grids hold numbers")
-    cells = math.prod(shape)
-    if cells > max_cells:
-        raise SceneFolderError(f"{path}: '{key}' has shape {quote(shape)} = {cells:,} cells, over the {max_cells:,}-cell "
-                               f"limit; {advice}")
-
-
-def load_npz(path: Path, keys: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """The arrays ``keys`` of ``path`` (call :func:`npz_headers` first: it bounds what this allocates)."""
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            return {k: np.asarray(npz[k]) for k in keys}
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise SceneFolderError(f"{path}: not a readable .npz archive ({clip(str(exc))})") from None
 
 
 def read_maps(path: Path) -> dict[str, np.ndarray]:
@@ -396,7 +311,6 @@ def load_scene_folder(client: Any, folder: str | os.PathLike) -> Scene:
 def _static_mesh_body(client: Any, name: str, mesh: Path) -> int:
     """A static PyBullet body of the OBJ ``mesh`` (concave collisions), coloured as the ``walls`` or the floor."""
     from avlib.envs.bullet import pybullet as p
-    from avlib.envs.racecar.scene import WALL_RGBA
 
     col = client.createCollisionShape(p.GEOM_MESH, fileName=str(mesh), flags=p.GEOM_FORCE_CONCAVE_TRIMESH)
     vis = client.createVisualShape(p.GEOM_MESH, fileName=str(mesh),

@@ -99,17 +99,6 @@ class CameraParams:
         n = self.ground_normal
         return float(math.asin(max(-1.0, min(1.0, n[2] / np.linalg.norm(n)))))
 
-    @staticmethod
-    def quaternion_for_pitch(pitch: float) -> tuple[float, float, float, float]:
-        """The (x, y, z, w) quaternion VISTA reads as a camera pitched down by ``pitch`` radians."""
-        return (0.0, 0.0, -math.sin(pitch / 2.0), math.cos(pitch / 2.0))
-
-    @property
-    def roi_shape(self) -> tuple[int, int]:
-        """(rows, columns) of the region of interest."""
-        i1, j1, i2, j2 = self.roi
-        return i2 - i1, j2 - j1
-
     def to_xml(self) -> str:
         """The calibration as a VISTA ``params.xml`` document (vectors comma-separated)."""
         vec = ",".join

@@ -56,7 +56,7 @@ class VistaDriving:
 class VistaEnvConfig(VistaDriving):
     """The paper's VISTA task: lane following with a static obstacle car (paper eq. 3-5)."""
 
-    id: Literal["avlib/VistaLaneObstacle-v0", "avlib/VistaLane-v0"] = "avlib/VistaLaneObstacle-v0"
+    id: str = "avlib/VistaLaneObstacle-v0"
     """Gymnasium id of the environment the VISTA experiments train on."""
     road_width: float = bounded(4.0, 1.0, 20.0, doc="road width in m; Z_lat of eq. 4 is half of it")
     obstacle_distance_m: tuple[float, float] = bounded((50.0, 60.0), 1.0, 500.0, doc="obstacle distance ahead, U[a, b] m")
@@ -100,7 +100,7 @@ class OvertakeReward:
 class OvertakeConfig(VistaDriving):
     """Beyond the paper: overtake a slower lead car by its second (passing) lane, and come back (README)."""
 
-    id: Literal["avlib/VistaOvertake-v0"] = "avlib/VistaOvertake-v0"
+    id: str = "avlib/VistaOvertake-v0"
     """Gymnasium id of the overtaking environment."""
     lane_width: float = bounded(4.0, 1.0, 20.0, doc="width of each of the two lanes in m (the recorded roads': 4)")
     lead_gap_m: tuple[float, float] = bounded((15.0, 25.0), 6.0, 200.0, doc="lead car ahead at the start, centre to "

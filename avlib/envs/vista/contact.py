@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from avlib.envs.vista.trace import Trace
+from avlib.io import atomic_open
 
 
 def contact_sheet(traces: list[Path], path: str | Path, per_trace: int = 5, tile: tuple[int, int] = (160, 256)) -> Path:
@@ -15,8 +16,6 @@ def contact_sheet(traces: list[Path], path: str | Path, per_trace: int = 5, tile
     Frames are read straight from each video (no decode cache), so this stays cheap for long traces.
     """
     import cv2
-
-    from avlib.io import atomic_open
 
     rows = []
     for folder in traces:

@@ -19,9 +19,11 @@ from avlib.envs.episode import ends_episodes
 from avlib.envs.vista.config import VistaDriving, VistaEnvConfig
 from avlib.envs.vista.dynamics import CarGeometry, Localization, RecordedPath, arc_step, compose
 from avlib.envs.vista.obstacle import PAINTS, ObstacleCar
-from avlib.envs.vista.reward import EgoCollider, StepState, TaskRules, on_road_part, road_strip
+from avlib.envs.vista.regions import Region, cnn_region, full_region, vit_region
+from avlib.envs.vista.reward import EgoCollider, StepState, TaskRules, on_road_part, road_patch
 from avlib.envs.vista.routes import Route, StartSampler, find_traces, load_route
-from avlib.envs.vista.synthesis import CameraModel, Region, cnn_region, full_region, synthesize, vit_region
+from avlib.envs.vista.synthesis import CameraModel, synthesize
+from avlib.schema import ParamsError, from_data
 
 OBS_KINDS = ("cnn", "vit")
 
@@ -34,7 +36,6 @@ def task_config(env: gym.Env, obs: str, render_mode: str | None, task: dict[str,
     ``gymnasium.make`` consumes ``max_episode_steps`` for its TimeLimit wrapper; the env applies it itself only
     when given directly, so a limit set through ``make`` is never cut short by the default here.
     """
-    from avlib.schema import ParamsError, from_data
 
     if obs not in OBS_KINDS:
         raise ValueError(f"obs={obs!r} is not supported; choose one of {', '.join(OBS_KINDS)}")
@@ -257,7 +258,7 @@ class VistaLaneEnv(gym.Env):
             return []
         if not self.rules.on_road_only:
             return [self._obstacle.footprint]
-        road = road_strip(self._path, self._obstacle_arc, self.rules.half_width, 2.0 * self.car.length)
+        road = road_patch(self._path, self._obstacle_arc, self.rules.half_width, 2.0 * self.car.length)
         part = on_road_part(self._obstacle.footprint, road)
         return [] if part is None else [part]
 

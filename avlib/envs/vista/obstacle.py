@@ -16,8 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from avlib.envs.vista.regions import Region
 from avlib.envs.vista.reward import footprint_local
-from avlib.envs.vista.synthesis import CameraModel, Region
+from avlib.envs.vista.synthesis import CameraModel
 
 PAINTS = np.array([[20, 20, 22], [30, 60, 160], [30, 120, 50], [170, 25, 25], [225, 225, 225], [220, 190, 30],
                    [120, 120, 125]], dtype=np.float64)

@@ -18,8 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
+from avlib import paths
 from avlib.envs.vista import lighting as lighting_mod
 from avlib.envs.vista.camera import CameraParams
+from avlib.envs.vista.contact import contact_sheet
 from avlib.envs.vista.driver import Drive, drive_lane
 from avlib.envs.vista.roads import LANE_WIDTH, ROAD_LENGTH, ROADS, place_objects, road_centerline
 from avlib.envs.vista.trace import Trace, TraceError, write_trace
@@ -170,12 +172,9 @@ def prepare_traces(params, out_dir: str | Path, progress: bool = True, workers: 
             jobs.append(job)
     _run_jobs(jobs, progress, workers)
     if raw_dir is None:
-        from avlib import paths
-
         raw_dir = out / "raw" if (out / "raw").is_dir() else paths.RAW_TRACES
     raw = Path(raw_dir)
     real = [Trace.load(d).path for d in sorted(raw.iterdir()) if d.is_dir() and not is_hidden(d)] if raw.is_dir() else []
-    from avlib.envs.vista.contact import contact_sheet
 
     contact_sheet(folders + real, out / "contact_sheet.png")
     return folders + real

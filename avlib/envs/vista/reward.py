@@ -15,6 +15,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from avlib.envs.vista.dynamics import compose
+
 if TYPE_CHECKING:
     from avlib.envs.vista.config import VistaDriving, VistaEnvConfig
     from avlib.envs.vista.dynamics import CarGeometry, RecordedPath
@@ -165,9 +167,8 @@ class TaskRules:
         return terminal, (self.failure_reward if terminal in FAILURES else 0.0)
 
 
-def road_strip(path: RecordedPath, arc_m: float, half_width: float, reach_m: float) -> np.ndarray:
+def road_patch(path: RecordedPath, arc_m: float, half_width: float, reach_m: float) -> np.ndarray:
     """Polygon corners (k, 2) of the road (``+-half_width`` about the recorded path) within ``reach_m`` of ``arc_m``."""
-    from avlib.envs.vista.dynamics import compose
 
     s = np.linspace(max(arc_m - reach_m, 0.0), min(arc_m + reach_m, float(path.arc[-1])), 24)
     poses = [path.pose_at_arc(float(v)) for v in s]

@@ -15,8 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from avlib import paths
 from avlib.envs.vista.camera import CAMERA_NAME, CameraParams
 from avlib.envs.vista.dynamics import RecordedPath
+from avlib.envs.vista.trace import Trace, TraceError
+from avlib.folders import is_hidden
 
 SIM_SIZE = (400, 640)
 """(h, w) at which frames are synthesized, as in the paper (VISTA ``config['size']``)."""
@@ -37,7 +40,6 @@ def find_traces(trace_paths: list[str | Path] | None = None) -> list[Path]:
     Raises:
         NoTracesError: nothing to drive on; the message says how to make traces.
     """
-    from avlib import paths
 
     if trace_paths is not None:
         found = [Path(p) for p in ([trace_paths] if isinstance(trace_paths, str | Path) else trace_paths)]
@@ -67,7 +69,6 @@ def trace_folders(root: Path) -> list[Path]:
 
 
 def _visible_dirs(folder: Path) -> list[Path]:
-    from avlib.folders import is_hidden
 
     return sorted(p for p in folder.iterdir() if p.is_dir() and not is_hidden(p)) if folder.is_dir() else []
 
@@ -95,7 +96,6 @@ def load_route(path: Path, decode_frames: bool = True) -> Route:
     With ``decode_frames=False`` the route carries no frames and keeps the camera as recorded (for a simulator
     that reads the video itself, such as the real VISTA).
     """
-    from avlib.envs.vista.trace import Trace, TraceError
 
     trace = Trace.load(path)
     if not trace.segments:

@@ -15,8 +15,8 @@ Two conventions (``CameraModel(convention=...)``):
   mirrored by one column, and yaw about the rolled camera's axis. Its ground and far planes are still one
   homography each; with the roll, the ground/far boundary is a sloping image line (:meth:`VistaScene.ground_line`).
 
-Only the pixels an observation needs are computed: a :class:`Region` (an axis-aligned window of the full
-frame, optionally scaled) is folded into the homography and ``cv2.warpPerspective`` writes straight into
+Only the pixels an observation needs are computed: a :class:`~avlib.envs.vista.regions.Region` (an axis-aligned
+window of the full frame, optionally scaled) is folded into the homography and ``cv2.warpPerspective`` writes straight into
 an image of the region's size. Camera axes here are OpenCV's (x right, y down, z forward); the car frame
 is (forward, left, up) with the camera ``height_m`` above the car's reference point.
 """
@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from avlib.envs.vista.camera import CameraParams
+from avlib.envs.vista.regions import Region
 
 CONVENTIONS = ("exact", "vista")
 """Synthesis conventions :class:`CameraModel` accepts (see the module docstring)."""
@@ -40,64 +41,6 @@ _GL_TO_CV = np.diag([1.0, -1.0, -1.0])
 """OpenGL camera axes (x right, y up, z back) to OpenCV's (x right, y down, z forward), and back."""
 _GL_FROM_CAR = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
 """Car axes (forward, left, up) to OpenGL axes (x right, y up, z back)."""
-
-
-@dataclass(frozen=True)
-class Region:
-    """A window of the full frame rendered at ``shape``: region pixel ``(u, v)`` samples full-frame pixel
-    ``(x0 - 0.5 + scale * (u + 0.5), y0 - 0.5 + scale * (v + 0.5))`` (pixel centres aligned)."""
-
-    x0: float
-    y0: float
-    width: int
-    height: int
-    scale: float = 1.0
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        """(rows, columns) of the rendered region."""
-        return self.height, self.width
-
-    @property
-    def to_full(self) -> np.ndarray:
-        """3x3 matrix taking region pixel coordinates to full-frame pixel coordinates."""
-        s = self.scale
-        return np.array([[s, 0.0, self.x0 - 0.5 + 0.5 * s], [0.0, s, self.y0 - 0.5 + 0.5 * s], [0.0, 0.0, 1.0]])
-
-    def from_full(self, uv: np.ndarray) -> np.ndarray:
-        """Full-frame pixel coordinates (..., 2) to region pixel coordinates."""
-        return np.stack([(uv[..., 0] - self.x0 + 0.5) / self.scale - 0.5, (uv[..., 1] - self.y0 + 0.5) / self.scale - 0.5], -1)
-
-
-def cnn_region(camera: CameraParams, shape: tuple[int, int] = (70, 310), trim: int = 10) -> Region:
-    """VISTA's ROI with ``trim`` rows cut at top and bottom, rendered at ``shape`` (the paper's CNN input).
-
-    At 400x640 the ROI is 90x310, so this is exactly rows 190..260, columns 176..486 at scale 1. For a
-    calibration whose rounded ROI differs slightly, the window keeps the ROI's top-left corner and width and
-    is resampled to ``shape`` (square pixels), so every trace gives the same observation shape.
-    """
-    i1, j1, i2, j2 = camera.roi
-    scale = (j2 - j1) / shape[1]
-    return Region(x0=j1, y0=i1 + trim * scale, width=shape[1], height=shape[0], scale=scale)
-
-
-def vit_region(camera: CameraParams, size: int = 144) -> Region:
-    """A square window as wide as VISTA's ROI, centred on the ROI, rendered directly at ``size x size``.
-
-    The square (310x310 full-frame pixels at 400x640) keeps the ROI's field of view across and adds the
-    horizon and sky above it; it is shifted to stay inside the frame. The 310/144 downscale is folded into
-    the homography, so no resize pass runs.
-    """
-    i1, j1, i2, j2 = camera.roi
-    side = min(j2 - j1, camera.height, camera.width)
-    y0 = min(max((i1 + i2 - side) / 2.0, 0.0), camera.height - side)
-    x0 = min(max((j1 + j2 - side) / 2.0, 0.0), camera.width - side)
-    return Region(x0=x0, y0=y0, width=size, height=size, scale=side / size)
-
-
-def full_region(camera: CameraParams) -> Region:
-    """The whole frame (for ``render()``)."""
-    return Region(x0=0.0, y0=0.0, width=camera.width, height=camera.height)
 
 
 def _rotation_x(a: float) -> np.ndarray:

@@ -20,8 +20,10 @@ import numpy as np
 
 from avlib.envs.vista import lighting as lighting_mod
 from avlib.envs.vista.camera import CameraParams
+from avlib.envs.vista.ground import GroundPainter
 from avlib.envs.vista.roads import LANE_WIDTH, VERGE_WIDTH, RoadPolyline
-from avlib.envs.vista.scene import ROAD_TEX_PERIOD
+from avlib.envs.vista.scene import FAR, GRASS_TILE_M, NEAR, ROAD_TEX_PERIOD, Scene, grass_texture
+from avlib.io import write_text
 
 WORLD_FILE = "avlib_world.json"
 FORMAT = "avlib-world/1"
@@ -85,7 +87,6 @@ class RoadWorld:
 
     def save(self, trace_dir: str | Path) -> Path:
         """Write ``<trace_dir>/avlib_world.json`` atomically."""
-        from avlib.io import write_text
 
         path = Path(trace_dir) / WORLD_FILE
         write_text(path, json.dumps(self.to_dict()) + "\n")
@@ -130,14 +131,10 @@ class RoadWorld:
 
     def _get_scene(self):
         if self._scene is None:
-            from avlib.envs.vista.scene import Scene
-
             self._scene = Scene(self.road_line, self.objects)
         return self._scene
 
     def _atmosphere(self, cam: CameraParams) -> lighting_mod.Atmosphere:
-        from avlib.envs.vista.ground import GroundPainter
-        from avlib.envs.vista.scene import FAR, GRASS_TILE_M, NEAR, grass_texture
 
         key = (cam.height, cam.width, *cam.K.reshape(-1).tolist(), cam.pitch, cam.height_m)
         if key not in self._atmospheres:

@@ -31,9 +31,9 @@ from avlib.envs.vista.env import (
     task_config,
 )
 from avlib.envs.vista.obstacle import PAINTS
+from avlib.envs.vista.regions import Region, cnn_region, vit_region
 from avlib.envs.vista.reward import TaskRules
 from avlib.envs.vista.routes import SIM_SIZE, find_traces
-from avlib.envs.vista.synthesis import Region, cnn_region, vit_region
 from avlib.envs.vista_real import task as vtask
 from avlib.envs.vista_real.compat import import_vista
 

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from avlib import paths
+
 PAINTS = {"Black": (25, 25, 28), "Blue": (30, 60, 150), "Green": (40, 110, 60), "Red": (160, 30, 30),
           "White": (225, 225, 220), "Yellow": (210, 180, 40), "Grey": (120, 122, 125)}
 """MeshLib's body colour names and the RGB we paint them."""
@@ -137,7 +139,6 @@ def write_mesh_pack(mesh_dir: str | Path, shapes: tuple[CarShape, ...] = SHAPES)
 
 def default_mesh_dir() -> Path:
     """Where the environment keeps its generated pack (``data/cache/vista_carpack``), written on first use."""
-    from avlib import paths
 
     mesh_dir = paths.DATA / "cache" / "vista_carpack"
     if not all((mesh_dir / s.name / f"{s.name}.obj").exists() for s in SHAPES):

@@ -18,12 +18,13 @@ import numpy as np
 from avlib.envs.vista.config import VistaEnvConfig
 from avlib.envs.vista.dynamics import CarGeometry
 from avlib.envs.vista.reward import CRASH_OVERLAP, StepState, TaskRules
-from avlib.envs.vista.routes import Route
+from avlib.envs.vista.routes import Route, load_route
+from avlib.envs.vista_real.compat import release_renderer
+from avlib.envs.vista_real.meshes import default_mesh_dir
 
 
 def load_route_paths(path: Path) -> Route:
     """A :class:`Route` with the recorded paths and curvatures but no decoded frames (VISTA reads the video)."""
-    from avlib.envs.vista.routes import load_route
 
     return load_route(path, decode_frames=False)
 
@@ -41,8 +42,6 @@ def build_task(trace_paths: list[Path], routes: list[Route], size: tuple[int, in
                car: CarGeometry, mesh_dir: str | Path | None) -> Any:
     """VISTA's ``MultiAgentBase`` with the ego (camera, look-ahead road) and one static ado car."""
     from vista.tasks import MultiAgentBase
-
-    from avlib.envs.vista_real.meshes import default_mesh_dir
 
     ahead = config.obstacle_distance_m[1] + car.length
     ego = {"length": car.length, "width": car.width, "wheel_base": car.wheel_base, "steering_ratio": car.steering_ratio,
@@ -145,7 +144,6 @@ def outcome(task: Any, curvature: float, rules: TaskRules) -> tuple[str | None, 
 
 def close_task(task: Any) -> None:
     """Close the ffmpeg pipes and the offscreen renderer VISTA opened."""
-    from avlib.envs.vista_real.compat import release_renderer
 
     for agent in task.world.agents:
         for sensor in agent.sensors:

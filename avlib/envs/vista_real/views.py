@@ -27,6 +27,7 @@ import numpy as np
 
 from avlib.envs.vista.camera import CameraParams
 from avlib.envs.vista.synthesis import FAR_DEPTH, MAIN_DEPTH_DIVISOR, VistaRig, VistaScene
+from avlib.envs.vista_real.compat import import_vista, release_renderer
 
 __all__ = ["FAR_DEPTH", "MAIN_DEPTH_DIVISOR", "VistaViews", "vista_homography_view"]
 
@@ -35,7 +36,6 @@ class VistaViews:
     """VISTA's ``ViewSynthesis`` for one trace camera at ``size``; :meth:`render` takes RGB, returns RGB."""
 
     def __init__(self, params_xml: str, size: tuple[int, int]) -> None:
-        from avlib.envs.vista_real.compat import import_vista
 
         import_vista()
         from vista.entities.sensors.camera_utils import CameraParams as VistaCameraParams
@@ -58,7 +58,6 @@ class VistaViews:
 
     def close(self) -> None:
         """Free the offscreen OpenGL context."""
-        from avlib.envs.vista_real.compat import release_renderer
 
         release_renderer(self.synth._renderer)
 
