@@ -56,8 +56,7 @@ def test_evaluate_uses_the_protocols_evaluation_seeds(plane_cache: Path) -> None
 def test_cli_writes_files_the_analysis_reads(tmp_path: Path, plane_cache: Path) -> None:  # noqa: F811
     from avlib.analysis.baselines import read_baselines
 
-    params = config.Params()
-    params.profile = "smoke"
+    params = config.load(profile="smoke")
     params.envs["racecar"].image_size = 16
     path = tmp_path / "params.yaml"
     path.write_text(config.dump(params))

@@ -52,7 +52,7 @@ def _tiny_replay_params(tmp_path: Path, algo: str) -> str | None:
 
     if algo not in ("sac", "td3", "ddpg"):
         return None
-    params = config.Params()
+    params = config.load()
     params.models.cnn.head_hidden = 32
     cfg = getattr(params.algos, algo)
     cfg.buffer_size, cfg.learning_starts, cfg.batch_size = 100, 10, 16
@@ -84,13 +84,13 @@ def test_set_changes_one_params_value_for_the_benchmark_and_leaves_the_file(tmp_
     from avlib import config
 
     path = tmp_path / "params.yaml"
-    path.write_text(config.dump(config.Params()))
+    path.write_text(config.dump(config.load()))
     before = path.read_text()
     args = _args(learning, algo="sac", params=str(path),
                  overrides=["algos.sac.batch_size=64", "algos.sac.train_freq=4", "models.cnn.head_hidden=32"])
     spec = bench_common.bench_spec(args, 0, 3)
     assert (spec.algos.sac.batch_size, spec.algos.sac.train_freq, spec.models.cnn.head_hidden) == (64, 4, 32)
-    assert spec.algos.sac.gradient_steps == config.Params().algos.sac.gradient_steps  # the rest as in the file
+    assert spec.algos.sac.gradient_steps == config.load().algos.sac.gradient_steps  # the rest as in the file
     assert path.read_text() == before
     assert bench_common.params_flags(args) == ["--params", str(path), "--set", "algos.sac.batch_size=64",
                                                "--set", "algos.sac.train_freq=4", "--set", "models.cnn.head_hidden=32"]

@@ -19,6 +19,7 @@ from avlib import cli, paths
 from avlib.analysis.stats import stratified_bootstrap_ci
 from avlib.analysis.transfer import summary_table
 from avlib.bench import transfer as tr
+from avlib.columns import TRANSFER_FILES
 from avlib.envs import VISTA_OBSTACLE
 from avlib.envs.vista_real.compat import available
 
@@ -60,7 +61,7 @@ def _rows(path: Path) -> list[dict[str, str]]:
 def test_rows_pair_every_episode_and_the_stand_in_agrees_with_its_convention(trained: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     files = _stand_in(trained, out, episodes=3)
-    rows = _rows(out / tr.FILES["episodes"])
+    rows = _rows(out / TRANSFER_FILES["episodes"])
     assert len(rows) == 3 * 3 and list(rows[0]) == tr.COLUMNS
     assert [(r["episode"], r["synthesis"], r["simulator"]) for r in rows[:3]] == \
         [("1", "vista", "avlib"), ("1", "exact", "avlib"), ("1", "-", "vista")]
@@ -70,13 +71,13 @@ def test_rows_pair_every_episode_and_the_stand_in_agrees_with_its_convention(tra
         ours, theirs = by[k, "vista"], by[k, "-"]
         assert (ours["return"], ours["steps"], ours["terminal"], ours["lateral_abs_mean_m"]) == \
             (theirs["return"], theirs["steps"], theirs["terminal"], theirs["lateral_abs_mean_m"])
-    summary = pd.read_csv(out / tr.FILES["summary"])
+    summary = pd.read_csv(out / TRANSFER_FILES["summary"])
     assert list(summary["synthesis"]) == ["vista", "exact"]
     same = summary.iloc[0]
     assert same["difference"] == same["difference_low"] == same["difference_high"] == 0.0
     assert same["terminal_agreement"] == 1.0
     assert {p.name for p in files} == {"summary.csv", "summary.md", "returns.png", "returns.pdf"}
-    assert "VISTA - avlib" in (out / tr.FILES["table"]).read_text()
+    assert "VISTA - avlib" in (out / TRANSFER_FILES["table"]).read_text()
 
 
 def test_summary_matches_a_hand_computation() -> None:
@@ -119,13 +120,13 @@ def test_an_interrupted_run_continues_to_the_same_file(trained: Path, tmp_path: 
     monkeypatch.setattr(tr, "drive", stop_after_four)
     with pytest.raises(KeyboardInterrupt):
         _stand_in(trained, parts, episodes=2)
-    assert len(_rows(parts / tr.FILES["episodes"])) == 4
+    assert len(_rows(parts / TRANSFER_FILES["episodes"])) == 4
     monkeypatch.setattr(tr, "drive", drive)
     _stand_in(trained, parts, episodes=2)
-    assert (parts / tr.FILES["episodes"]).read_text() == (whole / tr.FILES["episodes"]).read_text()
-    assert (parts / tr.FILES["summary"]).read_text() == (whole / tr.FILES["summary"]).read_text()
+    assert (parts / TRANSFER_FILES["episodes"]).read_text() == (whole / TRANSFER_FILES["episodes"]).read_text()
+    assert (parts / TRANSFER_FILES["summary"]).read_text() == (whole / TRANSFER_FILES["summary"]).read_text()
     more = [tr.Episode(3, c, "avlib") for c in tr.CONVENTIONS] + [tr.Episode(3, "-", "vista")]
-    assert tr.missing(tr.EpisodeTable(parts / tr.FILES["episodes"]), tr.run_label(trained), 3, tr.CONVENTIONS) == more
+    assert tr.missing(tr.EpisodeTable(parts / TRANSFER_FILES["episodes"]), tr.run_label(trained), 3, tr.CONVENTIONS) == more
 
 
 def test_other_settings_are_refused(trained: Path, tmp_path: Path) -> None:
@@ -187,10 +188,10 @@ def test_real_vista_same_start_and_obstacle_then_transfer(trained: Path, tmp_pat
     assert cli.main(["bench", "transfer", str(trained), "--episodes", "1", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "VISTA: return" in printed and "ETA" in printed and "steps/s" in printed
-    rows = _rows(out / tr.FILES["episodes"])
+    rows = _rows(out / TRANSFER_FILES["episodes"])
     assert [r["simulator"] for r in rows] == ["avlib", "avlib", "vista"]
     assert all(float(r["lateral_abs_mean_m"]) >= 0.0 for r in rows)
-    assert json.loads((out / tr.FILES["settings"]).read_text())["against"] == "avlib/VistaRealLaneObstacle-v0"
+    assert json.loads((out / TRANSFER_FILES["settings"]).read_text())["against"] == "avlib/VistaRealLaneObstacle-v0"
 
 
 def _policies(gaps: dict[str, float], order_kept: bool) -> pd.DataFrame:

@@ -270,13 +270,12 @@ def test_a_suite_added_in_params_alone_trains_and_is_analysed(repo: tuple[Path, 
     shutil.copytree(root / "data/analysis", keep, dirs_exist_ok=True)
     added = original.replace("suites:\n", "suites:\n  vista_near:\n    episodes: {paper: 5, quick: 3, smoke: 3}\n"
                              "    convergence_bar: 50.0\n    overrides: {obstacle_distance_m: [30.0, 35.0]}\n", 1)
-    added = added.replace("  vista_overtake:\n    - {suite: vista_overtake",
-                          "    - {suite: vista_near, algo: reinforce, model: cnn, lr: 1.0e-4}\n"
-                          "  vista_overtake:\n    - {suite: vista_overtake", 1)
+    added = added.replace("\nexperiments:\n", "\nexperiments:\n"
+                          "  - {task: vista, suite: vista_near, algo: reinforce, model: cnn, lr: 1.0e-4}\n", 1)
     assert added.count("vista_near") == 2
     params.write_text(added)
     try:
-        assert {f"train_vista@exp11-{k}" for k in range(4)} <= _status(root, env)
+        assert {f"train@exp0-{k}" for k in range(4)} <= _status(root, env)  # the list's first entry now
         _sh([str(BIN / "avlib"), "reproduce", "--jobs", "2", "--only", "vista_near/*"], root, env, timeout=1200)
         for trial in (0, 1):
             run = root / "data/runs/vista_near/reinforce-cnn" / f"trial{trial}"
@@ -293,6 +292,120 @@ def test_a_suite_added_in_params_alone_trains_and_is_analysed(repo: tuple[Path, 
         shutil.rmtree(root / "data/analysis")
         shutil.copytree(keep, root / "data/analysis")
         for folder in ("data/runs/vista_near", "data/checkpoints/vista_near"):
+            shutil.rmtree(root / folder, ignore_errors=True)
+
+
+TOY_MODULE = '''"""A toy task: keep a drifting car in its lane, seen as a 64x64 image (the toy test's one module)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium
+import numpy as np
+
+
+@dataclass
+class ToyConfig:
+    """The toy task's settings (params.yaml: envs.toy)."""
+
+    id: str = "avlib/ToyLane-v0"
+    max_episode_steps: int = 12
+    drift: float = 0.08
+
+
+class ToyLaneEnv(gymnasium.Env):
+    """Lane keeping from pixels: the action steers, the reward is the lane term, leaving the lane ends it."""
+
+    def __init__(self, max_episode_steps: int = 12, drift: float = 0.08, render_mode: str | None = None) -> None:
+        self.drift, self.render_mode = drift, render_mode
+        self.observation_space = gymnasium.spaces.Box(0, 255, (64, 64, 3), np.uint8)
+        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.x, self.t, self.limit = 0.0, 0, max_episode_steps
+
+    def _obs(self) -> np.ndarray:
+        img = np.zeros((64, 64, 3), np.uint8)
+        img[:, int(np.clip(32 - 16 * self.x, 0, 63)), 0] = 255
+        return img
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.x, self.t = float(self.np_random.uniform(-0.3, 0.3)), 0
+        return self._obs(), {"terminal": None, "completion": 0.0}
+
+    def step(self, action):
+        self.x += 0.1 * float(np.clip(action[0], -1, 1)) + float(self.np_random.normal(0, self.drift))
+        self.t += 1
+        out = abs(self.x) > 1.0
+        return self._obs(), 0.0 if out else 1.0 - self.x**2, out, False, {
+            "terminal": "out_of_lane" if out else None, "completion": self.t / self.limit}
+
+    def render(self):
+        return self._obs()
+
+
+class Centre:
+    """The toy task's scripted driver: steer back to the lane centre."""
+
+    def reset(self, env) -> None:
+        """Nothing to forget."""
+
+    def __call__(self, env) -> np.ndarray:
+        return np.array([float(np.clip(-3.0 * env.unwrapped.x, -1, 1))], np.float32)
+'''
+TOY_ENTRY = '''
+from avlib.envs.toy import ToyConfig  # noqa: E402
+
+register(Task(name="toy", title="Toy lane", settings=ToyConfig,
+              environments={"avlib/ToyLane-v0": Environment("avlib.envs.toy:ToyLaneEnv", 12)},
+              drivers={"scripted": "avlib.envs.toy:Centre"}, assumed_steps=12))
+'''
+
+
+def test_a_task_added_through_the_registry_and_params_trains_and_is_analysed(repo: tuple[Path, dict[str, str]]) -> None:
+    """A new task is one module, one registry entry and its params.yaml entries (ARCHITECTURE.md): nothing in
+    dvc.yaml or elsewhere. It trains through the real pipeline, its baselines drive, and the analysis gives it a
+    Table 1 row under its suite's title. The copy is restored afterwards."""
+    import shutil
+
+    root, env = repo
+    params, tasks_py = root / "params.yaml", root / "avlib/envs/tasks.py"
+    original, registry, lock = params.read_text(), tasks_py.read_text(), (root / "dvc.lock").read_bytes()
+    keep = root.parent / "kept-analysis-toy"
+    shutil.copytree(root / "data/analysis", keep, dirs_exist_ok=True)
+    added = original.replace("suites:\n", "suites:\n  toy:\n    title: Toy lane\n    episodes: {paper: 5, quick: 3, "
+                             "smoke: 3}\n    convergence_bar: 5.0\n    overrides: {}\n", 1)
+    added = added.replace("\nenvs:\n", "\nenvs:\n  toy:\n    id: avlib/ToyLane-v0\n    max_episode_steps: 12\n"
+                          "    drift: 0.08\n", 1)
+    added = added.replace("\nexperiments:\n", "\nexperiments:\n"
+                          "  - {task: toy, suite: toy, algo: ppo, model: cnn, lr: 1.0e-4}\n", 1)
+    assert added.count("toy") == 6
+    (root / "avlib/envs/toy.py").write_text(TOY_MODULE)
+    tasks_py.write_text(registry + TOY_ENTRY)
+    params.write_text(added)
+    try:
+        out = _sh([str(BIN / "avlib"), "reproduce", "--jobs", "2", "--only", "toy/*"], root, env, timeout=1200)
+        assert "[train@exp0-0]" in out, out[-3000:]
+        for trial in (0, 1):
+            meta = json.loads((root / "data/runs/toy/ppo-cnn" / f"trial{trial}" / "run.json").read_text())
+            assert (meta["spec"]["task"], meta["spec"]["env_id"], meta["status"]) == ("toy", "avlib/ToyLane-v0", "complete")
+            assert meta["spec"]["env_kwargs"] == {"max_episode_steps": 12, "drift": 0.08}
+        baselines = root.parent / "toy-baselines"
+        _sh([str(BIN / "avlib"), "baselines", "--out", str(baselines), "--episodes", "1", "--only", "toy"], root, env)
+        assert set(pd.read_csv(baselines / "toy.csv")["baseline"]) == {"zero", "scripted"}
+        _sh([str(BIN / "dvc"), "repro", "--single-item", "analysis"], root, env, timeout=1200)
+        table = pd.read_csv(root / "data/analysis/tables/table1.csv")
+        row = table[table.suite == "toy"]
+        assert list(row.config) == ["ppo-cnn"] and int(row.trials.iloc[0]) == 2
+        assert "| Toy lane | PPO | CNN |" in (root / "data/analysis/tables/table1.md").read_text()
+    finally:
+        params.write_text(original)
+        tasks_py.write_text(registry)
+        (root / "avlib/envs/toy.py").unlink()
+        (root / "dvc.lock").write_bytes(lock)
+        shutil.rmtree(root / "data/analysis")
+        shutil.copytree(keep, root / "data/analysis")
+        for folder in ("data/runs/toy", "data/checkpoints/toy"):
             shutil.rmtree(root / folder, ignore_errors=True)
 
 

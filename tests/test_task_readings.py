@@ -198,7 +198,7 @@ def test_ppo_carries_a_short_tail_into_the_next_update(tmp_path: Path, episode_e
 
     from avlib.train import Trainer, run_spec
 
-    params = config.Params()
+    params = config.load()
     params.models.cnn.head_hidden = 16
     params.algos.ppo.n_steps, params.algos.ppo.epochs, params.algos.ppo.minibatch_size = 8, 1, 4
     params.algos.ppo.episode_end = episode_end

@@ -36,7 +36,7 @@ def _one_thread():
 
 def tiny_params() -> config.Params:
     """Small networks and short rollouts, so each pair trains in a second or two."""
-    params = config.Params()
+    params = config.load()
     vit = params.models.vit
     vit.patch_size, vit.embed_dim, vit.depth, vit.num_heads, vit.head_hidden = 8, 32, 1, 2, 64
     params.models.cnn.head_hidden = 32

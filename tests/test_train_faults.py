@@ -235,7 +235,7 @@ def test_trace_paths_are_stored_relative_to_the_project(tmp_path: Path, monkeypa
     from avlib.train import run_spec
     from avlib.train.envs import resolved_env_kwargs
 
-    params = config.Params()
+    params = config.load()
     inside = run_spec(params, VISTA_OBSTACLE, "ppo", "cnn", 0, episodes=1).env_kwargs
     assert inside["trace_paths"] == [f"data/traces/synthetic/{params.traces.hard_trace}"]
     assert resolved_env_kwargs(inside)["trace_paths"] == [str(paths.SYNTHETIC_TRACES / params.traces.hard_trace)]

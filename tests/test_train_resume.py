@@ -26,7 +26,7 @@ ONLY_TRAIN = "import avlib.cli as c; c.COMMANDS = {'train': c.COMMANDS['train']}
 
 def params_file(tmp_path: Path, checkpoint_every: int = 2, a2c_vector: str = "sync") -> Path:
     """A params file of small networks and short rollouts in ``tmp_path``."""
-    params = config.Params()
+    params = config.load()
     params.models.cnn.head_hidden = 32
     params.algos.ppo.n_steps, params.algos.ppo.epochs, params.algos.ppo.minibatch_size = 8, 2, 4
     params.algos.a2c.vector, params.algos.a2c.n_steps = a2c_vector, 5

@@ -161,7 +161,7 @@ def test_prepare_traces_records_resumes_and_checks_raw(tmp_path, frame_cache_dir
     from avlib import config
     from avlib.envs.vista.recorder import prepare_traces
 
-    params = config.Params()
+    params = config.load()
     params.traces.size = (32, 48)
     params.profiles[params.profile].trace_seconds = 0.3
     out = tmp_path / "traces"

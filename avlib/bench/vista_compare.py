@@ -210,7 +210,6 @@ def drive(trace_dir: str | Path, seconds: float = 10.0, seed: int = 0,
 
 
 def _drive_row(i: int, dt: float, kappa: float, path: Any, start_pose: tuple, info: dict, theirs: Any) -> dict:
-
     idx = int(np.clip(np.searchsorted(path.frames, info["frame"]), 0, len(path) - 1))
     a = relative_state(compose(path.pose(idx), info["lateral_m"], info["longitudinal_m"], info["yaw_rad"]), start_pose)
     b = [float(v) for v in theirs.ego_dynamics.numpy()[:3]]

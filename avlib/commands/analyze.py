@@ -46,8 +46,9 @@ def _suite_bar(text: str) -> tuple[str, float]:
 def settings(args: argparse.Namespace):
     """The analysis settings and learning rates: flags override the params file (default ``params.yaml``: its suites'
     bars, titles and comparisons)."""
-    return from_params(config.load(args.params), last_k=args.last_k, rolling_window=args.window, convergence_bar=dict(args.bar or []),
-                       incomplete=args.incomplete, bootstrap_reps=args.reps, bootstrap_seed=args.seed, spread=args.spread)
+    return from_params(config.load(args.params), last_k=args.last_k, rolling_window=args.window,
+                       convergence_bar=dict(args.bar or []), incomplete=args.incomplete, bootstrap_reps=args.reps,
+                       bootstrap_seed=args.seed, spread=args.spread)
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -23,7 +23,6 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-
     if args.episodes < 1:
         raise ValueError(f"--episodes {args.episodes} must be at least 1")
     params = config.load(args.params, profile=args.profile)

@@ -20,7 +20,6 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def _check(args: argparse.Namespace) -> int:
-
     params = config.load(args.file)
     budgets = " / ".join(f"{params.episodes(s)} {s}" for s in params.suites)
     print(f"{args.file or 'params.yaml'}: ok (profile {params.profile}: {budgets} episodes, seeds {params.budget.seeds})")
@@ -28,6 +27,5 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-
     print(config.dump(config.load(args.file, profile=args.profile)), end="")
     return 0

@@ -47,7 +47,6 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def _check(args: argparse.Namespace) -> int:
-
     dirs = args.dirs or trace_folders(paths.TRACES)
     if not dirs:
         raise FileNotFoundError(f"no trace folders under {paths.TRACES}; record them with `dvc repro trace_prep`")

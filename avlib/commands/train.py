@@ -36,7 +36,6 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-
     params = config.load(args.params, profile=args.profile)
     if args.precision:
         params.models.precision = args.precision

@@ -103,7 +103,6 @@ def sitting(first_episode: int, device: str) -> dict[str, Any]:
 
 
 def _git_commit() -> str | None:
-
     try:
         out = subprocess.run(["git", "-C", str(paths.ROOT), "rev-parse", "HEAD"], capture_output=True, text=True,
                              timeout=10, check=False)

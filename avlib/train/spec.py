@@ -59,7 +59,6 @@ class RunSpec(RunIdentity):
     deterministic: bool = True
 
     def __post_init__(self) -> None:
-
         if self.algo not in ALGORITHMS:
             raise ValueError(f"--algo {self.algo!r} is unknown; choose one of {', '.join(ALGORITHMS)}")
         if self.model not in NETWORKS:

@@ -84,7 +84,6 @@ class RacecarLaneEnv(gymnasium.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / DT))}
 
     def __init__(self, render_mode: str | None = None, config: RacecarEnvConfig | None = None, **overrides: Any) -> None:
-
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r} is not supported; use 'rgb_array' or None")
         self.cfg: RacecarEnvConfig = from_data(RacecarEnvConfig, {**to_data(config or RacecarEnvConfig()), **overrides},

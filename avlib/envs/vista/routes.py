@@ -69,7 +69,6 @@ def trace_folders(root: Path) -> list[Path]:
 
 
 def _visible_dirs(folder: Path) -> list[Path]:
-
     return sorted(p for p in folder.iterdir() if p.is_dir() and not is_hidden(p)) if folder.is_dir() else []
 
 

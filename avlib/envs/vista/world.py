@@ -135,7 +135,6 @@ class RoadWorld:
         return self._scene
 
     def _atmosphere(self, cam: CameraParams) -> lighting_mod.Atmosphere:
-
         key = (cam.height, cam.width, *cam.K.reshape(-1).tolist(), cam.pitch, cam.height_m)
         if key not in self._atmospheres:
             light = self.lighting

@@ -36,7 +36,6 @@ class VistaViews:
     """VISTA's ``ViewSynthesis`` for one trace camera at ``size``; :meth:`render` takes RGB, returns RGB."""
 
     def __init__(self, params_xml: str, size: tuple[int, int]) -> None:
-
         import_vista()
         from vista.entities.sensors.camera_utils import CameraParams as VistaCameraParams
         from vista.entities.sensors.camera_utils import ViewSynthesis
