@@ -9,6 +9,27 @@ stages:
       - papermill --no-progress-bar --log-output notebooks/00_trace_prep.ipynb data/notebooks/00_trace_prep.ipynb -p out_dir data/traces/synthetic
     deps:
       - notebooks/00_trace_prep.ipynb
+      - avlib/__init__.py
+      - avlib/config.py  # the schema of params.yaml, and what it imports:
+      - avlib/schema.py
+      - avlib/paths.py
+      - avlib/io.py
+      - avlib/folders.py
+      - avlib/names.py
+      - avlib/algos/__init__.py
+      - avlib/algos/config.py
+      - avlib/models/__init__.py
+      - avlib/models/config.py
+      - avlib/analysis/__init__.py
+      - avlib/analysis/config.py
+      - avlib/envs/__init__.py
+      - avlib/envs/tasks.py
+      - avlib/envs/racecar/__init__.py
+      - avlib/envs/racecar/config.py
+      - avlib/envs/vista/__init__.py
+      - avlib/envs/vista/config.py
+      - avlib/stages/__init__.py
+      - avlib/stages/trace_prep.py
       - avlib/envs/vista
     params:
       - profile
@@ -44,7 +65,8 @@ stages:
       - avlib/io.py
       - avlib/folders.py
       - avlib/seeding.py
-      - avlib/pipeline.py
+      - avlib/stages/__init__.py
+      - avlib/stages/train.py
       - avlib/rollout.py
       - avlib/video.py
       - avlib/names.py  # display names, read from the registries (the schema imports it through the analysis config)
@@ -91,8 +113,38 @@ stages:
   baselines:  # reference lines of every figure and table: zero action and scripted drivers on the evaluation seeds
     cmd: avlib baselines --out data/baselines
     deps:
-      - avlib/baselines.py
+      - avlib/cli.py
+      - avlib/commands/__init__.py
       - avlib/commands/baselines.py
+      - avlib/baselines.py
+      - avlib/__init__.py
+      - avlib/config.py  # the schema of params.yaml, and what it imports:
+      - avlib/schema.py
+      - avlib/paths.py
+      - avlib/io.py
+      - avlib/folders.py
+      - avlib/names.py
+      - avlib/algos/__init__.py
+      - avlib/algos/config.py
+      - avlib/models/__init__.py
+      - avlib/models/config.py
+      - avlib/analysis/__init__.py
+      - avlib/analysis/config.py
+      - avlib/envs/__init__.py
+      - avlib/envs/tasks.py
+      - avlib/envs/racecar/__init__.py
+      - avlib/envs/racecar/config.py
+      - avlib/envs/vista/__init__.py
+      - avlib/envs/vista/config.py
+      - avlib/columns.py
+      - avlib/seeding.py
+      - avlib/train  # the learners' episode loop and environments, which the baselines share
+      - avlib/algos/base.py
+      - avlib/algos/buffer.py
+      - avlib/algos/on_policy.py
+      - avlib/algos/returns.py
+      - avlib/models/layers.py
+      - avlib/models/policy.py
       - avlib/envs
       - data/traces/synthetic/${traces.hard_trace}/recipe.json  # as the training stages
     params:
@@ -116,8 +168,31 @@ stages:
         -p runs_dir data/runs -p out_dir data/analysis -p baselines_dir data/baselines
     deps:
       - notebooks/30_analysis.ipynb
+      - avlib/__init__.py
+      - avlib/config.py  # the schema of params.yaml, and what it imports:
+      - avlib/schema.py
+      - avlib/paths.py
+      - avlib/io.py
+      - avlib/folders.py
+      - avlib/names.py
+      - avlib/algos/__init__.py
+      - avlib/algos/config.py
+      - avlib/models/__init__.py
+      - avlib/models/config.py
+      - avlib/analysis/__init__.py
+      - avlib/analysis/config.py
+      - avlib/envs/__init__.py
+      - avlib/envs/tasks.py
+      - avlib/envs/racecar/__init__.py
+      - avlib/envs/racecar/config.py
+      - avlib/envs/vista/__init__.py
+      - avlib/envs/vista/config.py
+      - avlib/stages/__init__.py
+      - avlib/stages/analysis.py
       - avlib/analysis
-      - avlib/baselines.py
+      - avlib/columns.py
+      - avlib/plots.py
+      - avlib/spread.py
       - data/runs
       - data/baselines
     params:
@@ -142,8 +217,29 @@ stages:
       - papermill --no-progress-bar --log-output notebooks/40_paper.ipynb data/notebooks/40_paper.ipynb -p runs_dir data/runs -p analysis_dir data/analysis -p out_dir paper
     deps:
       - notebooks/40_paper.ipynb
+      - avlib/__init__.py
+      - avlib/config.py  # the schema of params.yaml, and what it imports:
+      - avlib/schema.py
+      - avlib/paths.py
+      - avlib/io.py
+      - avlib/folders.py
+      - avlib/names.py
+      - avlib/algos/__init__.py
+      - avlib/algos/config.py
+      - avlib/models/__init__.py
+      - avlib/models/config.py
+      - avlib/analysis/__init__.py
+      - avlib/analysis/config.py
+      - avlib/envs/__init__.py
+      - avlib/envs/tasks.py
+      - avlib/envs/racecar/__init__.py
+      - avlib/envs/racecar/config.py
+      - avlib/envs/vista/__init__.py
+      - avlib/envs/vista/config.py
+      - avlib/stages/__init__.py
+      - avlib/stages/paper.py
       - avlib/analysis
-      - avlib/pipeline.py
+      - avlib/columns.py
       - avlib/plots.py
       - avlib/spread.py
       - avlib/video.py
@@ -154,6 +250,7 @@ stages:
       - bench/transfer/episodes.csv  # the README's sim-to-sim section (avlib bench transfer, committed)
     params:
       - profile
+      - experiments  # whose evaluation videos it copies
     outs:  # not cached: the paper's figures and tables are committed with the source
       - paper/figures:
           cache: false

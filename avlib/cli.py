@@ -1,7 +1,8 @@
 """The ``avlib`` command line: one subcommand per job of the compendium.
 
-Each subcommand lives in ``avlib.commands.<name>`` and exposes ``register(subparsers)``; those modules
-import nothing heavy at top level, so ``avlib --help`` answers at once.
+Each subcommand lives in ``avlib.commands.<name>`` and exposes ``register(parser)``. A command line imports only
+the module of the subcommand it names (``avlib --help`` none), so it answers at once and a pipeline stage run as a
+subcommand (``avlib baselines``) depends on that module alone.
 """
 
 from __future__ import annotations
@@ -25,15 +26,21 @@ COMMANDS = {
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full argument parser (every subcommand registered)."""
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser: every subcommand listed, and the options of ``only`` (default: of every subcommand)."""
     parser = argparse.ArgumentParser(prog="avlib", description="Policy-gradient deep RL benchmarks on driving simulators.")
     parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name, help_text in COMMANDS.items():
-        module = importlib.import_module(f"avlib.commands.{name}")
-        module.register(sub.add_parser(name, help=help_text, description=help_text))
+        command = sub.add_parser(name, help=help_text, description=help_text)
+        if only is None or name == only:
+            importlib.import_module(f"avlib.commands.{name}").register(command)
     return parser
+
+
+def named_command(argv: list[str]) -> str:
+    """The subcommand ``argv`` names (its first word that is one), or ``""``."""
+    return next((word for word in argv if word in COMMANDS), "")
 
 
 def _version() -> str:
@@ -42,7 +49,8 @@ def _version() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (2 for bad input, with one clear line on stderr)."""
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser(named_command(argv)).parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except (ParamsError, FileNotFoundError, ValueError) as exc:

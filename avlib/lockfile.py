@@ -19,7 +19,7 @@ class RecordError(Exception):
 
 
 def record(root: Path, names: list[str]) -> None:
-    """Hash the dependencies and outputs of the stages ``names`` (of ``root/dvc.yaml``, e.g. ``train_vista@exp0-1``) as
+    """Hash the dependencies and outputs of the stages ``names`` (of ``root/dvc.yaml``, e.g. ``train@exp0-1``) as
     they are now and write them to ``root``'s ``dvc.lock``, as ``dvc commit --force`` does (run cache included)."""
     if not names:
         return

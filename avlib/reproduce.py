@@ -131,7 +131,7 @@ def _run_status(out: Path) -> tuple[str | None, int]:
 
 def selected(stage_name: str, run: str, only: list[str] | None) -> bool:
     """Whether ``--only`` patterns (shell-style) pick a training stage, by its DVC name
-    (``train_vista@exp1-2``) or its run (``vista/a2c-cnn/trial2``); no patterns pick every stage."""
+    (``train@exp1-2``) or its run (``vista/a2c-cnn/trial2``); no patterns pick every stage."""
     return not only or any(fnmatch.fnmatchcase(stage_name, p) or fnmatch.fnmatchcase(run, p)
                            or fnmatch.fnmatchcase(run, p.rstrip("/") + "/*") for p in only)
 

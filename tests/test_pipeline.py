@@ -28,6 +28,7 @@ from pipeline_fixtures import sh as _sh
 from scipy import stats
 
 from avlib import paths
+from avlib.config import dump as config_dump
 from avlib.config import load as load_params
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(3600)]
@@ -88,16 +89,16 @@ def _stages_changed_by(root: Path, env: dict[str, str], file: str, old: str, new
         path.write_text(original)
 
 
-TRAINING = ({f"train_vista@exp{i}-{k}" for i in range(11) for k in range(4)}  # Table 1, well-posed, off-policy
-            | {f"train_vista_overtake@exp{i}-{k}" for i in range(6) for k in range(4)}  # skipped by smoke: 0 episodes
-            | {f"train_racecar@exp{i}-{k}" for i in range(3) for k in range(4)})  # exp1, exp2: off-policy, skipped
+TRAINING = {f"train@exp{i}-{k}" for i in range(20) for k in range(4)}
+"""Task vista: exp0-10 (Table 1, well-posed, off-policy); vista_overtake: exp11-16 (skipped by smoke: 0 episodes);
+racecar: exp17-19 (exp18, exp19: off-policy, skipped)."""
 
 
 def test_the_runner_trained_in_parallel_and_recorded_every_stage(repo: tuple[Path, dict[str, str]]) -> None:
     root, env = repo
     log = (root / "reproduce.log").read_text()
     assert "2 at once" in log and "training:" in log, log[:2000]  # the plan, with its estimate
-    assert re.search(r"\[train_vista@exp2-0\] ppo-cnn seed 0: episode 2/2, eval return -?\d", log), log[-3000:]
+    assert re.search(r"\[train@exp2-0\] ppo-cnn seed 0: episode 2/2, eval return -?\d", log), log[-3000:]
     assert log.count("recorded in dvc.lock") == len(TRAINING)
     assert _status(root, env) == set()
     # The run folders hold only committed results; the checkpoints live beside them.
@@ -106,13 +107,13 @@ def test_the_runner_trained_in_parallel_and_recorded_every_stage(repo: tuple[Pat
     assert (root / "data/checkpoints/vista/ppo-cnn/trial0/checkpoint.pt").is_file()
     # A slot the profile leaves unused holds its marker only: the runner wrote it, no notebook ran for it.
     assert sorted(p.name for p in (root / "data/runs/vista_overtake/a2c-cnn/trial0").iterdir()) == ["skipped.json"]
-    assert "[train_vista_overtake@exp0-0] a slot this profile leaves unused" in log
+    assert "[train@exp11-0] a slot this profile leaves unused" in log
 
 
 def test_each_stage_depends_on_what_it_reads_and_nothing_else(repo: tuple[Path, dict[str, str]]) -> None:
     root, env = repo
     changed = _stages_changed_by(root, env, "params.yaml", "  reinforce:\n    gamma: 0.95", "  reinforce:\n    gamma: 0.9")
-    assert changed == {f"train_vista@exp{i}-{k}" for i in (0, 5) for k in range(4)}
+    assert changed == {f"train@exp{i}-{k}" for i in (0, 5) for k in range(4)}
     # A setting every network reads (the compute precision) invalidates every training stage, and nothing upstream.
     assert _stages_changed_by(root, env, "params.yaml", "  precision: fp32", "  precision: bf16") == TRAINING
     # Another profile's budget, and the analysis code, leave every training stage up to date (the baselines and the
@@ -135,66 +136,111 @@ def test_each_stage_depends_on_what_it_reads_and_nothing_else(repo: tuple[Path, 
         avi.unlink()
         avi.write_bytes(original)
     # Editing the PPO update invalidates exactly the PPO stages.
-    ppo = ({f"train_vista@exp{i}-{k}" for i in (2, 4, 7) for k in range(4)}
-           | {f"train_vista_overtake@exp{i}-{k}" for i in (1, 3) for k in range(4)})
+    ppo = {f"train@exp{i}-{k}" for i in (2, 4, 7, 12, 14) for k in range(4)}
     assert _stages_changed_by(root, env, "avlib/algos/ppo.py", '"""', '"""Edited. ') == ppo
 
 
-USED_MODULES = """
-import json, sys, tempfile
+TRAINING_CODE = """
+import sys, tempfile
 from pathlib import Path
 import torch
 from avlib import config
 from avlib.stages import train as train_stage
 from avlib.train import run_experiment
-suite, algo, model = sys.argv[1:4]
+suite, algo, model = {suite!r}, {algo!r}, {model!r}
 params = config.load(profile="smoke")
 params.budget.max_episode_steps = 8  # imports are the question: a short episode runs every part
-torch.set_num_threads(params.protocol.threads)  # as the stage: four of these share the cores
+torch.set_num_threads(params.protocol.threads)  # as the stage: several of these share the cores
 work = Path(tempfile.mkdtemp())
-run_experiment(params, suite, config.Experiment(suite, algo, model, 5e-5), 0, work / "run", episodes=1, progress=False,
-               checkpoint_path=work / "checkpoint.pt")
+run_experiment(params, suite, config.Experiment(params.task_of(suite), suite, algo, model, 5e-5), 0, work / "run",
+               episodes=1, progress=False, checkpoint_path=work / "checkpoint.pt")
 train_stage.record_video(work / "checkpoint.pt", work / "eval.mp4", seed=9999)
-print(json.dumps(sorted({m.__file__ for n, m in sys.modules.items() if n.startswith("avlib") and m.__file__})))
 """
+"""A training stage's work at the smallest scale: one short episode and its evaluation video."""
+MODULES_USED = """
+import json, sys
+exec(compile(sys.argv[1], "<stage>", "exec"), {"__name__": "__stage__"})
+files = {m.__file__ for n, m in sys.modules.items() if n.startswith("avlib") and getattr(m, "__file__", None)}
+print(json.dumps(sorted(files)))
+"""
+"""Runs a stage's code (``argv[1]``) and prints the files of every avlib module it imported."""
 
 
-USED_MODULES_CASES = [("train_vista@exp2-0", "vista", "ppo", "cnn"), ("train_vista@exp3-0", "vista", "a2c", "vit"),
-                      ("train_vista@exp5-0", "vista_well_posed", "reinforce", "cnn"),
-                      ("train_racecar@exp0-0", "racecar", "a2c", "resnet50")]
+def _notebook_code(notebook: Path, **parameters: object) -> str:
+    """A stage notebook's code cells as one script, ``parameters`` set after its parameters cell (as papermill does)."""
+    cells = json.loads(notebook.read_text())["cells"]
+    parts = []
+    for cell in cells:
+        if cell["cell_type"] != "code":
+            continue
+        parts.append("".join(cell["source"]))
+        if "parameters" in cell.get("metadata", {}).get("tags", []):
+            parts += [f"{name} = {value!r}" for name, value in parameters.items()]
+    return "\n".join(parts) + "\n"
+
+
+def _stage_cases(root: Path, work: Path) -> dict[str, str]:
+    """The code each checked stage runs, at small scale, writing under ``work``: every stage but the training ones
+    (one per task and network family of those)."""
+    params = load_params(root / "params.yaml", profile="smoke")
+    params.traces.size = (32, 48)  # four 1 s traces at 32x48: the recorder's code, in seconds
+    params.profiles["smoke"].trace_seconds = 1.0
+    tiny = work / "tiny-traces.yaml"
+    tiny.write_text(config_dump(params))
+    return {
+        "trace_prep": _notebook_code(root / "notebooks/00_trace_prep.ipynb", params_file=str(tiny),
+                                     out_dir=str(work / "traces")),
+        "baselines": f"from avlib import cli\ncli.main(['baselines', '--out', {str(work / 'baselines')!r}, '--episodes', "
+                     "'1', '--profile', 'smoke'])\n",
+        "analysis": _notebook_code(root / "notebooks/30_analysis.ipynb", out_dir=str(work / "analysis")),
+        "paper": _notebook_code(root / "notebooks/40_paper.ipynb", out_dir=str(work / "paper")),
+        **{stage: TRAINING_CODE.format(suite=suite, algo=algo, model=model) for stage, suite, algo, model in TRAINING_CASES},
+    }
+
+
+TRAINING_CASES = [("train@exp2-0", "vista", "ppo", "cnn"), ("train@exp3-0", "vista", "a2c", "vit"),
+                  ("train@exp5-0", "vista_well_posed", "reinforce", "cnn"), ("train@exp17-0", "racecar", "a2c", "resnet50")]
+CHECKED_STAGES = ["trace_prep", "baselines", "analysis", "paper", *(case[0] for case in TRAINING_CASES)]
 
 
 @pytest.fixture(scope="module")
 def used_modules(repo: tuple[Path, dict[str, str]], tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple]:
-    """``(exit status, stdout, stderr)`` of :data:`USED_MODULES` for each case, all started at once: one after
-    another they took most of 20 minutes on two cores."""
+    """``(exit status, stdout, stderr)`` of :data:`MODULES_USED` for each checked stage, two at a time (the machine's
+    cores): one after another the training ones took most of 20 minutes."""
     root, env = repo
-    logs = tmp_path_factory.mktemp("used-modules")
-    procs = {}
-    for stage, suite, algo, model in USED_MODULES_CASES:
-        out, err = (open(logs / f"{stage}.{ext}", "w+") for ext in ("out", "err"))
-        procs[stage] = (subprocess.Popen([sys.executable, "-c", USED_MODULES, suite, algo, model], cwd=root, env=env,
-                                         stdout=out, stderr=err, text=True), out, err)
-    deadline = time.monotonic() + 1200
-    results = {}
-    for stage, (proc, out, err) in procs.items():
-        try:
-            code: int | str = proc.wait(timeout=max(1.0, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            code = "killed: all four ran past 1200 s"
-        with out, err:
-            out.seek(0)
-            err.seek(0)
-            results[stage] = (code, out.read(), err.read())
+    work = tmp_path_factory.mktemp("used-modules")
+    cases = _stage_cases(root, work)
+    results: dict[str, tuple] = {}
+    pending = list(cases)
+    running: dict[str, tuple] = {}
+    deadline = time.monotonic() + 1500
+    while pending or running:
+        while pending and len(running) < 2:
+            stage = pending.pop(0)
+            out, err = (open(work / f"{stage}.{ext}", "w+") for ext in ("out", "err"))
+            running[stage] = (subprocess.Popen([sys.executable, "-c", MODULES_USED, cases[stage]], cwd=root, env=env,
+                                               stdout=out, stderr=err, text=True), out, err)
+        for stage, (proc, out, err) in list(running.items()):
+            if proc.poll() is None and time.monotonic() < deadline:
+                continue
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+            with out, err:
+                out.seek(0)
+                err.seek(0)
+                results[stage] = (proc.returncode if time.monotonic() < deadline else "killed: past 1500 s", out.read(),
+                                  err.read())
+            del running[stage]
+        time.sleep(0.2)
     return results
 
 
-@pytest.mark.parametrize(("stage", "suite", "algo", "model"), USED_MODULES_CASES)
-def test_a_training_stage_declares_every_module_it_runs(repo: tuple[Path, dict[str, str]], used_modules: dict[str, tuple],
-                                                        stage: str, suite: str, algo: str, model: str) -> None:
-    """The modules a run really imports (training, evaluation, its video) all lie in the stage's deps, so no edit
-    that changes a result can leave the stage up to date."""
+@pytest.mark.parametrize("stage", CHECKED_STAGES)
+def test_each_stage_declares_every_module_it_runs(repo: tuple[Path, dict[str, str]], used_modules: dict[str, tuple],
+                                                  stage: str) -> None:
+    """The modules a stage really imports (for training: the run, its evaluation and its video) all lie in the stage's
+    deps, so no edit that changes a result can leave the stage up to date."""
     from dvc.repo import Repo
 
     root, _ = repo
@@ -203,7 +249,7 @@ def test_a_training_stage_declares_every_module_it_runs(repo: tuple[Path, dict[s
     # Run from the copy, the interpreter imports the copy's avlib (the working directory comes first on sys.path).
     used = {Path(f).resolve().relative_to(root.resolve()).as_posix() for f in json.loads(stdout.splitlines()[-1])}
     with Repo(str(root)) as dvc_repo:
-        deps = [d.def_path for s in dvc_repo.index.stages if s.name == stage for d in s.deps]
+        deps = [d.def_path for s in dvc_repo.index.stages if s.addressing == stage for d in s.deps]
     assert deps
     missing = sorted(m for m in used if not any(m == d or m.startswith(d.rstrip("/") + "/") for d in deps))
     assert not missing, f"{stage} uses modules it does not depend on: {missing}"
@@ -218,7 +264,7 @@ def test_a_killed_training_stage_resumes_to_the_uninterrupted_csv(repo: tuple[Pa
     uninterrupted run; a checkpoint from other settings is never resumed (the stage starts over and says why).
     Runs last: it changes the copy's parameters (restored afterwards)."""
     root, env = repo
-    stage, run = "train_vista@exp0-0", "vista/reinforce-cnn/trial0"
+    stage, run = "train@exp0-0", "vista/reinforce-cnn/trial0"
     ckpt = root / "data/checkpoints" / run / "checkpoint.pt"
     params = root / "params.yaml"
     original = params.read_text()

@@ -31,17 +31,17 @@ from avlib.cli import main
 from avlib.reproduce import selected
 
 TIMING = ["wall_s", "train_s", "eval_s"]
-RETRAINED = ("reinforce-cnn", "a2c-cnn", "ppo-cnn")  # the Ray sweep's trials: train_vista@exp0-*, exp1-*, exp2-*
+RETRAINED = ("reinforce-cnn", "a2c-cnn", "ppo-cnn")  # the Ray sweep's trials: train@exp0-*, exp1-*, exp2-*
 
 
 @pytest.mark.parametrize(("pattern", "picked"), [
-    ("train_vista@exp1-2", True), ("train_vista@*", True), ("vista/a2c-cnn", True), ("vista/a2c-cnn/", True),
+    ("train@exp1-2", True), ("train@*", True), ("vista/a2c-cnn", True), ("vista/a2c-cnn/", True),
     ("vista/a2c-cnn/trial2", True), ("vista/*-cnn/trial[23]", True), ("vista/a2c-cnn/trial3", False),
-    ("vista/a2c", False), ("racecar/*", False), ("train_vista@exp1", False),
+    ("vista/a2c", False), ("racecar/*", False), ("train@exp1", False),
 ])
 def test_only_picks_stages_by_name_or_run(pattern: str, picked: bool) -> None:
-    assert selected("train_vista@exp1-2", "vista/a2c-cnn/trial2", [pattern]) is picked
-    assert selected("train_vista@exp1-2", "vista/a2c-cnn/trial2", None)
+    assert selected("train@exp1-2", "vista/a2c-cnn/trial2", [pattern]) is picked
+    assert selected("train@exp1-2", "vista/a2c-cnn/trial2", None)
 
 
 def test_a_trial_stopped_on_its_own_is_reported_as_interrupted_and_a_crash_as_failed(
@@ -243,14 +243,14 @@ def test_a_ray_sweep_survives_a_killed_node_and_equals_the_local_run(
     assert killed, "no trial ran on the worker node before the sweep ended:\n" + out[-3000:]
     assert sweep.returncode == 1, out[-5000:]
     assert "Ray tasks on 2 node(s)" in out, out[:3000]
-    assert re.findall(r"\[(\S+)\] FAILED", out) == ["train_vista@exp0-0"], out[-5000:]
+    assert re.findall(r"\[(\S+)\] FAILED", out) == ["train@exp0-0"], out[-5000:]
     submitted = re.findall(r"\[(\S+)\] submitted:", out)
-    assert sorted(submitted) == [f"train_vista@exp{i}-{k}" for i in range(3) for k in range(2)], out[:3000]
+    assert sorted(submitted) == [f"train@exp{i}-{k}" for i in range(3) for k in range(2)], out[:3000]
     assert out.count("] finished in ") == len(submitted) - 1, out[-5000:]  # all the others
     # With the cause fixed, the same command trains only the failed trial (on the head node: the other is gone).
     blocker.unlink()
     out = sh([str(BIN / "avlib"), "sweep", "--backend", "ray", "--address", address], root, env, timeout=900)
-    assert "training 1 stages" in out and "[train_vista@exp0-0] finished" in out, out[-3000:]
+    assert "training 1 stages" in out and "[train@exp0-0] finished" in out, out[-3000:]
 
     # The trial that was running on the killed node started again, on the other node (the Ray sweep's console
     # lines: a stage's log starts afresh with each sweep, and the killed one may be the blocked trial, rerun above).

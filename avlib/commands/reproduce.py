@@ -16,7 +16,7 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="train nothing: rebuild the analysis and paper/ from the runs in data/runs (make paper)")
     parser.add_argument("--only", nargs="+", metavar="PATTERN", default=None,
                         help="train only the stages these shell-style patterns pick, by stage name "
-                             "(train_vista@exp1-2) or run (vista/a2c-cnn, vista/a2c-cnn/trial2); the paper is "
+                             "(train@exp1-2) or run (vista/a2c-cnn, vista/a2c-cnn/trial2); the paper is "
                              "not rebuilt")
     parser.set_defaults(func=_run)
 

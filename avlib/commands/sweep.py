@@ -19,7 +19,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=int, default=None, help="local backend: trials at once (default: cores / N)")
     parser.add_argument("--profile", default=None, help="run another profile of params.yaml in build/profile-<name>/")
     parser.add_argument("--only", nargs="+", metavar="PATTERN", default=None,
-                        help="only the stages these shell-style patterns pick, by stage name (train_vista@exp1-2) "
+                        help="only the stages these shell-style patterns pick, by stage name (train@exp1-2) "
                              "or run (vista/a2c-cnn, vista/a2c-cnn/trial2)")
     parser.add_argument("--plan", action="store_true", help="print the plan and its time estimates; run nothing")
     parser.set_defaults(func=_run)
