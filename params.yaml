@@ -84,6 +84,8 @@ envs:
     obstacle_lateral_m: [-3.0, 3.0]
     collision_buffer_m: 5.0           # eq. 5 "dilate 10-fold": ego box buffered 5 m ...
     collision_scale: 10.0             # ... overlap fraction scaled by 10
+    collision_denominator: car        # ... divided by the car's area (buffered: the buffered box's, authors' scripts)
+    reward_floor: null                # no floor (authors' scripts: 0.0, no step negative)
     max_rotation_deg: 130.0
     rotation_limit: steering_wheel    # "steering angle beyond 130 degrees" = steering-wheel angle (heading: VISTA's |yaw| bound)
     max_heading_deg: 18.0             # used by rotation_limit: heading (VISTA's pi/10)
@@ -94,6 +96,7 @@ envs:
       collision_scale: 1.0
       failure_penalty: 100.0
     min_steps_ahead: 150              # starts leave 5 s of road: room for the convergence bar of 100
+    start_seed: null                  # starts drawn per episode (an integer: one fixed start, authors' set_seed(47))
     synthesis: vista                  # differs from the code default (exact): the paper's views came from VISTA 2.0.6 (README)
     max_episode_steps: 1000
   vista_overtake:                     # beyond the paper (its future work): pass a slower lead car (README)
@@ -116,6 +119,7 @@ envs:
     max_heading_deg: 18.0
     action_box: controller
     min_steps_ahead: 600              # 20 s of road: a pass at the slowest closing speed takes ~15 s
+    start_seed: null                  # starts drawn per episode
     max_episode_steps: 1000
     synthesis: vista                  # differs from the code default (exact): as the paper's VISTA task
   racecar:

@@ -77,7 +77,8 @@ def missing_traces(kwargs: dict[str, Any]) -> list[str]:
 
 
 def max_episode_steps(env_id: str, params: Params) -> int | None:
-    """The time limit of an avlib environment: ``params.envs`` capped by the profile (``None`` for other ids)."""
+    """The time limit of an avlib environment: ``params.envs`` capped by the profile (``None`` for other ids, and
+    for a task without one, ``max_episode_steps: null``, under a profile without a cap)."""
     from avlib.envs import suite_of
 
     try:
@@ -86,7 +87,7 @@ def max_episode_steps(env_id: str, params: Params) -> int | None:
         return None
     limit = getattr(params.envs, suite).max_episode_steps
     cap = params.budget.max_episode_steps
-    return limit if cap is None else min(limit, cap)
+    return limit if cap is None else cap if limit is None else min(limit, cap)
 
 
 def parse_env_kwargs(text: str | None) -> dict:
@@ -122,8 +123,9 @@ def make_env(env_id: str, kwargs: dict[str, Any], max_steps: int | None, **make_
 
     ``gymnasium.make(id, max_episode_steps=N, **kwargs)`` would take a ``max_episode_steps`` in ``kwargs`` for its
     own wrapper; building the spec with the kwargs in it hands the env its task time limit (which Racecar's reward
-    scale depends on) while the wrapper applies ``max_steps`` (the profile's cap). ``make_kwargs`` (e.g.
-    ``render_mode``) go to ``gymnasium.make``.
+    scale depends on) while the wrapper applies ``max_steps`` (the profile's cap). Without ``max_steps`` the
+    wrapper takes the task's own limit from ``kwargs["max_episode_steps"]`` when given there (``None``: no wrapper,
+    no cap), else the registered one. ``make_kwargs`` (e.g. ``render_mode``) go to ``gymnasium.make``.
     """
     import dataclasses
     import importlib
@@ -137,7 +139,7 @@ def make_env(env_id: str, kwargs: dict[str, Any], max_steps: int | None, **make_
         if module:  # Gymnasium's "module:id" form: the module registers the id when imported
             importlib.import_module(module)
         spec = gymnasium.spec(name)
-        limit = spec.max_episode_steps if max_steps is None else max_steps
+        limit = max_steps if max_steps is not None else kwargs.get("max_episode_steps", spec.max_episode_steps)
         spec = dataclasses.replace(spec, kwargs={**spec.kwargs, **resolved_env_kwargs(kwargs)}, max_episode_steps=limit)
         return gymnasium.make(spec, **make_kwargs)
     except (gymnasium.error.Error, TypeError, ImportError) as exc:

@@ -45,7 +45,13 @@ class VistaDriving:
     the steering-wheel limit (0.0559 1/m at 130 degrees), so no action ends the episode by itself."""
     min_steps_ahead: int = bounded(150, 1, 100_000, doc="episode starts leave at least this many steps (1/30 s) of "
                                    "recorded road ahead (the convergence bar of 100 needs 100 steps)")
-    max_episode_steps: int = bounded(1000, 1, 1_000_000, doc="time limit (reported as truncated)")
+    max_episode_steps: int | None = bounded(1000, 1, 1_000_000, doc="time limit (reported as truncated); null: none, "
+                                            "episodes end only by a terminal cause (authors' scripts: no step cap)")
+    start_seed: int | None = bounded(None, 0, 2**31 - 1, doc="null: each episode's start (trace, segment, frame) is "
+                                     "drawn from its reset seed; an integer: every episode, training and evaluation, "
+                                     "starts where this seed's draw puts it, while the other car's placement still "
+                                     "follows the episode's seed (authors' scripts: world.set_seed(47) before every "
+                                     "reset, DRIVE-Sim 19f694e vista_nautilus/ppo/minimal_ppo_continuous.py)")
     synthesis: Literal["exact", "vista"] = "exact"
     """View-synthesis convention: ``exact`` = the pinhole geometry of the calibration (the physically true view);
     ``vista`` = what VISTA 2.0.6's renderer computes (its principal point, depth scale, quaternion and pixel
@@ -63,6 +69,14 @@ class VistaEnvConfig(VistaDriving):
     obstacle_lateral_m: tuple[float, float] = bounded((-3.0, 3.0), -10.0, 10.0, doc="obstacle lateral noise, U[a, b] m")
     collision_buffer_m: float = bounded(5.0, 0.0, 50.0, doc="ego polygon dilation of eq. 5, in m")
     collision_scale: float = bounded(10.0, 0.0, 1000.0, doc="factor on the overlap fraction of eq. 5")
+    collision_denominator: Literal["car", "buffered"] = "car"
+    """What eq. 5's overlap ``|Buffer(P_ego) ∩ P_obstacle|`` is divided by (``paper`` reward): ``car`` = the car's own
+    box, ``|P_ego|`` (10 m², as eq. 5 is written); ``buffered`` = the buffered box, ``|Buffer(P_ego)|`` (about 158 m²
+    for 5 x 2 m and 5 m), as the authors' scripts (``my_reward_fn``, ``poly.area`` of the buffered polygon: DRIVE-Sim
+    19f694e ``vista_nautilus/helper.py``), so a pass beside the obstacle costs ~16x less."""
+    reward_floor: float | None = bounded(None, -1e6, 1.0, doc="lowest reward of a non-terminal step (paper reward); "
+                                         "null: none. Authors' scripts: 0.0 (DRIVE-Sim 2cff9ca, kept in 19f694e, "
+                                         "vista_nautilus/helper.py my_reward_fn), so no step is negative")
     reward: Literal["paper", "well_posed"] = "paper"
     """``paper``: eq. 3-5 with the authors' 5 m buffer x 10 (for reproduction); ``well_posed``: see
     :class:`WellPosedReward`."""

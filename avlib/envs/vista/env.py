@@ -73,20 +73,26 @@ _DOC = """{title}
     Paper eq. 3-5: ``r = r_lane + r_collision``, ``r_lane = 1 - (q_lat / Z_lat)^2`` with ``q_lat`` the lateral
     offset and ``Z_lat = road_width / 2``; ``r_collision = -collision_scale * |Buffer(P_ego, collision_buffer_m)
     ∩ P_obstacle| / |P_ego|`` (the paper's "dilated 10-fold", read as the authors' scripts do: a 5 m buffer and a
-    factor 10{no_obstacle}). The maximum is 1.0 per step; a terminating step gives 0.
+    factor 10{no_obstacle}); ``collision_denominator="buffered"`` divides by ``|Buffer(P_ego)|`` instead and
+    ``reward_floor`` raises each step's reward to at least its value, as the authors' scripts. The maximum is 1.0 per
+    step; a terminating step gives 0.
 
     ## Starting State
 {obstacle}    A trace (probability ~ frames), a good segment (~ length) and a frame (VISTA's default: favouring rare
     curvatures) are drawn with ``self.np_random``, among frames with enough recorded road ahead; the ego takes
-    the recorded pose there (lateral offset 0, yaw 0).
+    the recorded pose there (lateral offset 0, yaw 0). With ``start_seed`` set, every episode starts at that
+    seed's draw (the authors' ``world.set_seed(47)`` before every reset); the rest still follows the reset seed.
 
     ## Episode Termination
     ``terminated`` with ``info["terminal"]`` set to ``"crash"`` (footprint overlap with the obstacle above 5 % of
     the ego's area, VISTA's threshold), ``"out_of_lane"`` (``|lateral| > road_width / 2``), ``"max_rotation"``
     (steering-wheel angle ``degrees(arctan(2.78 * kappa)) * 14.7`` beyond ``max_rotation_deg``; 130 degrees is
     ``|kappa| > 0.0559`` 1/m) or ``"route_end"`` (the closest recorded frame is the segment's last), checked in
-    that order. ``truncated`` after ``max_episode_steps`` steps (1000 as registered; ``gymnasium.make(...,
-    max_episode_steps=N)`` or the constructor argument changes it).
+    that order (``max_rotation`` by ``rotation_limit="heading"``: ``|yaw|`` from the closest recorded pose beyond
+    ``max_heading_deg``, VISTA's default terminal condition). ``truncated`` after ``max_episode_steps`` steps (1000
+    as registered; ``gymnasium.make(..., max_episode_steps=N)`` or the constructor argument changes it; no cap with
+    ``max_episode_steps=-1`` in ``gymnasium.make``, or ``max_episode_steps: null`` in the task settings through
+    :func:`avlib.train.envs.make_env`).
 
     ``info`` holds ``terminal`` (None or the cause), ``completion`` (0..1 of the route from the start frame to
     the segment's end), ``distance_m`` (progress along it), ``lateral_m``, ``longitudinal_m``, ``yaw_rad``
@@ -139,6 +145,15 @@ def curvature_bound(config: VistaDriving, car: CarGeometry) -> float:
     if config.action_box == "controller":
         return car.max_curvature
     return min(car.curvature_at_steering_wheel(config.max_rotation_deg), car.max_curvature)
+
+
+def episode_start(starts: StartSampler, config: VistaDriving, rng: np.random.Generator) -> tuple[int, int, int]:
+    """``(trace, segment, frame)`` of an episode's start: drawn with the episode's ``rng``, or, with
+    ``config.start_seed`` set, the same draw for every episode (a generator of its own, so ``rng`` keeps its state
+    for the other car's placement)."""
+    if config.start_seed is None:
+        return starts.sample(rng)
+    return starts.sample(np.random.default_rng(config.start_seed))
 
 
 def pinned_start(routes: list[Route], options: dict, r: int, s: int, start: int) -> tuple[int, int, int]:
@@ -224,7 +239,7 @@ class VistaLaneEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         """Start an episode; ``options`` may pin ``trace_index``, ``segment_index`` and ``start_index``."""
         super().reset(seed=seed)
-        r, s, start = self._starts.sample(self.np_random)
+        r, s, start = episode_start(self._starts, self.config, self.np_random)
         if options:
             r, s, start = pinned_start(self.routes, options, r, s, start)
         self._route_index, self._route, self._model, self._region = r, self.routes[r], self._models[r], self._regions[r]

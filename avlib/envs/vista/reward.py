@@ -3,7 +3,9 @@
 ``r = r_lane + r_collision`` with ``r_lane = 1 - (q_lat / Z_lat)^2`` (eq. 4; ``q_lat`` the distance from the
 lane centre, ``Z_lat`` half the road width) and ``r_collision = -|Dilate(P_ego) ∩ P_other| / |P_ego|``
 (eq. 5). The paper only says the ego polygon is "dilated 10-fold"; we follow the authors' published scripts:
-the ego box is buffered by ``buffer_m`` (5 m) and the overlap fraction is multiplied by ``scale`` (10).
+the ego box is buffered by ``buffer_m`` (5 m) and the overlap fraction is multiplied by ``scale`` (10). Two more
+readings of eq. 5 are settings: what the overlap is divided by (``collision_denominator``: the car's own area, or
+the buffered box's as the authors' scripts) and a floor on each step's reward (``reward_floor``).
 :class:`TaskRules` also holds the ``well_posed`` variant and the readings of the steering limit.
 """
 
@@ -86,6 +88,14 @@ class EgoCollider:
         return float(direct), float(grown)
 
 
+def buffered_area(length: float, width: float, buffer_m: float) -> float:
+    """Area of a ``length x width`` box buffered by ``buffer_m`` (shapely's round buffer, as VISTA's footprints)."""
+    from shapely import Polygon
+
+    box = Polygon(footprint_local(length, width))
+    return float((box.buffer(buffer_m) if buffer_m > 0 else box).area)
+
+
 def footprint_local(length: float, width: float) -> np.ndarray:
     """Corners (4, 2) of a ``length x width`` box centred at the origin, counter-clockwise."""
     hx, hy = length / 2.0, width / 2.0
@@ -134,7 +144,9 @@ class TaskRules:
     simulator that runs the task (avlib's env and the real-VISTA adapter).
 
     Causes are checked in the order crash, out_of_lane, max_rotation, route_end. The ``paper`` reward gives 0 on
-    every terminating step; ``well_posed`` gives ``-failure_penalty`` when the cause is a failure.
+    every terminating step; ``well_posed`` gives ``-failure_penalty`` when the cause is a failure. Under ``paper``
+    the proximity penalty is divided by ``collision_denominator``'s area and a non-terminal step's reward is
+    raised to ``reward_floor`` when one is set.
     """
 
     def __init__(self, config: VistaEnvConfig, car: CarGeometry) -> None:
@@ -149,6 +161,13 @@ class TaskRules:
         self.failure_reward = -wp.failure_penalty if self.well_posed else 0.0
         self.on_road_only = self.well_posed
         """Penalize only the part of the obstacle that stands on the road."""
+        by_box = not self.well_posed and config.collision_denominator == "buffered"
+        self.penalty_factor = self.scale * (car.length * car.width / buffered_area(car.length, car.width, self.buffer_m)
+                                            if by_box else 1.0)
+        """Reward per unit of ``StepState.penalty_overlap`` (a fraction of the car's area): ``scale``, times the car's
+        area over the buffered box's when the overlap is divided by the buffered box."""
+        self.floor = None if self.well_posed else config.reward_floor
+        """Lowest reward of a non-terminal step (None: no floor)."""
 
     def judge(self, state: StepState) -> tuple[str | None, float]:
         """``(terminal cause or None, reward)`` of one step."""
@@ -161,7 +180,8 @@ class TaskRules:
         elif state.at_route_end:
             terminal = "route_end"
         else:
-            return None, lane_reward(state.lateral_m, self.config.road_width) - self.scale * state.penalty_overlap
+            reward = lane_reward(state.lateral_m, self.config.road_width) - self.penalty_factor * state.penalty_overlap
+            return None, reward if self.floor is None else max(reward, self.floor)
         return terminal, (self.failure_reward if terminal in FAILURES else 0.0)
 
 

@@ -26,6 +26,7 @@ from avlib.envs.vista.env import (
     VistaLaneObstacleEnv,
     action_curvature,
     curvature_bound,
+    episode_start,
     obstacle_starts,
     pinned_start,
     task_config,
@@ -84,7 +85,7 @@ class VistaRealLaneObstacleEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         """Start an episode; ``options`` may pin ``trace_index``, ``segment_index`` and ``start_index`` (avlib's)."""
         super().reset(seed=seed)
-        r, s, start = self._starts.sample(self.np_random)
+        r, s, start = episode_start(self._starts, self.config, self.np_random)
         if options:  # same keys and checks as avlib's env
             r, s, start = pinned_start(self.routes, options, r, s, start)
         self._r, self._s, self._start = r, s, start

@@ -1,0 +1,160 @@
+"""The authors' readings of the VISTA task, checked against their definitions (not against avlib's own code).
+
+Reward: ``lane - 10 |Buffer(P_ego, 5) ∩ P_other| / |Buffer(P_ego, 5)|``, floored at 0, computed here with shapely
+from the poses; fixed starts; the bounded Gaussian head; the heading bound of VISTA's terminal condition; no step cap.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from vista_sim_fixtures import plane_cache, plane_trace  # noqa: F401
+
+from avlib.envs import VISTA_LANE, VISTA_OBSTACLE
+
+BESIDE = {"obstacle_distance_m": (20.0, 20.0), "obstacle_lateral_m": (3.0, 3.0)}
+"""An obstacle 20 m ahead, 3 m to the side (the edge of the authors' lateral range): driving straight passes it."""
+TRACE_SPEED, DT = 12.0, 1.0 / 30.0
+"""The plane trace's speed (m/s) and the simulator's step (s)."""
+
+
+@pytest.fixture
+def trace(plane_cache: Path) -> Path:  # noqa: F811
+    return plane_cache
+
+
+def authors_reward(ego: tuple[float, float, float], other: np.ndarray, lateral: float, floor: float | None) -> float:
+    """The authors' step reward from the definition: boxes built with shapely, the ego's buffered by 5 m."""
+    from shapely import affinity
+    from shapely.geometry import Polygon, box
+
+    car = affinity.translate(affinity.rotate(box(-2.5, -1.0, 2.5, 1.0), ego[2], use_radians=True), ego[0], ego[1])
+    grown = car.buffer(5.0)
+    reward = 1.0 - (abs(lateral) / 2.0) ** 2 - 10.0 * grown.intersection(Polygon(other)).area / grown.area
+    return reward if floor is None else max(reward, floor)
+
+
+def drive_past(trace: Path, steps: int = 150, **task) -> tuple[list[float], list[float], dict]:
+    """Drive the recorded path (zero curvature) past the obstacle: the env's rewards and the definition's."""
+    env = gym.make(VISTA_OBSTACLE, trace_paths=[trace], **BESIDE, **task)
+    env.reset(seed=0, options={"start_index": 0})
+    obstacle = env.unwrapped._obstacle.footprint
+    floor = task.get("reward_floor")
+    got, expected = [], []
+    for _ in range(steps):
+        _, reward, term, trunc, info = env.step(np.zeros(1, np.float32))
+        if term or trunc:
+            break
+        got.append(reward)
+        expected.append(authors_reward(env.unwrapped.driver_state().ego, obstacle, info["lateral_m"], floor))
+    assert info["obstacle_distance_m"] < -10.0, "the drive must get past the obstacle"
+    return got, expected, info
+
+
+def test_the_buffered_denominator_is_the_authors_reward_and_a_pass_costs_tens_not_hundreds(trace: Path) -> None:
+    got, expected, _ = drive_past(trace, collision_denominator="buffered")
+    assert got == pytest.approx(expected, abs=1e-4)
+    cost = sum(1.0 - r for r in got)
+    assert 3.0 < cost < 100.0, cost  # tens of points over the whole pass
+    today, _, _ = drive_past(trace)  # the car's own area: ~16x as much
+    assert sum(1.0 - r for r in today) > 200.0
+
+
+def test_with_the_floor_no_step_is_negative(trace: Path) -> None:
+    got, expected, _ = drive_past(trace, collision_denominator="buffered", reward_floor=0.0)
+    assert got == pytest.approx(expected, abs=1e-4) and min(got) >= 0.0
+    unfloored, _, _ = drive_past(trace)  # the car's own area: steps far below 0 ...
+    floored, expected, _ = drive_past(trace, reward_floor=0.0)  # ... raised to the floor, one by one
+    assert min(unfloored) < -1.0 and floored == pytest.approx([max(r, 0.0) for r in unfloored], abs=1e-9)
+    assert min(floored) == 0.0
+
+
+def test_a_crash_step_pays_zero_under_the_authors_readings(trace: Path) -> None:
+    env = gym.make(VISTA_OBSTACLE, trace_paths=[trace], obstacle_distance_m=(20.0, 20.0), obstacle_lateral_m=(0.0, 0.0),
+                   collision_denominator="buffered", reward_floor=0.0)
+    env.reset(seed=0, options={"start_index": 0})
+    for _ in range(200):
+        _, reward, term, _, info = env.step(np.zeros(1, np.float32))
+        if term:
+            break
+    assert info["terminal"] == "crash" and reward == 0.0
+
+
+def test_a_fixed_start_repeats_the_first_view_while_the_obstacle_moves(trace: Path) -> None:
+    lane = gym.make(VISTA_LANE, trace_paths=[trace], start_seed=47)
+    first = [lane.reset(seed=seed) for seed in range(4)]
+    assert all(np.array_equal(first[0][0], obs) for obs, _ in first)
+    assert len({info["frame"] for _, info in first}) == 1
+    drawn = gym.make(VISTA_LANE, trace_paths=[trace])
+    assert len({drawn.reset(seed=seed)[1]["frame"] for seed in range(4)}) > 1  # today: a start per episode
+
+    env = gym.make(VISTA_OBSTACLE, trace_paths=[trace], start_seed=47)
+    starts, places = set(), set()
+    for seed in (0, 1, 2, 10_000, 10_001):  # training and evaluation seeds alike
+        _, info = env.reset(seed=seed)
+        state = env.unwrapped.driver_state()
+        starts.add((info["trace"], info["frame"], tuple(np.round(state.ego, 9))))
+        places.add((round(info["obstacle_distance_m"], 6), round(state.obstacle[1], 6)))
+    assert len(starts) == 1 and len(places) == 5
+
+
+def test_yaw_beyond_pi_over_10_ends_the_episode(trace: Path) -> None:
+    """On the straight plane trace the relative yaw after n steps at curvature k is k * v * dt * n; VISTA's default
+    terminal condition ends the episode at the first step beyond pi/10."""
+    kappa = 0.05  # below the steering-wheel limit (0.0560 1/m): only the heading bound can end it
+    first_beyond = math.floor(math.pi / 10 / (kappa * TRACE_SPEED * DT)) + 1
+    for name, rotation_limit in (("heading", "heading"), ("steering wheel", "steering_wheel")):
+        env = gym.make(VISTA_LANE, trace_paths=[trace], rotation_limit=rotation_limit)
+        env.reset(seed=0, options={"start_index": 0})
+        yaws = []
+        for _ in range(60):
+            _, _, term, _, info = env.step(np.array([kappa], np.float32))
+            yaws.append(abs(info["yaw_rad"]))
+            if term:
+                break
+        if name == "heading":
+            assert info["terminal"] == "max_rotation" and len(yaws) == first_beyond
+            assert yaws[-1] > math.pi / 10 >= yaws[-2]
+        else:
+            assert info["terminal"] == "out_of_lane" and len(yaws) > first_beyond  # the wheel stays inside 130 deg
+
+
+def _time_limits(env: gym.Env) -> list[int]:
+    limits = []
+    while isinstance(env, gym.Wrapper):
+        if isinstance(env, gym.wrappers.TimeLimit):
+            limits.append(env._max_episode_steps)
+        env = env.env
+    return limits
+
+
+def test_no_step_cap_when_the_task_has_none(trace: Path) -> None:
+    from avlib import config
+    from avlib.train.envs import make_env, max_episode_steps
+
+    uncapped = make_env(VISTA_LANE, {"trace_paths": [str(trace)], "max_episode_steps": None}, None)
+    assert _time_limits(uncapped) == [] and uncapped.unwrapped._time_limit is None
+    capped = make_env(VISTA_LANE, {"trace_paths": [str(trace)], "max_episode_steps": 50}, None)
+    assert _time_limits(capped) == [50]
+    assert _time_limits(make_env(VISTA_LANE, {"trace_paths": [str(trace)]}, None)) == [1000]  # registered
+    for env, steps_before_end in ((capped, 50), (uncapped, None)):
+        env.reset(seed=0, options={"start_index": 0})
+        for t in range(1, 1000):  # noqa: B007 - t is the episode length after the loop
+            _, _, term, trunc, info = env.step(np.zeros(1, np.float32))
+            if term or trunc:
+                break
+        if steps_before_end is None:
+            assert term and not trunc and info["terminal"] == "route_end" and t > 200
+        else:
+            assert trunc and t == steps_before_end
+
+    params = config.load()
+    params.envs.vista.max_episode_steps = None
+    params.budget.max_episode_steps = None
+    assert max_episode_steps(VISTA_OBSTACLE, params) is None
+    params.budget.max_episode_steps = 60  # a profile's cap still applies
+    assert max_episode_steps(VISTA_OBSTACLE, params) == 60
