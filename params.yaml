@@ -147,6 +147,12 @@ envs:
 models:
   init_sigma: 0.03                    # initial Gaussian sigma, in units of the action half-range (0.010 1/m)
   min_sigma: 0.001
+  head: softplus                      # sigma = softplus + min_sigma from init_sigma (authors: 0.125 tanh, 0.1 sigmoid + 0.005)
+  authors_head:                       # used by head: authors, in 1/m (REINFORCE: sigma_scale_reinforce)
+    max_curvature: 0.125
+    sigma_scale: 0.1
+    sigma_scale_reinforce: 0.01
+    sigma_floor: 0.005
   clip_grad: [vit]                    # networks whose gradients are clipped (paper: the AC-ViT only)
   precision: fp32                     # bf16 autocast: ~1.5x faster with AMX or a GPU, 8.6x slower on AVX2-only CPUs
   cnn:

@@ -12,6 +12,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 from vista_sim_fixtures import plane_cache, plane_trace  # noqa: F401
 
 from avlib.envs import VISTA_LANE, VISTA_OBSTACLE
@@ -102,6 +103,59 @@ def test_a_fixed_start_repeats_the_first_view_while_the_obstacle_moves(trace: Pa
     assert len(starts) == 1 and len(places) == 5
 
 
+def _authors_policy(algo: str | None = None, bias: float | None = None):
+    from avlib.models import create_policy
+    from avlib.models.config import ModelsConfig
+
+    obs = gym.spaces.Box(0, 255, (70, 310, 3), np.uint8)
+    act = gym.spaces.Box(-0.3351, 0.3351, (1,), np.float32)  # VISTA's controller box, 1/m
+    torch.manual_seed(0)
+    policy = create_policy("cnn", obs, act, ModelsConfig(head="authors"), algo=algo).eval()
+    if bias is not None:  # drive both raw outputs to an extreme
+        with torch.no_grad():
+            policy.actor[-1].weight.zero_()
+            policy.actor[-1].bias.fill_(bias)
+    return policy, act
+
+
+def _in_curvature(policy, act) -> tuple[np.ndarray, np.ndarray]:
+    """``(mu, sigma)`` in 1/m, as the environment receives them (``ActionScaler`` maps [-1, 1] onto the box)."""
+    from avlib.train.envs import ActionScaler
+
+    x = torch.randint(0, 256, (8, 70, 310, 3), dtype=torch.uint8, generator=torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        mu, sigma, _ = policy(x)
+    scaler = ActionScaler(act)
+    return scaler(mu.numpy()).astype(np.float64), (scaler(sigma.numpy()) - scaler(np.zeros_like(sigma.numpy())))
+
+
+def test_the_authors_head_starts_near_sigma_0055_and_keeps_its_bounds() -> None:
+    mu, sigma = _in_curvature(*_authors_policy())
+    assert np.all(np.abs(mu) <= 0.125) and sigma == pytest.approx(np.full_like(sigma, 0.055), abs=2e-3)
+    for extreme, mu_end, sigma_end in ((1e3, 0.125, 0.105), (-1e3, -0.125, 0.005)):
+        mu, sigma = _in_curvature(*_authors_policy(bias=extreme))
+        assert mu == pytest.approx(np.full_like(mu, mu_end), abs=1e-5)
+        assert sigma == pytest.approx(np.full_like(sigma, sigma_end), abs=1e-5)
+    _, sigma = _in_curvature(*_authors_policy(algo="reinforce"))
+    assert sigma == pytest.approx(np.full_like(sigma, 0.010), abs=5e-4)  # REINFORCE: 0.01 sigmoid + 0.005
+    _, sigma = _in_curvature(*_authors_policy(algo="reinforce", bias=1e3))
+    assert sigma == pytest.approx(np.full_like(sigma, 0.015), abs=1e-5)
+
+
+def test_the_default_head_is_todays() -> None:
+    from avlib.models import create_policy
+    from avlib.models.config import ModelsConfig
+
+    obs = gym.spaces.Box(0, 255, (70, 310, 3), np.uint8)
+    act = gym.spaces.Box(-0.3351, 0.3351, (1,), np.float32)
+    torch.manual_seed(0)
+    policy = create_policy("cnn", obs, act, ModelsConfig()).eval()
+    _, sigma = _in_curvature(policy, act)
+    assert sigma == pytest.approx(np.full_like(sigma, 0.03 * 0.3351), rel=0.05)  # init_sigma of the half-range
+    with pytest.raises(ValueError, match="head: authors needs a bounded action Box"):
+        create_policy("cnn", obs, gym.spaces.Box(-np.inf, np.inf, (1,), np.float32), ModelsConfig(head="authors"))
+
+
 def test_yaw_beyond_pi_over_10_ends_the_episode(trace: Path) -> None:
     """On the straight plane trace the relative yaw after n steps at curvature k is k * v * dt * n; VISTA's default
     terminal condition ends the episode at the first step beyond pi/10."""
@@ -158,3 +212,15 @@ def test_no_step_cap_when_the_task_has_none(trace: Path) -> None:
     assert max_episode_steps(VISTA_OBSTACLE, params) is None
     params.budget.max_episode_steps = 60  # a profile's cap still applies
     assert max_episode_steps(VISTA_OBSTACLE, params) == 60
+
+
+def test_a_run_records_its_head_so_a_checkpoint_rebuilds_it() -> None:
+    from avlib import config
+    from avlib.train import run_spec
+    from avlib.train.spec import RunSpec
+
+    params = config.load()
+    params.models.head = "authors"
+    params.models.authors_head.sigma_scale = 0.2
+    spec = RunSpec.from_data(run_spec(params, VISTA_OBSTACLE, "ppo", "cnn", 0, episodes=1, traces=["t"]).to_data())
+    assert spec.models.head == "authors" and spec.models.authors_head.sigma_scale == 0.2

@@ -47,7 +47,7 @@ class Algorithm:
         """The networks this algorithm trains, with ``model``'s image encoder (default: the Gaussian actor-critic)."""
         from avlib.models import create_policy
 
-        return create_policy(model, obs_space, act_space, models_cfg)
+        return create_policy(model, obs_space, act_space, models_cfg, algo=cls.name)
 
     def act(self, obs: torch.Tensor) -> Any:
         """The exploring action for a batch of observations, with what the collector stores beside it."""

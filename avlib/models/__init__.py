@@ -54,7 +54,8 @@ POLICIES: dict[str, Callable[[int, int, int, ModelsConfig], tuple]] = {"cnn": _c
 """The registry: name -> builder of (encoder, head width, head activation)."""
 
 
-def create_policy(name: str, obs_space: object, action_space: object, cfg: ModelsConfig | None = None) -> ActorCritic:
+def create_policy(name: str, obs_space: object, action_space: object, cfg: ModelsConfig | None = None,
+                  algo: str | None = None) -> ActorCritic:
     """Build the named policy for an environment's spaces.
 
     Args:
@@ -62,19 +63,21 @@ def create_policy(name: str, obs_space: object, action_space: object, cfg: Model
         obs_space: a Box of HWC images (uint8 0..255).
         action_space: a 1-D Box; the policy's Gaussian lives in [-1, 1] per dimension.
         cfg: ``params.models``; defaults when omitted.
+        algo: the algorithm that trains it (``models.head: authors`` gives REINFORCE its own sigma range).
 
     Raises:
         ValueError: unknown name, or an observation size the network cannot take (naming the size).
     """
     from avlib.models.layers import image_shape
-    from avlib.models.policy import ActorCritic
+    from avlib.models.policy import ActorCritic, gaussian_head
 
     if name not in POLICIES:
         raise ValueError(f"unknown model {name!r}; choose one of {', '.join(POLICIES)}")
     action_dim = check_action_space(name, action_space)
     cfg = cfg or ModelsConfig()
     encoder, hidden, act = POLICIES[name](*image_shape(obs_space, name), cfg)
-    return ActorCritic(encoder, action_dim, hidden, cfg.init_sigma, cfg.min_sigma, act=act, precision=cfg.precision)
+    head = gaussian_head(cfg, action_space, algo)
+    return ActorCritic(encoder, action_dim, hidden, head, act=act, precision=cfg.precision)
 
 
 def check_action_space(name: str, action_space: object) -> int:

@@ -47,6 +47,25 @@ class ResNetConfig:
     learns on small minibatches); ``batch``: its stock BatchNorm (running statistics while acting)."""
 
 
+@dataclass
+class AuthorsHead:
+    """The Gaussian head of the authors' scripts (``models.head: authors``), in the action's own units (VISTA: 1/m).
+
+    ``mu = max_curvature * tanh(a)``, ``sigma = sigma_scale * sigmoid(b) + sigma_floor`` on the actor's two raw
+    outputs (DRIVE-Sim 19f694e ``vista_nautilus/models/a2c_cnn.py``, ``models/simple_vit_ac.py`` and
+    ``ppo/minimal_ppo_continuous.py``: 1/8, 0.1, 0.005; REINFORCE ``REINFORCE/collision_reinforce.py`` with
+    ``helper.run_driving_model``: ``max_std`` 0.01). An untrained actor (raw outputs near 0) starts at sigma
+    ``sigma_scale / 2 + sigma_floor``: 0.055 1/m (REINFORCE 0.010). The policy divides both by the action box's
+    half-range (``ActionScaler`` maps [-1, 1] onto the box), so the environment receives these values in 1/m.
+    """
+
+    max_curvature: float = bounded(0.125, 0.0, 100.0, lo_open=True, doc="bound of mu, action units (authors: 1/8 1/m)")
+    sigma_scale: float = bounded(0.1, 0.0, 100.0, doc="range of the sigmoid part of sigma (authors: 0.1 for PPO, A2C "
+                                 "and the ViT)")
+    sigma_scale_reinforce: float = bounded(0.01, 0.0, 100.0, doc="sigma_scale of REINFORCE (authors: 0.01)")
+    sigma_floor: float = bounded(0.005, 0.0, 100.0, lo_open=True, doc="lowest sigma, action units (authors: 0.005)")
+
+
 Precision = Literal["fp32", "bf16"]
 PRECISIONS: tuple[str, ...] = get_args(Precision)
 """The compute precisions a policy can run at (see :attr:`ModelsConfig.precision`)."""
@@ -63,6 +82,12 @@ class ModelsConfig:
                                 "the action range's half-width (VISTA, curvature box +-0.3354 1/m: 0.03 -> 0.010 1/m, "
                                 "well inside the 0.0559 1/m where the 130-degree steering-wheel limit ends an episode)")
     min_sigma: float = bounded(1e-3, 1e-6, 1.0, doc="lower bound on the Gaussian's standard deviation")
+    head: Literal["softplus", "authors"] = "softplus"
+    """The on-policy Gaussian's output transforms: ``softplus`` = mu unbounded, ``sigma = softplus(b) + min_sigma``
+    starting at ``init_sigma`` (units of the action half-range); ``authors`` = the authors' bounded head
+    (:class:`AuthorsHead`; ``init_sigma`` and ``min_sigma`` unused)."""
+    authors_head: AuthorsHead = field(default_factory=AuthorsHead)
+    """Settings of ``head: authors``."""
     clip_grad: list[Literal["cnn", "vit", "resnet50"]] = field(default_factory=lambda: ["vit"])
     """Networks whose updates clip the gradient norm at the algorithm's ``max_grad_norm``. The paper clips at 2.0
     for the AC-ViT only (``[vit]``); ``[cnn, vit, resnet50]`` clips every network (the norm is still reported)."""

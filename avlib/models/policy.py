@@ -8,18 +8,64 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from avlib.models.config import PRECISIONS
+from avlib.models.config import PRECISIONS, ModelsConfig
 from avlib.models.layers import mlp
+
+
+class SoftplusHead:
+    """avlib's Gaussian transforms: ``mu`` as the actor gives it, ``sigma = softplus(b) + min_sigma``, starting at
+    ``init_sigma`` (both in units of the action half-range)."""
+
+    def __init__(self, init_sigma: float, min_sigma: float) -> None:
+        self.min_sigma = min_sigma
+        self.sigma_bias = _softplus_inverse(init_sigma - min_sigma)
+        """The raw sigma output's initial bias (the actor's other outputs start near 0)."""
+
+    def __call__(self, raw_mu: torch.Tensor, raw_sigma: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return raw_mu, F.softplus(raw_sigma) + self.min_sigma
+
+
+class BoundedHead:
+    """The authors' transforms: ``mu = mu_max tanh(a)``, ``sigma = sigma_scale sigmoid(b) + sigma_floor``, given in
+    units of the action half-range (see :func:`gaussian_head`)."""
+
+    sigma_bias = 0.0
+
+    def __init__(self, mu_max: float, sigma_scale: float, sigma_floor: float) -> None:
+        self.mu_max, self.sigma_scale, self.sigma_floor = mu_max, sigma_scale, sigma_floor
+
+    def __call__(self, raw_mu: torch.Tensor, raw_sigma: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.mu_max * torch.tanh(raw_mu), self.sigma_scale * torch.sigmoid(raw_sigma) + self.sigma_floor
+
+
+def gaussian_head(cfg: ModelsConfig, action_space: object, algo: str | None = None) -> SoftplusHead | BoundedHead:
+    """The head ``cfg.head`` picks. ``authors`` takes its values in the action's units (VISTA: 1/m) and divides them
+    by the half-range of ``action_space`` (a bounded Box symmetric about 0), the unit of the policy's actions;
+    REINFORCE (``algo``) uses ``sigma_scale_reinforce``."""
+    if cfg.head == "softplus":
+        return SoftplusHead(cfg.init_sigma, cfg.min_sigma)
+    import numpy as np
+
+    low, high = np.asarray(getattr(action_space, "low", np.nan)), np.asarray(getattr(action_space, "high", np.nan))
+    half = (high - low) / 2.0
+    if not (np.all(np.isfinite(half)) and np.all(half > 0) and np.allclose(low, -high)):
+        raise ValueError(f"models.head: authors needs a bounded action Box symmetric about 0, got {action_space}; "
+                         "use head: softplus")
+    a = cfg.authors_head
+    scale = a.sigma_scale_reinforce if algo == "reinforce" else a.sigma_scale
+    unit = torch.as_tensor(half, dtype=torch.float32)
+    return BoundedHead(a.max_curvature / unit, scale / unit, a.sigma_floor / unit)
 
 
 class ActorCritic(nn.Module):
     """Gaussian actor and value critic on a shared image encoder.
 
     ``forward(obs)`` returns ``(mu, sigma, value)``: the Gaussian over the (normalized, [-1, 1]) action the
-    paper samples steering commands from, and the critic's state value. REINFORCE ignores the value.
+    paper samples steering commands from, and the critic's state value. REINFORCE ignores the value. ``head``
+    (:func:`gaussian_head`) turns the actor's two raw outputs per action dimension into ``(mu, sigma)``.
     """
 
-    def __init__(self, encoder: nn.Module, action_dim: int, head_hidden: int, init_sigma: float, min_sigma: float,
+    def __init__(self, encoder: nn.Module, action_dim: int, head_hidden: int, head: SoftplusHead | BoundedHead,
                  act: type[nn.Module] = nn.ReLU, precision: str = "fp32") -> None:
         super().__init__()
         if precision not in PRECISIONS:
@@ -28,17 +74,17 @@ class ActorCritic(nn.Module):
         self.precision = precision
         self.features_dim = int(encoder.features_dim)
         self.action_dim = action_dim
-        self.min_sigma = min_sigma
+        self.head = head
         # Small output gain: the initial policy is centred with the same spread in every state.
         self.actor = mlp(self.features_dim, head_hidden, 2 * action_dim, out_gain=0.01, act=act)
         self.critic = mlp(self.features_dim, head_hidden, 1, out_gain=1.0, act=act)
         with torch.no_grad():
-            self.actor[-1].bias[action_dim:] = _softplus_inverse(init_sigma - min_sigma)
+            self.actor[-1].bias[action_dim:] = head.sigma_bias
 
     def forward_head(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``(mu, sigma, value)`` from encoder features."""
-        mu, raw_sigma = self.actor(features).chunk(2, dim=-1)
-        return mu, F.softplus(raw_sigma) + self.min_sigma, self.critic(features).squeeze(-1)
+        mu, sigma = self.head(*self.actor(features).chunk(2, dim=-1))
+        return mu, sigma, self.critic(features).squeeze(-1)
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``(mu, sigma, value)`` for a batch of HWC images.

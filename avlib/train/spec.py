@@ -79,7 +79,8 @@ class RunSpec(RunIdentity):
                 "max_episode_steps": self.max_episode_steps, "algo_config": to_data(getattr(self.algos, self.algo)),
                 "model_config": to_data(getattr(self.models, self.model)),
                 "policy_head": {"init_sigma": self.models.init_sigma, "min_sigma": self.models.min_sigma,
-                                "precision": self.models.precision, "clip_grad": list(self.models.clip_grad)},
+                                "precision": self.models.precision, "clip_grad": list(self.models.clip_grad),
+                                "head": self.models.head, "authors_head": to_data(self.models.authors_head)},
                 "protocol": to_data(self.protocol), "deterministic": self.deterministic}
 
     @classmethod
