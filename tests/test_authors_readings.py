@@ -224,3 +224,26 @@ def test_a_run_records_its_head_so_a_checkpoint_rebuilds_it() -> None:
     params.models.authors_head.sigma_scale = 0.2
     spec = RunSpec.from_data(run_spec(params, VISTA_OBSTACLE, "ppo", "cnn", 0, episodes=1, traces=["t"]).to_data())
     assert spec.models.head == "authors" and spec.models.authors_head.sigma_scale == 0.2
+
+
+def test_the_readings_bench_drives_the_authors_environment(trace: Path, tmp_path: Path,
+                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    import argparse
+
+    from avlib.bench import readings
+
+    every = readings._policies
+    kept = ("zero", "avoider", "untrained, authors' head (sigma 0.055")  # the CNN's forward passes are the cost
+    monkeypatch.setattr(readings, "_policies", lambda *a: [p for p in every(*a) if p[0].startswith(kept)])
+    settings = readings.selected_settings(["authors"])
+    assert list(settings.values()) == [readings.AUTHORS]
+    rows, episodes = readings.measure([str(trace)], 1, [], settings)
+    policies = {r["policy"] for r in rows}
+    assert {"zero", "avoider"} < policies and any("authors' head" in p for p in policies)
+    assert len(episodes) == len(policies) and all(e["terminal"] != "time_limit" for e in episodes)
+    assert all(e["return"] >= 0.0 for e in episodes)  # floored steps, terminal step 0
+    args = argparse.Namespace(trace=[str(trace)], episodes=1, sigmas=[0.03], setting=["nothing like it"],
+                              name="x", out=tmp_path)
+    assert readings.run(args) == 2 and not list(tmp_path.iterdir())
+    args.setting, args.name = ["authors"], "../escape"
+    assert readings.run(args) == 2 and not list(tmp_path.iterdir())

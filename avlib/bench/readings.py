@@ -1,21 +1,30 @@
 """``avlib bench readings``: what each reading of the paper does before any learning happens.
 
 For every setting (a reading of the paper where it is silent or ambiguous, as ``params.yaml: envs.vista``
-overrides) it drives, on the same evaluation seeds: an untrained policy (the network at its initialization, at
-``models.init_sigma`` and at the alternative sigma, sampling its Gaussian as training does: the on-policy start
-and the off-policy ``warmup: policy``), uniform actions over the box (``warmup: uniform``, SB3's), the zero action,
-the scripted lane follower and the scripted avoider (:mod:`avlib.baselines`). It reports the median episode length,
-the mean return, the mean discounted return (gamma of PPO) and the terminal-cause shares: whether an untrained
-agent can learn at all, and whether the reward ranks driving past the obstacle above crashing into it.
+overrides; one of them is the authors' scripts' environment, :data:`AUTHORS`) it drives, on the same evaluation
+seeds: an untrained policy (the network at its initialization, at ``models.init_sigma`` and at the alternative
+sigma, and with the authors' head, sampling its Gaussian as training does: the on-policy start and the off-policy
+``warmup: policy``), uniform actions over the box (``warmup: uniform``, SB3's), the zero action, the scripted lane
+follower and the scripted avoider (:mod:`avlib.baselines`). It reports the median episode length, the mean return,
+the mean discounted return (gamma of PPO) and the terminal-cause shares (``readings.md``/``.json``), and every
+episode's return, length and terminal cause (``readings_episodes.csv``): whether an untrained agent can learn at
+all, and whether the reward ranks driving past the obstacle above crashing into it.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 from collections import Counter
 from pathlib import Path
 from typing import Any
+
+AUTHORS: dict[str, Any] = {"collision_denominator": "buffered", "reward_floor": 0.0, "start_seed": 47,
+                           "rotation_limit": "heading", "max_episode_steps": None}
+"""The environment of the authors' scripts (DRIVE-Sim 19f694e ``vista_nautilus/``): eq. 5's overlap over the buffered
+box, each step floored at 0, one fixed start (``world.set_seed(47)`` before every reset), VISTA's heading bound and
+no step cap."""
 
 SETTINGS: dict[str, dict[str, Any]] = {
     "params.yaml (paper reward, steering-wheel limit, controller box)": {},
@@ -23,6 +32,7 @@ SETTINGS: dict[str, dict[str, Any]] = {
     "heading limit (VISTA's lane task)": {"rotation_limit": "heading"},
     "well-posed reward": {"reward": "well_posed"},
     "exact synthesis": {"synthesis": "exact"},
+    "authors' scripts (buffered denominator, floor 0, fixed start, heading limit, no cap)": AUTHORS,
 }
 """The readings compared: name -> overrides of ``params.yaml: envs.vista``."""
 
@@ -33,22 +43,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=20, help="episodes per policy and setting (default 20)")
     parser.add_argument("--sigmas", type=float, nargs="+", default=[0.03, 0.1],
                         help="initial sigmas of the untrained policy, in units of the action half-range")
-    parser.add_argument("--out", type=Path, default=Path("bench/readings"), help="folder for readings.csv/.md/.json")
+    parser.add_argument("--setting", action="append", metavar="TEXT",
+                        help="only the settings whose name contains TEXT (repeatable; default all), e.g. authors")
+    parser.add_argument("--name", default="readings", help="stem of the output files (default readings)")
+    parser.add_argument("--out", type=Path, default=Path("bench/readings"),
+                        help="folder for <name>.md/.json and <name>_episodes.csv")
 
 
 class UntrainedPolicy:
-    """An untrained CNN policy sampling its Gaussian, as the training collector does at episode 1."""
+    """An untrained CNN policy sampling its Gaussian, as the training collector does at episode 1.
 
-    def __init__(self, init_sigma: float, env: Any, seed: int) -> None:
+    Args:
+        models: the head settings (``ModelsConfig``: ``init_sigma``, or ``head: authors``).
+        algo: the algorithm it stands for (the authors' head gives REINFORCE its own sigma).
+    """
+
+    def __init__(self, models: Any, env: Any, seed: int, algo: str | None = None) -> None:
         import torch
 
         from avlib.models import create_policy
-        from avlib.models.config import ModelsConfig
         from avlib.train.envs import ActionScaler
 
         torch.manual_seed(seed)
-        self.policy = create_policy("cnn", env.observation_space, env.action_space,
-                                    ModelsConfig(init_sigma=init_sigma)).eval()
+        self.policy = create_policy("cnn", env.observation_space, env.action_space, models, algo=algo).eval()
         self.scaler = ActionScaler(env.action_space)
         self.generator = torch.Generator().manual_seed(seed)
 
@@ -110,29 +127,55 @@ def _episode(env: Any, policy: Any, seed: int, gamma: float) -> dict[str, Any]:
                     "terminal": info.get("terminal") or ("time_limit" if truncated else "done")}
 
 
-def measure(traces: list[str], episodes: int, sigmas: list[float]) -> list[dict[str, Any]]:
-    """One row per (setting, policy): median steps, mean return and discounted return, terminal shares.
+def selected_settings(texts: list[str] | None) -> dict[str, dict[str, Any]]:
+    """The :data:`SETTINGS` whose name contains one of ``texts`` (all of them for None); none matching is an error."""
+    if not texts:
+        return dict(SETTINGS)
+    chosen = {name: o for name, o in SETTINGS.items() if any(t.lower() in name.lower() for t in texts)}
+    if not chosen:
+        raise ValueError(f"--setting {' '.join(texts)}: matches no setting; choose from: {'; '.join(SETTINGS)}")
+    return chosen
+
+
+def _policies(env: Any, env_id: str, sigmas: list[float]) -> list[tuple[str, Any]]:
+    """The drivers of every setting: untrained (avlib's head at each sigma, the authors' head), uniform, scripted."""
+    from avlib import baselines
+    from avlib.models.config import ModelsConfig
+
+    policies = [(f"untrained (sigma {sigma:g})", UntrainedPolicy(ModelsConfig(init_sigma=sigma), env, 0))
+                for sigma in sigmas]
+    authors = ModelsConfig(head="authors")
+    policies.append(("untrained, authors' head (sigma 0.055 1/m: PPO, A2C)", UntrainedPolicy(authors, env, 0)))
+    policies.append(("untrained, authors' head (sigma 0.010 1/m: REINFORCE)",
+                     UntrainedPolicy(authors, env, 0, algo="reinforce")))
+    policies.append(("uniform over the box (SB3's off-policy warm-up)", UniformPolicy(env, 0)))
+    return policies + [(name, Scripted(baselines.policy_for(name, env_id))) for name in ("zero", "scripted", "avoider")]
+
+
+def measure(traces: list[str], episodes: int, sigmas: list[float],
+            settings: dict[str, dict[str, Any]] | None = None) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """``(summary, episodes)``: one summary row per (setting, policy) (median steps, mean return and discounted
+    return, terminal shares) and one row per episode (seed, return, discounted return, steps, terminal cause).
 
     Each setting is ``params.yaml``'s VISTA task (``envs.vista``) with the setting's overrides; the time limit is
-    the task's own (no profile cap)."""
+    the task's own (no profile cap; none at all under ``max_episode_steps: null``)."""
     import numpy as np
 
-    from avlib import baselines, config
+    from avlib import config
     from avlib.train.envs import env_kwargs, make_env
 
     params = config.load()
     gamma = params.algos.ppo.gamma
     env_id = "avlib/VistaLaneObstacle-v0"
     seeds = [10_000 + i for i in range(episodes)]
-    rows = []
-    for setting, overrides in SETTINGS.items():
+    rows, per_episode = [], []
+    for setting, overrides in (SETTINGS if settings is None else settings).items():
         env = make_env(env_id, {**env_kwargs(env_id, "cnn", params, traces), **overrides}, None)
         try:
-            policies = [(f"untrained (sigma {sigma:g})", UntrainedPolicy(sigma, env, 0)) for sigma in sigmas]
-            policies.append(("uniform over the box (SB3's off-policy warm-up)", UniformPolicy(env, 0)))
-            policies += [(name, Scripted(baselines.policy_for(name, env_id))) for name in ("zero", "scripted", "avoider")]
-            for name, policy in policies:
+            for name, policy in _policies(env, env_id, sigmas):
                 results = [_episode(env, policy, s, gamma) for s in seeds]
+                per_episode += [{"setting": setting, "policy": name, "seed": s, **r}
+                                for s, r in zip(seeds, results, strict=True)]
                 causes = Counter(r["terminal"] for r in results)
                 rows.append({"setting": setting, "policy": name, "episodes": episodes,
                              "median_steps": float(np.median([r["steps"] for r in results])),
@@ -141,7 +184,20 @@ def measure(traces: list[str], episodes: int, sigmas: list[float]) -> list[dict[
                              **{f"share_{c}": causes[c] / episodes for c in sorted(causes)}})
         finally:
             env.close()
-    return rows
+    return rows, per_episode
+
+
+def episodes_csv(rows: list[dict[str, Any]]) -> str:
+    """The per-episode rows as CSV text."""
+    import csv
+    import io
+
+    out = io.StringIO()
+    writer = csv.DictWriter(out, ["setting", "policy", "seed", "return", "discounted", "steps", "terminal"],
+                            lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return out.getvalue()
 
 
 def markdown(rows: list[dict[str, Any]]) -> str:
@@ -158,14 +214,23 @@ def markdown(rows: list[dict[str, Any]]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Measure every setting and write ``readings.{json,md}`` into ``--out``."""
+    """Measure the chosen settings and write ``<name>.{json,md}`` and ``<name>_episodes.csv`` into ``--out``."""
     import torch
 
     from avlib.io import write_text
 
+    try:
+        settings = selected_settings(args.setting)
+    except ValueError as exc:
+        print(f"avlib bench readings: {exc}")
+        return 2
+    if not re.fullmatch(r"[A-Za-z0-9_.-]+", args.name) or args.name.startswith("."):
+        print(f"avlib bench readings: --name {args.name!r} must be a plain file stem (letters, digits, _ . -)")
+        return 2
     torch.set_num_threads(1)
-    rows = measure(args.trace, args.episodes, args.sigmas)
-    write_text(args.out / "readings.json", json.dumps(rows, indent=2) + "\n")
-    write_text(args.out / "readings.md", markdown(rows))
+    rows, per_episode = measure(args.trace, args.episodes, args.sigmas, settings)
+    write_text(args.out / f"{args.name}.json", json.dumps(rows, indent=2) + "\n")
+    write_text(args.out / f"{args.name}.md", markdown(rows))
+    write_text(args.out / f"{args.name}_episodes.csv", episodes_csv(per_episode))
     print(markdown(rows))
     return 0
