@@ -177,6 +177,46 @@ def test_yaw_beyond_pi_over_10_ends_the_episode(trace: Path) -> None:
             assert info["terminal"] == "out_of_lane" and len(yaws) > first_beyond  # the wheel stays inside 130 deg
 
 
+def test_the_heading_bound_is_relative_to_the_road_not_absolute(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """On a road turning at 0.5 rad/s, following it turns the car past pi/10 in 0.63 s; the yaw relative to the
+    recorded pose stays near 0, so VISTA's bound never ends the episode."""
+    from vista_fixtures import write_tiny_trace
+
+    from avlib import paths
+
+    monkeypatch.setattr(paths, "DATA", tmp_path / "data")
+    curve = write_tiny_trace(tmp_path / "curve", n=240, speed=10.0, yaw_rate=0.5)
+    env = gym.make(VISTA_LANE, trace_paths=[curve], rotation_limit="heading", min_steps_ahead=100)
+    env.reset(seed=0, options={"start_index": 0})
+    heading0 = env.unwrapped.driver_state().ego[2]
+    for t in range(1, 400):  # noqa: B007 - t is the episode length after the loop
+        _, _, term, _, info = env.step(np.array([0.5 / 10.0], np.float32))  # the road's curvature
+        if term:
+            break
+    turned = abs(env.unwrapped.driver_state().ego[2] - heading0)
+    assert info["terminal"] == "route_end" and turned > 3 * math.pi / 10, (info["terminal"], turned)
+
+
+def test_a_crash_is_more_than_5_percent_of_the_unbuffered_car_overlapped(trace: Path) -> None:
+    from shapely import affinity
+    from shapely.geometry import Polygon, box
+
+    env = gym.make(VISTA_OBSTACLE, trace_paths=[trace], obstacle_distance_m=(20.0, 20.0),
+                   obstacle_lateral_m=(1.5, 1.5))  # a 0.5 m wide strip of the two cars meets: ~2 % a step
+    env.reset(seed=0, options={"start_index": 0})
+    other = Polygon(env.unwrapped._obstacle.footprint)
+    fractions = []
+    for _ in range(200):
+        _, _, term, _, info = env.step(np.zeros(1, np.float32))
+        x, y, h = env.unwrapped.driver_state().ego
+        car = affinity.translate(affinity.rotate(box(-2.5, -1.0, 2.5, 1.0), h, use_radians=True), x, y)
+        fractions.append(car.intersection(other).area / car.area)
+        if term:
+            break
+    assert info["terminal"] == "crash" and fractions[-1] > 0.05 >= max(fractions[:-1])
+    assert sum(f > 0 for f in fractions[:-1]) >= 1  # it touched before the threshold
+
+
 def _time_limits(env: gym.Env) -> list[int]:
     limits = []
     while isinstance(env, gym.Wrapper):
