@@ -57,6 +57,7 @@ fi
 
 # Readings of the paper before any learning (bench/readings/), and PPO's two update schedules (bench/ppo_schedule.*).
 avlib bench readings --trace "$TRACE" --episodes 20 --out bench/readings
+avlib bench readings --trace "$TRACE" --episodes 20 --setting authors --name authors --out bench/readings  # the authors' environment alone
 avlib bench schedule --trace "$TRACE" --episodes 40 --out bench
 
 # Learning checks on the paper's tasks with the current defaults, against the baselines (bench/learning/).
