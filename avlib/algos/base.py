@@ -48,7 +48,7 @@ class Algorithm:
     def build_networks(cls, model: str, obs_space: Any, act_space: Any, models_cfg: Any, cfg: Any) -> nn.Module:
         """The networks this algorithm trains, with ``model``'s image encoder (default: the Gaussian actor-critic)."""
 
-        return create_policy(model, obs_space, act_space, models_cfg)
+        return create_policy(model, obs_space, act_space, models_cfg, algo=cls.name)
 
     def act(self, obs: torch.Tensor) -> Any:
         """The exploring action for a batch of observations, with what the collector stores beside it."""

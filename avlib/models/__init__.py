@@ -67,7 +67,8 @@ NETWORKS = {"cnn": NetworkEntry(_cnn, "CNN"), "vit": NetworkEntry(_vit, "AC-ViT"
 section in :class:`~avlib.models.config.ModelsConfig` (``params.yaml: models.<name>``)."""
 
 
-def create_policy(name: str, obs_space: object, action_space: object, cfg: ModelsConfig | None = None) -> ActorCritic:
+def create_policy(name: str, obs_space: object, action_space: object, cfg: ModelsConfig | None = None,
+                  algo: str | None = None) -> ActorCritic:
     """Build the named policy for an environment's spaces.
 
     Args:
@@ -75,19 +76,21 @@ def create_policy(name: str, obs_space: object, action_space: object, cfg: Model
         obs_space: a Box of HWC images (uint8 0..255).
         action_space: a 1-D Box; the policy's Gaussian lives in [-1, 1] per dimension.
         cfg: ``params.models``; defaults when omitted.
+        algo: the algorithm that trains it (``models.head: authors`` gives REINFORCE its own sigma range).
 
     Raises:
         ValueError: unknown name, or an observation size the network cannot take (naming the size).
     """
     from avlib.models.layers import image_shape
-    from avlib.models.policy import ActorCritic
+    from avlib.models.policy import ActorCritic, gaussian_head
 
     if name not in NETWORKS:
         raise ValueError(f"unknown model {name!r}; choose one of {', '.join(NETWORKS)}")
     action_dim = check_action_space(name, action_space)
     cfg = cfg or ModelsConfig()
     encoder, hidden, act = NETWORKS[name].build(*image_shape(obs_space, name), cfg)
-    return ActorCritic(encoder, action_dim, hidden, cfg.init_sigma, cfg.min_sigma, act=act, precision=cfg.precision)
+    head = gaussian_head(cfg, action_space, algo)
+    return ActorCritic(encoder, action_dim, hidden, head, act=act, precision=cfg.precision)
 
 
 def check_action_space(name: str, action_space: object) -> int:
