@@ -249,9 +249,9 @@ def test_no_step_cap_when_the_task_has_none(trace: Path) -> None:
     params = config.load()
     params.envs["vista"].max_episode_steps = None
     params.budget.max_episode_steps = None
-    assert max_episode_steps(VISTA_OBSTACLE, params) is None
+    assert max_episode_steps("vista", params) is None
     params.budget.max_episode_steps = 60  # a profile's cap still applies
-    assert max_episode_steps(VISTA_OBSTACLE, params) == 60
+    assert max_episode_steps("vista", params) == 60
 
 
 def test_a_run_records_its_head_so_a_checkpoint_rebuilds_it() -> None:

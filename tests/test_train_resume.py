@@ -104,3 +104,18 @@ def test_cli_reports_bad_input_in_one_line(tmp_path: Path) -> None:
     out = subprocess.run(cmd, env=env(), capture_output=True, text=True, timeout=120)
     assert out.returncode == 2
     assert "--model 'mlp' is unknown" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_a_spec_written_before_a_task_setting_existed_reads_with_its_default() -> None:
+    """A checkpoint from before a setting was added (here the fixed start) resumes as the setting's default, which
+    is the behaviour it ran with: the settings check compares like with like."""
+    from avlib.envs.vista.config import VistaEnvConfig
+    from avlib.train import run_spec
+    from avlib.train.spec import RunSpec
+
+    spec = run_spec(config.load(), "avlib/VistaLaneObstacle-v0", "ppo", "cnn", 0, episodes=2)
+    old = spec.to_data()
+    del old["task"], old["env_kwargs"]["start_seed"]  # as written before tasks and fixed starts were settings
+    back = RunSpec.from_data(old)
+    assert back.task == "vista" and back.env_kwargs["start_seed"] == VistaEnvConfig().start_seed
+    assert back.to_data() == spec.to_data()

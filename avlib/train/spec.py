@@ -104,6 +104,10 @@ class RunSpec(RunIdentity):
             stored.task = known.name if known else None
         elif stored.task not in tasks.TASKS:
             raise ValueError(f"{where}.task: {stored.task!r} is not a registered task ({', '.join(tasks.TASKS)})")
+        if stored.task is not None:  # task settings added since the spec was written take their defaults
+            defaults = to_data(tasks.get(stored.task).settings())
+            defaults.pop("id")
+            stored.env_kwargs = {**{k: v for k, v in defaults.items() if k not in stored.env_kwargs}, **stored.env_kwargs}
         return cls(task=stored.task, env_id=stored.env_id, algo=stored.algo, model=stored.model, seed=stored.seed,
                    episodes=stored.episodes, lr=stored.lr, env_kwargs=stored.env_kwargs,
                    max_episode_steps=stored.max_episode_steps, algos=algos, models=models, protocol=protocol,
