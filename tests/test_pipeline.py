@@ -18,6 +18,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -304,23 +305,52 @@ def test_a_killed_training_stage_resumes_to_the_uninterrupted_csv(repo: tuple[Pa
         params.write_text(original)
 
 
+@contextlib.contextmanager
+def _edited(root: Path, texts: dict[str, str], made: tuple[str, ...]) -> Iterator[None]:
+    """The copy's files ``texts`` (path -> new text, a new file or a changed one) for the block; afterwards the
+    files, ``dvc.lock`` and ``data/analysis`` as they were, and the folders ``made`` removed."""
+    import shutil
+
+    before = {name: (root / name).read_text() if (root / name).exists() else None for name in texts}
+    lock = (root / "dvc.lock").read_bytes()
+    keep = root.parent / "kept-analysis"
+    shutil.rmtree(keep, ignore_errors=True)
+    shutil.copytree(root / "data/analysis", keep)
+    for name, text in texts.items():
+        (root / name).write_text(text)
+    try:
+        yield
+    finally:
+        for name, text in before.items():
+            if text is None:
+                (root / name).unlink()
+            else:
+                (root / name).write_text(text)
+        (root / "dvc.lock").write_bytes(lock)
+        shutil.rmtree(root / "data/analysis")
+        shutil.copytree(keep, root / "data/analysis")
+        for folder in made:
+            shutil.rmtree(root / folder, ignore_errors=True)
+
+
+def _params_with(root: Path, **entries: str) -> str:
+    """The copy's ``params.yaml`` text with each of ``entries`` (section name -> YAML lines) first in its section."""
+    text = (root / "params.yaml").read_text()
+    for section, lines in entries.items():
+        assert f"\n{section}:\n" in text, section
+        text = text.replace(f"\n{section}:\n", f"\n{section}:\n{lines}", 1)
+    return text
+
+
 def test_a_suite_added_in_params_alone_trains_and_is_analysed(repo: tuple[Path, dict[str, str]]) -> None:
     """Suites are data: a suite and one configuration added to ``params.yaml`` (nothing else) become training stages
     that train with the suite's overrides and budget, and a row of the analysis. The copy is restored afterwards."""
-    import shutil
-
     root, env = repo
-    params = root / "params.yaml"
-    original, lock = params.read_text(), (root / "dvc.lock").read_bytes()
-    keep = root.parent / "kept-analysis"
-    shutil.copytree(root / "data/analysis", keep, dirs_exist_ok=True)
-    added = original.replace("suites:\n", "suites:\n  vista_near:\n    episodes: {paper: 5, quick: 3, smoke: 3}\n"
-                             "    convergence_bar: 50.0\n    overrides: {obstacle_distance_m: [30.0, 35.0]}\n", 1)
-    added = added.replace("\nexperiments:\n", "\nexperiments:\n"
-                          "  - {task: vista, suite: vista_near, algo: reinforce, model: cnn, lr: 1.0e-4}\n", 1)
+    added = _params_with(root, suites="  vista_near:\n    episodes: {paper: 5, quick: 3, smoke: 3}\n"
+                         "    convergence_bar: 50.0\n    overrides: {obstacle_distance_m: [30.0, 35.0]}\n",
+                         experiments="  - {task: vista, suite: vista_near, algo: reinforce, model: cnn, lr: 1.0e-4}\n")
     assert added.count("vista_near") == 2
-    params.write_text(added)
-    try:
+    with _edited(root, {"params.yaml": added}, ("data/runs/vista_near", "data/checkpoints/vista_near")):
         assert {f"train@exp0-{k}" for k in range(4)} <= _status(root, env)  # the list's first entry now
         _sh([str(BIN / "avlib"), "reproduce", "--jobs", "2", "--only", "vista_near/*"], root, env, timeout=1200)
         for trial in (0, 1):
@@ -332,14 +362,6 @@ def test_a_suite_added_in_params_alone_trains_and_is_analysed(repo: tuple[Path, 
         table = pd.read_csv(root / "data/analysis/tables/table1.csv")
         row = table[table.suite == "vista_near"]
         assert list(row.config) == ["reinforce-cnn"] and int(row.trials.iloc[0]) == 2
-    finally:
-        params.write_text(original)
-        (root / "dvc.lock").write_bytes(lock)
-        shutil.rmtree(root / "data/analysis")
-        shutil.copytree(keep, root / "data/analysis")
-        for folder in ("data/runs/vista_near", "data/checkpoints/vista_near"):
-            shutil.rmtree(root / folder, ignore_errors=True)
-
 
 TOY_MODULE = '''"""A toy task: keep a drifting car in its lane, seen as a 64x64 image (the toy test's one module)."""
 
@@ -412,24 +434,15 @@ def test_a_task_added_through_the_registry_and_params_trains_and_is_analysed(rep
     """A new task is one module, one registry entry and its params.yaml entries (ARCHITECTURE.md): nothing in
     dvc.yaml or elsewhere. It trains through the real pipeline, its baselines drive, and the analysis gives it a
     Table 1 row under its suite's title. The copy is restored afterwards."""
-    import shutil
-
     root, env = repo
-    params, tasks_py = root / "params.yaml", root / "avlib/envs/tasks.py"
-    original, registry, lock = params.read_text(), tasks_py.read_text(), (root / "dvc.lock").read_bytes()
-    keep = root.parent / "kept-analysis-toy"
-    shutil.copytree(root / "data/analysis", keep, dirs_exist_ok=True)
-    added = original.replace("suites:\n", "suites:\n  toy:\n    title: Toy lane\n    episodes: {paper: 5, quick: 3, "
-                             "smoke: 3}\n    convergence_bar: 5.0\n    overrides: {}\n", 1)
-    added = added.replace("\nenvs:\n", "\nenvs:\n  toy:\n    id: avlib/ToyLane-v0\n    max_episode_steps: 12\n"
-                          "    drift: 0.08\n", 1)
-    added = added.replace("\nexperiments:\n", "\nexperiments:\n"
-                          "  - {task: toy, suite: toy, algo: ppo, model: cnn, lr: 1.0e-4}\n", 1)
+    added = _params_with(root, suites="  toy:\n    title: Toy lane\n    episodes: {paper: 5, quick: 3, smoke: 3}\n"
+                         "    convergence_bar: 5.0\n    overrides: {}\n",
+                         envs="  toy:\n    id: avlib/ToyLane-v0\n    max_episode_steps: 12\n    drift: 0.08\n",
+                         experiments="  - {task: toy, suite: toy, algo: ppo, model: cnn, lr: 1.0e-4}\n")
     assert added.count("toy") == 6
-    (root / "avlib/envs/toy.py").write_text(TOY_MODULE)
-    tasks_py.write_text(registry + TOY_ENTRY)
-    params.write_text(added)
-    try:
+    registry = (root / "avlib/envs/tasks.py").read_text() + TOY_ENTRY
+    edits = {"avlib/envs/toy.py": TOY_MODULE, "avlib/envs/tasks.py": registry, "params.yaml": added}
+    with _edited(root, edits, ("data/runs/toy", "data/checkpoints/toy")):
         out = _sh([str(BIN / "avlib"), "reproduce", "--jobs", "2", "--only", "toy/*"], root, env, timeout=1200)
         assert "[train@exp0-0]" in out, out[-3000:]
         for trial in (0, 1):
@@ -444,15 +457,6 @@ def test_a_task_added_through_the_registry_and_params_trains_and_is_analysed(rep
         row = table[table.suite == "toy"]
         assert list(row.config) == ["ppo-cnn"] and int(row.trials.iloc[0]) == 2
         assert "| Toy lane | PPO | CNN |" in (root / "data/analysis/tables/table1.md").read_text()
-    finally:
-        params.write_text(original)
-        tasks_py.write_text(registry)
-        (root / "avlib/envs/toy.py").unlink()
-        (root / "dvc.lock").write_bytes(lock)
-        shutil.rmtree(root / "data/analysis")
-        shutil.copytree(keep, root / "data/analysis")
-        for folder in ("data/runs/toy", "data/checkpoints/toy"):
-            shutil.rmtree(root / folder, ignore_errors=True)
 
 
 def test_a_fresh_clone_rebuilds_the_paper_from_the_committed_runs(clone: tuple[Path, dict[str, str]]) -> None:
