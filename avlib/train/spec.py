@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -121,7 +121,7 @@ def experiment_lr(params: Params, task: str | None, algo: str, model: str) -> fl
     for exp in ordered:
         if (exp.algo, exp.model) == (algo, model):
             return exp.lr
-    return Experiment("", "", algo, model).lr  # the schema default
+    return next(f.default for f in fields(Experiment) if f.name == "lr")  # the schema default
 
 
 def run_spec(params: Params, env_id: str, algo: str, model: str, seed: int, episodes: int | None = None,
