@@ -400,6 +400,7 @@ def train_matrix(root: Path, make_executor: Callable[[], LocalExecutor | RayExec
     from avlib import config
 
     params = config.load(root / "params.yaml")
+    lockfile.check(root)
     if not plan_only and dvc_repro(root, child_env(root, params.protocol.threads), "trace_prep"):
         return 1
     executor = make_executor()
@@ -442,6 +443,7 @@ def reproduce(root: Path | None = None, jobs: int | None = None, profile: str | 
     root = Path(root or paths.ROOT)
     env = child_env(root, config.load(root / "params.yaml").protocol.threads)
     if not training:
+        lockfile.check(root)
         return dvc_repro(root, env, "--single-item", *PAPER_STAGES)
     argv = ["reproduce", *(["--jobs", str(jobs)] if jobs else []), *(["--plan"] if plan_only else []),
             *(["--only", *only] if only else [])]

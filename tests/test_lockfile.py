@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import re
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 from pipeline_fixtures import BIN, sh
 
-from avlib.lockfile import RecordError, record
+from avlib.lockfile import DamagedLock, RecordError, record
 
 DVC_YAML = """stages:
   make:
@@ -75,3 +77,66 @@ def test_record_names_what_it_cannot_record(project: tuple[Path, dict[str, str]]
     with pytest.raises(RecordError, match=r"output 'out/b' does not exist"):
         record(root, ["make@b"])
     assert (root / "dvc.lock").read_bytes() == before  # nothing half-written
+
+
+def test_record_replaces_the_lock_and_never_writes_into_it(project: tuple[Path, dict[str, str]]) -> None:
+    """A kill at any moment of the write leaves the old lock or the new one: the new one is a file written beside
+    it and renamed over it (a new inode), the old one is never opened for writing (its inode keeps its bytes)."""
+    root, _ = project
+    lock = root / "dvc.lock"
+    before = lock.read_bytes()
+    old = lock.open("rb")  # the old inode, as a reader that opened it before the write sees it
+    try:
+        record(root, ["make@a"])
+        assert old.read() == before
+    finally:
+        old.close()
+    assert lock.read_bytes() != before
+    assert not [p.name for p in root.iterdir() if p.name.startswith(".dvc.lock.")]  # no temporary left
+
+
+def test_record_on_a_full_disk_leaves_the_old_lock(project: tuple[Path, dict[str, str]]) -> None:
+    """A disk that fills during the write (a file-size limit here, below the lock's size and above DVC's state
+    database's): one line, the old lock intact."""
+    root, env = project
+    lock = root / "dvc.lock"
+    lock.write_text(lock.read_text() + "# padding\n" * 20_000)  # the size of the project's real lock
+    before = lock.read_bytes()
+    script = ("import resource, signal, sys; from pathlib import Path; from avlib.lockfile import record, RecordError\n"
+              "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
+              f"resource.setrlimit(resource.RLIMIT_FSIZE, ({len(before) // 2}, resource.RLIM_INFINITY))\n"
+              "try:\n    record(Path('.'), ['make@a', 'make@b'])\n"
+              "except RecordError as exc:\n    sys.exit(str(exc))\n")
+    result = subprocess.run([sys.executable, "-c", script], cwd=root, capture_output=True, text=True,
+                            env=dict(env, PYTHONPATH=str(Path(__file__).resolve().parents[1])))
+    assert result.returncode == 1, result.stderr
+    err = result.stderr.strip().splitlines()
+    assert len(err) == 1 and "dvc.lock: cannot write (File too large)" in err[0], err[-3:]
+    assert "is intact" in err[0]
+    assert lock.read_bytes() == before
+    assert not [p.name for p in root.iterdir() if p.name.startswith(".dvc.lock.")]
+
+
+def test_record_into_a_read_only_lock_is_one_line(project: tuple[Path, dict[str, str]]) -> None:
+    root, _ = project
+    lock = root / "dvc.lock"
+    before = lock.read_bytes()
+    lock.chmod(0o444)
+    try:
+        with pytest.raises(RecordError, match=r"dvc.lock: is read-only; make it writable"):
+            record(root, ["make@a"])
+    finally:
+        lock.chmod(0o644)
+    assert lock.read_bytes() == before
+
+
+@pytest.mark.parametrize("damage", ["empty", "cut", "garbage"])
+def test_record_refuses_a_damaged_lock(project: tuple[Path, dict[str, str]], damage: str) -> None:
+    root, _ = project
+    lock = root / "dvc.lock"
+    text = lock.read_text()
+    broken = {"empty": "", "cut": text[: text.rindex("nfiles") + 2], "garbage": "stages: [1, 2\n"}[damage]
+    lock.write_text(broken)
+    with pytest.raises(DamagedLock, match=r"dvc.lock: .*`git checkout dvc.lock`, then run `avlib reproduce`"):
+        record(root, ["make@a"])
+    assert lock.read_text() == broken  # left for the user to restore, not overwritten by a lock of one stage
