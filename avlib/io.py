@@ -52,31 +52,6 @@ def new_file_mode() -> int:
 
 
 @contextlib.contextmanager
-def _beside(path: Path) -> Iterator[tuple[int, str]]:
-    """A temporary sibling of ``path`` (its descriptor and name), synced and moved over ``path`` on success, removed
-    on an exception; an ``OSError`` becomes :class:`OutputError`."""
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=_TMP_SUFFIX)
-    except OSError as exc:
-        raise output_error(path, exc) from None
-    try:
-        try:
-            os.fchmod(fd, new_file_mode())
-            yield fd, tmp
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, path)
-    except BaseException as exc:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        if isinstance(exc, OSError):
-            raise output_error(path, exc) from None
-        raise
-
-
-@contextlib.contextmanager
 def atomic_open(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
     """Open a temporary sibling of ``path`` for writing and move it into place on success.
 
@@ -87,21 +62,25 @@ def atomic_open(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
     Raises:
         OutputError: the folder cannot be written or the disk is full.
     """
-    with _beside(Path(path)) as (fd, _), os.fdopen(fd, mode, closefd=False) as fh:
-        yield fh
-        fh.flush()
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | Path) -> Iterator[Path]:
-    """:func:`atomic_open` for a writer that opens files by name: the temporary sibling's path, which the caller
-    fills; it is synced and moved over ``path`` when the block ends without an exception.
-
-    Raises:
-        OutputError: the folder cannot be written or the disk is full.
-    """
-    with _beside(Path(path)) as (_, tmp):
-        yield Path(tmp)
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=_TMP_SUFFIX)
+    except OSError as exc:
+        raise output_error(path, exc) from None
+    try:
+        os.fchmod(fd, new_file_mode())
+        with os.fdopen(fd, mode) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException as exc:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise output_error(path, exc) from None
+        raise
 
 
 def remove_temporaries(folder: str | Path) -> list[Path]:

@@ -5,8 +5,9 @@ this pipeline's 84 stages (a lock of ~200 kB, parsed by ruamel.yaml largely in P
 the 62 slots the smoke profile leaves unused. :func:`record` does the same work through DVC's own stage objects,
 reading the pipeline once and writing the lock once, whatever the number of stages.
 
-The lock is written as every output is (:func:`avlib.io.atomic_path`): DVC writes a temporary file beside it, which
-is synced and renamed over ``dvc.lock``, so a kill at any moment leaves the old lock or the new one, never a part.
+The lock is written as every output is (:func:`avlib.io.atomic_open`): DVC edits a draft copy, which is written to
+a temporary file beside the lock, synced and renamed over it, so a kill at any moment leaves the old lock or the new
+one, never a part.
 A lock damaged otherwise (emptied, cut short, edited) is refused by :func:`check` in one line saying how to recover.
 """
 
@@ -16,6 +17,7 @@ import contextlib
 import logging
 import os
 import sqlite3
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -93,16 +95,17 @@ def record(root: Path, names: list[str]) -> None:
             for stage in stages:
                 stage.save()
                 stage.commit()
-            old = lock.read_text(encoding="utf-8") if lock.exists() else EMPTY
-            with avio.atomic_path(lock) as tmp:  # DVC edits a copy beside the lock, which then replaces it
-                tmp.write_text(old, encoding="utf-8")
-                Lockfile(repo, str(tmp)).dump_stages(stages)
+            with tempfile.TemporaryDirectory(dir=repo.tmp_dir) as scratch:  # DVC edits a copy of the lock ...
+                draft = Path(scratch) / NAME
+                draft.write_text(lock.read_text(encoding="utf-8") if lock.exists() else EMPTY, encoding="utf-8")
+                Lockfile(repo, str(draft)).dump_stages(stages)
+                avio.write_text(lock, draft.read_text(encoding="utf-8"))  # ... which replaces it in one rename
     except DvcException as exc:
         raise RecordError(" ".join(str(exc).split())) from None
     except avio.OutputError as exc:
         raise RecordError(str(exc)) from None
-    except OSError as exc:  # DVC's run cache, beside the lock
-        raise RecordError(str(avio.output_error(Path(exc.filename or lock), exc))) from None
+    except OSError as exc:  # the draft (a full disk), or DVC's run cache
+        raise RecordError(str(avio.output_error(lock, exc))) from None
     except sqlite3.Error as exc:  # DVC's state database (a full disk)
         raise RecordError(f"{lock}: not recorded, DVC's state database failed ({exc}); free disk space and run "
                           f"again ({NAME} is intact)") from None
