@@ -40,7 +40,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from avlib import lockfile, paths
+from avlib import lockfile, paths, stage_lock
 from avlib.estimate import Estimate, estimate
 from avlib.executors import STARTED, LocalExecutor, RayExecutor
 from avlib.train.loop import format_duration
@@ -257,6 +257,14 @@ class Runner:
             print(text, flush=True)
 
     def _train(self, stage: TrainingStage) -> int:
+        try:
+            with stage_lock.held(self.root, [stage.out]):  # no `dvc repro` of this stage meanwhile
+                return self._train_held(stage)
+        except stage_lock.StageBusy as exc:
+            self.say(f"[{stage.name}] {exc}")
+            return 1
+
+    def _train_held(self, stage: TrainingStage) -> int:
         self.logs.mkdir(parents=True, exist_ok=True)
         log = self.logs / f"{stage.name}.log"
         log.write_text("")

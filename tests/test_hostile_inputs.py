@@ -5,13 +5,23 @@ Each case was once a traceback, lost data or a silently wrong result; these test
 
 from __future__ import annotations
 
+import contextlib
+import os
 import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
 from pathlib import Path
 
 import pytest
 from pipeline_fixtures import BIN, sh
 
-from avlib import cli, paths
+from avlib import cli, paths, project_lock
+from avlib.estimate import Estimate
+from avlib.executors import LocalExecutor
+from avlib.reproduce import Plan, Runner, TrainingStage
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -77,3 +87,110 @@ def test_a_damaged_lock_is_one_line_saying_how_to_recover(pipeline: Path, capsys
     line = one_line_error(argv, capsys)
     assert f"{pipeline / 'dvc.lock'}: " in line
     assert "`git checkout dvc.lock`, then run `avlib reproduce`" in line
+
+
+# --- two runners at once ----------------------------------------------------------------------------------------
+
+SLOW_STAGES = """stages:
+  trace_prep:
+    cmd: sleep 60 && mkdir -p data/traces/synthetic
+    outs: [data/traces/synthetic]
+  make:
+    foreach: [a, b]
+    do:
+      cmd: sleep $(cat delay 2>/dev/null || echo 0); mkdir -p out/${item} && echo ${item} > out/${item}/v
+      outs:
+        - out/${item}:
+            cache: false
+"""
+
+
+def _wait_for(predicate, what: str, timeout: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.05)
+
+
+def _start(cmd: list[str], root: Path) -> subprocess.Popen:
+    env = dict(os.environ, AVLIB_ROOT=str(root), PYTHONPATH=str(REPO), PATH=f"{BIN}{os.pathsep}{os.environ['PATH']}")
+    return subprocess.Popen(cmd, cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+
+
+def _kill(proc: subprocess.Popen) -> None:
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+
+
+def test_a_second_runner_is_refused_naming_the_first(pipeline: Path, capsys: pytest.CaptureFixture) -> None:
+    """A real ``avlib reproduce`` at work (in its trace_prep here): a second ``reproduce`` or ``sweep`` is refused
+    in one line naming the first's pid and command; once the first is killed, its lock is free again."""
+    (pipeline / "dvc.yaml").write_text(SLOW_STAGES)
+    first = _start([sys.executable, "-m", "avlib", "reproduce", "--jobs", "1"], pipeline)
+    try:
+        lock = pipeline / project_lock.FOLDER / "train.lock"
+        _wait_for(lambda: "reproduce" in (lock.read_text() if lock.exists() else ""), "the first runner's lock")
+        _wait_for(lambda: (pipeline / ".dvc" / "tmp" / "rwlock").exists(), "the first runner's dvc repro")
+        for argv in (["reproduce", "--only", "make@a"], ["sweep"]):
+            line = one_line_error(argv, capsys)
+            assert f"another runner is at work in this project (pid {first.pid}: avlib reproduce --jobs 1)" in line
+        assert first.poll() is None  # the first goes on
+    finally:
+        _kill(first)
+    with project_lock.held(pipeline):  # a killed holder's lock is taken over
+        pass
+
+
+@pytest.fixture
+def slow_project(tmp_path: Path) -> tuple[Path, dict[str, str]]:
+    """A DVC project (no git) of two quick stages, both recorded, then ``make@a`` put out of date."""
+    root = tmp_path / "slow"
+    root.mkdir()
+    env = {"PATH": f"{BIN}:/usr/bin:/bin", "HOME": str(tmp_path), "DVC_NO_ANALYTICS": "1"}
+    (root / "dvc.yaml").write_text(SLOW_STAGES)
+    sh([str(BIN / "dvc"), "init", "--no-scm", "-q"], root, env)
+    sh([str(BIN / "dvc"), "repro", "-q", "make@a", "make@b"], root, env)
+    (root / "out" / "a" / "v").write_text("edited\n")  # make@a out of date
+    return root, env
+
+
+def _runner(root: Path, name: str) -> Runner:
+    out = root / "out" / name.split("@")[1]
+    cmd = [f"sleep 1; mkdir -p {out} && echo runner > {out}/v"]
+    stage = TrainingStage(name, cmd, out, "suite", "cfg", 0, "out of date", 1, Estimate(1.0, "test"))
+    return Runner(root, Plan([stage], 0, None, 1, "cpu"), 1, LocalExecutor(1))  # type: ignore[arg-type]
+
+
+def test_the_runner_refuses_a_stage_dvc_repro_is_running(slow_project: tuple[Path, dict[str, str]],
+                                                         capsys: pytest.CaptureFixture) -> None:
+    root, env = slow_project
+    (root / "delay").write_text("3")
+    dvc = subprocess.Popen([str(BIN / "dvc"), "repro", "-q", "make@a"], cwd=root, env=env, start_new_session=True)
+    try:
+        rwlock = root / ".dvc" / "tmp" / "rwlock"
+        _wait_for(lambda: str(root / "out" / "a") in (rwlock.read_text() if rwlock.exists() else ""), "dvc repro")
+        assert _runner(root, "make@a").train_all() == ["make@a"]
+        assert dvc.wait(timeout=60) == 0
+    finally:
+        _kill(dvc)
+    said = capsys.readouterr().out
+    assert f"[make@a] {root / 'out' / 'a'}: another process is running this stage (pid {dvc.pid}: " in said, said
+    assert (root / "out" / "a" / "v").read_text() == "a\n"  # dvc repro's output, not removed by the runner
+
+
+def test_dvc_repro_refuses_a_stage_the_runner_is_running(slow_project: tuple[Path, dict[str, str]]) -> None:
+    root, env = slow_project
+    runner = threading.Thread(target=_runner(root, "make@a").train_all)
+    runner.start()
+    try:
+        rwlock = root / ".dvc" / "tmp" / "rwlock"
+        _wait_for(lambda: str(root / "out" / "a") in (rwlock.read_text() if rwlock.exists() else ""), "the runner")
+        result = subprocess.run([str(BIN / "dvc"), "repro", "make@a"], cwd=root, env=env, capture_output=True,
+                                text=True)
+    finally:
+        runner.join()
+    assert result.returncode != 0 and f"(PID {os.getpid()})" in result.stderr, result.stderr
+    assert (root / "out" / "a" / "v").read_text() == "runner\n"  # the runner's stage, trained once, kept
+    assert "make@a" not in sh([str(BIN / "dvc"), "status"], root, env)  # and recorded

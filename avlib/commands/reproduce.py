@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -22,9 +23,12 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from avlib import paths, project_lock
     from avlib.reproduce import reproduce
 
     if args.jobs is not None and args.jobs < 1:
         raise ValueError(f"--jobs {args.jobs} must be at least 1")
-    return reproduce(jobs=args.jobs, profile=args.profile, plan_only=args.plan, training=not args.no_training,
-                     only=args.only)
+    runner = contextlib.nullcontext() if args.plan else project_lock.held(paths.ROOT)  # a plan only reads
+    with runner:  # one runner per project
+        return reproduce(jobs=args.jobs, profile=args.profile, plan_only=args.plan, training=not args.no_training,
+                         only=args.only)
