@@ -193,6 +193,10 @@ DAMAGE = {
     "lr is a mapping": (lambda s: s["spec"].update(lr={}), r"spec.lr: \{\} has the wrong type; expected a number"),
     "fractional budget": (lambda s: s["spec"].update(episodes=4.5), r"spec.episodes: 4.5 has the wrong type"),
     "fractional episode": (lambda s: s.update(episode=0.5), r"key 'episode' has the wrong type \(float\)"),
+    "NaN weights": (lambda s: next(iter(s["policy"].values())).fill_(float("nan")),
+                    r"'policy' holds NaN/inf values \(.+; the run diverged, or the file was edited\)"),
+    "inf in the optimizer": (lambda s: next(iter(s["optimizer"]["state"].values()))["exp_avg"].fill_(float("inf")),
+                             r"'optimizer' holds NaN/inf values \(state\.\d+\.exp_avg; "),
 }
 
 

@@ -105,4 +105,20 @@ def _problem(state: dict[str, Any]) -> str | None:
         return "'sittings' holds entries that are not sittings"
     if not all(isinstance(v, torch.Tensor) for v in state["policy"].values()):
         return "'policy' holds values that are not tensors"
+    for key in ("policy", "optimizer", "algorithm"):
+        where = _not_finite(state.get(key, {}))
+        if where is not None:
+            return f"'{key}' holds NaN/inf values ({where or key}; the run diverged, or the file was edited)"
+    return None
+
+
+def _not_finite(tree: Any, where: str = "") -> str | None:
+    """The path of the first floating-point tensor in ``tree`` (nested dicts and lists) holding a NaN or inf."""
+    if isinstance(tree, torch.Tensor):
+        return where if tree.is_floating_point() and not bool(torch.isfinite(tree).all()) else None
+    items = tree.items() if isinstance(tree, dict) else enumerate(tree) if isinstance(tree, (list, tuple)) else ()
+    for key, value in items:
+        found = _not_finite(value, f"{where}.{key}" if where else str(key))
+        if found is not None:
+            return found
     return None
