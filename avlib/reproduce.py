@@ -40,7 +40,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from avlib import lockfile, paths, stage_lock
+from avlib import console, lockfile, paths, stage_lock
 from avlib.estimate import Estimate, estimate
 from avlib.executors import STARTED, LocalExecutor, RayExecutor
 from avlib.train.loop import format_duration
@@ -99,8 +99,9 @@ class Plan:
 
 
 def dvc_repro(root: Path, env: dict[str, str], *args: str) -> int:
-    """``dvc repro ARGS`` in ``root``, its output on the console; returns the exit status."""
-    return subprocess.run([*_dvc(), "repro", *args], cwd=root, env=env).returncode
+    """``dvc repro ARGS`` in ``root``, its output in ``data/logs/dvc-repro.log`` and on the console without
+    papermill's tracebacks (:mod:`avlib.console`); returns the exit status."""
+    return console.run_shown([*_dvc(), "repro", *args], root, env, root / "data" / "logs" / "dvc-repro.log")
 
 
 def _dvc() -> list[str]:
@@ -213,7 +214,7 @@ def follow(stage: TrainingStage, log: Path, done: threading.Event, say: Callable
            on_start: Callable[[], None] | None = None) -> None:
     """Print the progress lines of ``stage``'s log (which its trial appends to, wherever it runs) until ``done``;
     call ``on_start`` when the log says the trial started (on a queueing executor, long after its submission)."""
-    pos = 0
+    pos, shown = 0, console.Shown()
     while True:
         finished = done.wait(0.5)
         try:
@@ -225,7 +226,7 @@ def follow(stage: TrainingStage, log: Path, done: threading.Event, say: Callable
             chunk = ""
         for line in chunk.splitlines():
             text = line.rstrip().split(" - ", 1)[-1]
-            if PROGRESS.search(text) or any(k in text for k in SHOWN):
+            if shown(text) and (PROGRESS.search(text) or any(k in text for k in SHOWN)):  # no traceback frames
                 say(f"[{stage.name}] {text}")
             if on_start is not None and text.startswith(STARTED):
                 on_start()

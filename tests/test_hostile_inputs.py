@@ -14,6 +14,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 from pipeline_fixtures import BIN, sh
@@ -194,3 +195,48 @@ def test_dvc_repro_refuses_a_stage_the_runner_is_running(slow_project: tuple[Pat
     assert result.returncode != 0 and f"(PID {os.getpid()})" in result.stderr, result.stderr
     assert (root / "out" / "a" / "v").read_text() == "runner\n"  # the runner's stage, trained once, kept
     assert "make@a" not in sh([str(BIN / "dvc"), "status"], root, env)  # and recorded
+
+
+# --- a stage failing inside papermill ---------------------------------------------------------------------------
+
+FAILING_NOTEBOOK = {
+    "cells": [{"cell_type": "code", "execution_count": None, "id": "c1", "metadata": {}, "outputs": [],
+               "source": "print('reading the runs')"},
+              {"cell_type": "code", "execution_count": None, "id": "c2", "metadata": {}, "outputs": [],
+               "source": "class RunsError(ValueError):\n    pass\n\ndef check():\n    raise RunsError("
+                         "\"data/runs/x/episodes.csv: column eval_return row 1: 'abc' is not a finite number\")\n\n"
+                         "check()"}],
+    "metadata": {"kernelspec": {"display_name": "Python 3", "language": "python", "name": "python3"}},
+    "nbformat": 4, "nbformat_minor": 5}
+
+
+def test_a_stage_failing_in_papermill_shows_its_error_line_and_the_log(tmp_path: Path,
+                                                                       capfd: pytest.CaptureFixture) -> None:
+    """``dvc repro`` of a notebook stage that raises: the console has the notebook's one error line, DVC's line
+    and the log's path, not papermill's and IPython's tracebacks (which the log keeps)."""
+    import json
+
+    from avlib.reproduce import child_env, dvc_repro, follow
+
+    root = tmp_path / "nb"
+    root.mkdir()
+    (root / "fail.ipynb").write_text(json.dumps(FAILING_NOTEBOOK))
+    (root / "dvc.yaml").write_text("stages:\n  analysis:\n    cmd: papermill --no-progress-bar --log-output "
+                                   "fail.ipynb out.ipynb\n    deps: [fail.ipynb]\n    outs: [out.ipynb]\n")
+    sh([str(BIN / "dvc"), "init", "--no-scm", "-q"], root, {"PATH": f"{BIN}:/usr/bin:/bin", "HOME": str(tmp_path)})
+    assert dvc_repro(root, child_env(root, 1), "analysis") != 0
+    console = capfd.readouterr()
+    shown = [line for line in (console.out + console.err).splitlines() if line.strip()]
+    assert "RunsError: data/runs/x/episodes.csv: column eval_return row 1: 'abc' is not a finite number" in shown
+    assert f"full output: {root / 'data' / 'logs' / 'dvc-repro.log'}" in shown
+    assert not [line for line in shown if "Traceback" in line or line.startswith((" ", "-", "Cell In"))], shown
+    assert len(shown) <= 6, shown  # DVC's "Running stage" and command, the cell's print, the error, DVC's, the log
+    log = root / "data" / "logs" / "dvc-repro.log"
+    assert "Traceback (most recent call last)" in log.read_text()
+
+    said: list[str] = []  # the same output as a training stage's log, which the runner follows
+    done = threading.Event()
+    done.set()
+    follow(SimpleNamespace(name="train_x"), log, done, said.append)  # type: ignore[arg-type]
+    assert said == ["[train_x] RunsError: data/runs/x/episodes.csv: column eval_return row 1: 'abc' is not a finite "
+                    "number"], said
