@@ -62,11 +62,11 @@ def check(root: Path) -> None:
     try:
         data = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
         COMPILED_LOCKFILE_SCHEMA(data)
-    except yaml.YAMLError as exc:
+    except (yaml.YAMLError, RecursionError) as exc:  # RecursionError: nested thousands of levels deep
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}: " if mark is not None else ""
         raise DamagedLock(f"{path}: {where}not valid YAML (cut short?); {RECOVER}") from None
-    except (Invalid, RecursionError) as exc:
+    except Invalid as exc:
         raise DamagedLock(f"{path}: not a DVC lock file ({' '.join(str(exc).split())[:120]}); {RECOVER}") from None
 
 

@@ -37,7 +37,28 @@ MAX_INT_DIGITS = 19
 """Digits an integer in a parameter file may have (64-bit range); a longer one is refused before it is built."""
 
 
-class _ParamsLoader(yaml.SafeLoader):
+MAX_DEPTH = 32
+"""How deeply a parsed YAML document may nest (params files nest 4 levels; a few hundred exhaust Python's stack)."""
+
+
+class BoundedLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing a document nested more than :data:`MAX_DEPTH` levels deep (``[[[[...``) as a
+    ``yaml.YAMLError`` naming the line, instead of a ``RecursionError``."""
+
+    _depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise yaml.MarkedYAMLError(problem=f"nested more than {MAX_DEPTH} levels deep",
+                                           problem_mark=self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
+class _ParamsLoader(BoundedLoader):
     """PyYAML's safe loader, stricter for parameter files: no aliases (``*name``; params files use none, and
     they allow "billion laughs" bombs), no duplicate keys (PyYAML silently keeps the last) and no integer
     beyond 64 bits."""

@@ -240,3 +240,23 @@ def test_a_stage_failing_in_papermill_shows_its_error_line_and_the_log(tmp_path:
     follow(SimpleNamespace(name="train_x"), log, done, said.append)  # type: ignore[arg-type]
     assert said == ["[train_x] RunsError: data/runs/x/episodes.csv: column eval_return row 1: 'abc' is not a finite "
                     "number"], said
+
+
+# --- deeply nested YAML -----------------------------------------------------------------------------------------
+
+
+def test_deeply_nested_params_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    bomb = tmp_path / "params.yaml"
+    bomb.write_text("profile: smoke\nprotocol: " + "[" * 1000 + "]" * 1000 + "\n")
+    line = one_line_error(["params", "check", str(bomb)], capsys)
+    assert f"{bomb} line 2: not valid YAML (nested more than 32 levels deep)" in line
+
+
+def test_a_deeply_nested_scene_description_is_one_line(tmp_path: Path) -> None:
+    from avlib.envs.racecar.scene_folder import SceneFolderError, read_spec
+
+    folder = tmp_path / "track"
+    folder.mkdir()
+    (folder / "track.yml").write_text("map:\n  origin: " + "[" * 1000 + "]" * 1000 + "\n")
+    with pytest.raises(SceneFolderError, match=r"track\.yml: not valid YAML \(nested more than 32 levels deep"):
+        read_spec(folder)

@@ -170,9 +170,11 @@ def _read_yaml(path: Path) -> dict:
     """The yml file as a mapping."""
     import yaml
 
+    from avlib.schema import BoundedLoader
+
     _check_size(path, MAX_TEXT_BYTES, "description (.yml)")
     try:
-        spec = yaml.safe_load(path.read_text(errors="replace"))
+        spec = yaml.load(path.read_text(errors="replace"), Loader=BoundedLoader)
     except yaml.YAMLError as exc:
         raise SceneFolderError(f"{path}: not valid YAML ({clip(str(exc))})") from None
     if not isinstance(spec, dict):
