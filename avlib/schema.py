@@ -150,6 +150,17 @@ def _check_range(value: float, rng: tuple, where: str) -> None:
         raise ParamsError(f"{where}: {quote(value)} is out of range {_range_text(rng)}")
 
 
+def check_field(cls: type, name: str, value: float, where: str) -> None:
+    """Refuse ``value`` (e.g. from the command line, named ``where``) unless it is in the range of ``cls``'s field
+    ``name`` (of a list field: of its items), as a params file's value would be.
+
+    Raises:
+        ParamsError: one line naming ``where``, the value and the range.
+    """
+    field = next(f for f in dataclasses.fields(cls) if f.name == name)
+    _check_range(value, field.metadata.get("range") or (None,) * 4, where)
+
+
 def _type_name(tp: Any) -> str:
     if get_origin(tp) is Literal:
         return "one of " + ", ".join(repr(a) for a in get_args(tp))

@@ -260,3 +260,23 @@ def test_a_deeply_nested_scene_description_is_one_line(tmp_path: Path) -> None:
     (folder / "track.yml").write_text("map:\n  origin: " + "[" * 1000 + "]" * 1000 + "\n")
     with pytest.raises(SceneFolderError, match=r"track\.yml: not valid YAML \(nested more than 32 levels deep"):
         read_spec(folder)
+
+
+# --- avlib train options ----------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("option", "value", "says"), [
+    ("--threads", "0", "--threads: 0 is out of range [1, 256]"),
+    ("--seed", str(2**64 + 1), "--seed: 18446744073709551617 is out of range [0, 2147483647]"),
+    ("--seed", "-1", "--seed: -1 is out of range [0, 2147483647]"),
+    ("--lr", "nan", "--lr: nan is out of range (0.0, 1.0]"),
+    ("--lr", "0", "--lr: 0.0 is out of range (0.0, 1.0]"),
+])
+def test_train_options_are_checked_before_any_set_up(tmp_path: Path, capsys: pytest.CaptureFixture, option: str,
+                                                     value: str, says: str) -> None:
+    argv = ["train", "--env", "avlib/RacecarLane-v0", "--algo", "ppo", "--model", "cnn", "--seed", "0",
+            "--episodes", "1", "--out", str(tmp_path / "run"), option, value]
+    started = time.monotonic()
+    line = one_line_error(argv, capsys)
+    assert says in line and time.monotonic() - started < 2.0, line
+    assert not (tmp_path / "run").exists()

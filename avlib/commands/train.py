@@ -36,6 +36,7 @@ def register(parser: argparse.ArgumentParser) -> None:
 def _run(args: argparse.Namespace) -> int:
     from avlib import config
 
+    check_options(args)
     params = config.load(args.params, profile=args.profile)
     if args.precision:
         params.models.precision = args.precision
@@ -55,6 +56,25 @@ def _run(args: argparse.Namespace) -> int:
         raise TrainingInterrupted(f"{exc}; resume with: {resume_command(sys.argv[1:])}") from None
     print(f"wrote {csv_path}")
     return 0
+
+
+OPTION_RANGES = {"seed": ("Profile", "seeds"), "lr": ("Experiment", "lr"), "threads": ("Protocol", "threads")}
+"""Options that take the range of a params.yaml field (``config.<class>.<field>``)."""
+
+
+def check_options(args: argparse.Namespace) -> None:
+    """Refuse an option outside the range params.yaml allows for it, before anything is set up.
+
+    Raises:
+        ParamsError: one line naming the option, its value and the range.
+    """
+    from avlib import config
+    from avlib.schema import check_field
+
+    for option, (cls, field) in OPTION_RANGES.items():
+        value = getattr(args, option)
+        if value is not None:
+            check_field(getattr(config, cls), field, value, f"--{option}")
 
 
 def resume_command(argv: list[str]) -> str:
