@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -280,3 +281,66 @@ def test_train_options_are_checked_before_any_set_up(tmp_path: Path, capsys: pyt
     line = one_line_error(argv, capsys)
     assert says in line and time.monotonic() - started < 2.0, line
     assert not (tmp_path / "run").exists()
+
+
+# --- episodes.csv values the analysis would take silently -------------------------------------------------------
+
+
+def _runs(root: Path, first_episode: tuple[int, int] = (1, 1)) -> list[Path]:
+    """Two trials of one configuration, three episodes each, as the trainer writes them."""
+    import csv
+
+    from avlib.analysis.load import REQUIRED_COLUMNS
+
+    made = []
+    for trial, first in enumerate(first_episode):
+        run = root / "vista" / "ppo-cnn" / f"trial{trial}"
+        run.mkdir(parents=True)
+        with (run / "episodes.csv").open("w", newline="") as fh:
+            writer = csv.DictWriter(fh, REQUIRED_COLUMNS)
+            writer.writeheader()
+            for i in range(3):
+                writer.writerow({"episode": first + i, "train_return": 1.0, "train_steps": 10, "eval_return": 2.0 + i,
+                                 "eval_steps": 12, "eval_completion": 0.1 * i, "eval_terminal": "out_of_lane",
+                                 "env_steps": 10 * (i + 1), "wall_s": 1.0})
+        made.append(run / "episodes.csv")
+    return made
+
+
+@pytest.mark.parametrize(("column", "row", "value", "says"), [
+    ("episode", 2, "2.5", "column episode row 2: 2.5 is not a whole number"),
+    ("eval_return", 1, "1e308", "column eval_return row 1: 1e+308 is outside [-1e+06, 1e+06]"),
+    ("eval_completion", 3, "7.5", "column eval_completion row 3: 7.5 is outside [0, 1]"),
+    ("eval_steps", 1, "-4", "column eval_steps row 1: -4 is outside [0, 1e+09]"),
+    ("eval_terminal", 2, "exploded", "column eval_terminal row 2: 'exploded' is not a terminal cause"),
+])
+def test_an_impossible_episode_value_is_one_line_naming_file_row_and_column(tmp_path: Path, column: str, row: int,
+                                                                          value: str, says: str) -> None:
+    import pandas as pd
+
+    from avlib.analysis.load import RunsError, load_runs
+
+    csv = _runs(tmp_path)[1]
+    df = pd.read_csv(csv, dtype=str, keep_default_na=False)
+    df.loc[row - 1, column] = value
+    df.to_csv(csv, index=False)
+    with pytest.raises(RunsError) as info:
+        load_runs(tmp_path)
+    assert str(info.value).startswith(f"{csv}: {says}") and "\n" not in str(info.value), str(info.value)
+
+
+def test_runs_numbered_from_different_episodes_are_refused(tmp_path: Path) -> None:
+    from avlib.analysis.load import RunsError, load_runs
+
+    csv = _runs(tmp_path, first_episode=(1, 0))[1]
+    with pytest.raises(RunsError, match=rf"^{csv}: starts at episode 0, .*trial0 at episode 1; number every run"):
+        load_runs(tmp_path)
+
+
+def test_the_terminal_causes_are_those_the_environments_record() -> None:
+    from avlib.analysis.load import TERMINAL_CAUSES
+    from avlib.envs.vista import overtake, reward
+
+    assert set(reward.FAILURES) | set(overtake.FAILURES) | {"route_end", "passed"} <= set(TERMINAL_CAUSES)
+    source = (REPO / "avlib" / "envs" / "racecar" / "env.py").read_text()
+    assert set(re.findall(r'terminal = "(\w+)"', source)) <= set(TERMINAL_CAUSES)

@@ -27,6 +27,13 @@ REQUIRED_COLUMNS = (
 FINITE_COLUMNS = ("episode", "eval_return", "eval_steps", "eval_completion")
 """Columns the analysis computes with: they must be numbers on every row."""
 OPTIONAL_NUMERIC = ("eval_distance_m", "train_distance_m")
+VALUE_RANGES = {"eval_return": (-1e6, 1e6), "eval_steps": (0, 1e9), "eval_completion": (0.0, 1.0)}
+"""What the analysis computes with may only hold values an episode can give (a return of 1e308 would turn the
+tables' means into inf, a completion of 7.5 would enter the driving table)."""
+TERMINAL_CAUSES = ("crash", "out_of_lane", "max_rotation", "route_end",  # VISTA lane following (envs.vista.reward)
+                   "off_road", "passed",  # VISTA overtaking (envs.vista.overtake)
+                   "off_track", "finished", "stuck", "time_limit")  # Racecar (envs.racecar.env)
+"""The ``eval_terminal`` values the environments record (empty: truncated, read as :data:`TIME_LIMIT`)."""
 ID_COLUMNS = ("suite", "config", "algo", "model", "seed", "env_id", "lr")
 TIME_LIMIT = "time_limit"
 """Terminal cause recorded for an evaluation episode that was truncated (empty cell in the CSV)."""
@@ -81,12 +88,17 @@ def read_run(run_dir: str | Path) -> pd.DataFrame:
     df = read_csv(csv, REQUIRED_COLUMNS, text_columns=("eval_terminal",), writer="the trainer")
     numeric = [c for c in REQUIRED_COLUMNS if c != "eval_terminal"] + [c for c in OPTIONAL_NUMERIC if c in df.columns]
     check_numeric(df, csv, numeric, FINITE_COLUMNS)
+    df["eval_terminal"] = df["eval_terminal"].fillna("").astype(str).str.strip().replace("", TIME_LIMIT)
+    check_values(df, csv)
     if df["episode"].duplicated().any():
         dup = int(df.loc[df["episode"].duplicated(), "episode"].iloc[0])
         raise RunsError(f"{csv}: episode {dup} appears twice; each episode must have exactly one row")
     df = df.sort_values("episode", kind="stable").reset_index(drop=True)
     df["episode"] = df["episode"].astype(int)
-    df["eval_terminal"] = df["eval_terminal"].fillna("").astype(str).str.strip().replace("", TIME_LIMIT)
+    gaps = np.flatnonzero(np.diff(df["episode"].to_numpy()) != 1)
+    if gaps.size:
+        before, after = df["episode"].iloc[gaps[0]], df["episode"].iloc[gaps[0] + 1]
+        raise RunsError(f"{csv}: episodes jump from {before} to {after}; each episode must have exactly one row")
     for key in reversed(ID_COLUMNS):
         df.insert(0, key, meta[key])
     return df
@@ -110,6 +122,10 @@ def load_runs(root: str | Path, lrs: dict[tuple[str, str], float] | None = None)
         if df.empty:
             notes.append(f"{portable(run_dir)}: episodes.csv has no rows; run skipped")
             continue
+        first = int(df["episode"].iloc[0])
+        if frames and first != int(frames[0]["episode"].iloc[0]):
+            raise RunsError(f"{run_dir / 'episodes.csv'}: starts at episode {first}, {seen[next(iter(seen))]} at "
+                            f"episode {int(frames[0]['episode'].iloc[0])}; number every run's episodes alike")
         key = tuple(df[["suite", "config", "seed"]].iloc[0])
         if key in seen:
             raise RunsError(f"{run_dir} and {seen[key]} are both seed {key[-1]} of {key[1]}; keep one of them")
@@ -176,6 +192,27 @@ def check_numeric(df: pd.DataFrame, csv: Path, numeric: list[str], finite: tuple
             raise RunsError(f"{csv}: column {col} row {row + 1}: {df[col].iloc[row]!r} is not a finite number; "
                             "fix or remove the row")
         df[col] = values
+
+
+def check_values(df: pd.DataFrame, csv: Path) -> None:
+    """Whole episode numbers, values in :data:`VALUE_RANGES` and known terminal causes (after :func:`check_numeric`).
+
+    Raises:
+        RunsError: naming the file, the column, the row (1-based, header not counted) and the value.
+    """
+    def refuse(col: str, rows: np.ndarray, what: str) -> None:
+        if rows.size:
+            value = df[col].iloc[rows[0]]
+            value = value.item() if isinstance(value, np.generic) else value  # 2.5, not np.float64(2.5)
+            raise RunsError(f"{csv}: column {col} row {rows[0] + 1}: {value!r} {what}; fix or remove the row")
+
+    episode = df["episode"].to_numpy(float)
+    refuse("episode", np.flatnonzero(episode != np.floor(episode)), "is not a whole number")
+    for col, (lo, hi) in VALUE_RANGES.items():
+        values = df[col].to_numpy(float)
+        refuse(col, np.flatnonzero((values < lo) | (values > hi)), f"is outside [{lo:g}, {hi:g}]")
+    refuse("eval_terminal", np.flatnonzero(~df["eval_terminal"].isin(TERMINAL_CAUSES).to_numpy()),
+           f"is not a terminal cause the environments record ({', '.join(TERMINAL_CAUSES)})")
 
 
 def _read_meta(run_dir: Path) -> dict:
