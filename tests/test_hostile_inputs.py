@@ -344,3 +344,16 @@ def test_the_terminal_causes_are_those_the_environments_record() -> None:
     assert set(reward.FAILURES) | set(overtake.FAILURES) | {"route_end", "passed"} <= set(TERMINAL_CAUSES)
     source = (REPO / "avlib" / "envs" / "racecar" / "env.py").read_text()
     assert set(re.findall(r'terminal = "(\w+)"', source)) <= set(TERMINAL_CAUSES)
+
+
+# --- a trace no run can drive -----------------------------------------------------------------------------------
+
+
+def test_traces_check_refuses_a_trace_train_cannot_drive(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """Too slow everywhere (no frame above 2.5 m/s): ``check`` says what ``train`` and ``bench env`` say."""
+    from vista_fixtures import write_tiny_trace
+
+    slow = tmp_path / "slow"
+    write_tiny_trace(slow, speed=1.0)
+    line = one_line_error(["traces", "check", str(slow)], capsys)
+    assert f"{slow}: no good frames (speed > 2.5 m/s, labels); the trace cannot be driven" in line

@@ -44,13 +44,14 @@ def _size(text: str) -> tuple[int, int]:
 
 def _check(args: argparse.Namespace) -> int:
     from avlib import paths
-    from avlib.envs.vista.routes import trace_folders
+    from avlib.envs.vista.routes import load_route, trace_folders
     from avlib.envs.vista.trace import Trace
 
     dirs = args.dirs or trace_folders(paths.TRACES)
     if not dirs:
         raise FileNotFoundError(f"no trace folders under {paths.TRACES}; record them with `dvc repro trace_prep`")
     for folder in dirs:
+        load_route(folder, decode_frames=False)  # what train and bench env load: refuses a trace it cannot drive
         s = Trace.load(folder).summary()
         print(f"{s['path']}: ok — {s['frames']} frames at {s['size']}, {s['duration_s']:.2f} s, "
               f"{s['length_m']:.1f} m, {s['good_frames']} good frames in {s['segments']} segment(s)")
