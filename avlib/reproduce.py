@@ -25,7 +25,6 @@ so a small-budget run never replaces the committed paper-budget results.
 
 from __future__ import annotations
 
-import fnmatch
 import json
 import os
 import re
@@ -40,7 +39,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from avlib import console, lockfile, paths, stage_lock
+from avlib import console, lockfile, paths, stage_lock, stage_patterns
 from avlib.estimate import Estimate, estimate
 from avlib.executors import STARTED, LocalExecutor, RayExecutor
 from avlib.train.loop import format_duration
@@ -132,8 +131,7 @@ def _run_status(out: Path) -> tuple[str | None, int]:
 def selected(stage_name: str, run: str, only: list[str] | None) -> bool:
     """Whether ``--only`` patterns (shell-style) pick a training stage, by its DVC name
     (``train_vista@exp1-2``) or its run (``vista/a2c-cnn/trial2``); no patterns pick every stage."""
-    return not only or any(fnmatch.fnmatchcase(stage_name, p) or fnmatch.fnmatchcase(run, p)
-                           or fnmatch.fnmatchcase(run, p.rstrip("/") + "/*") for p in only)
+    return not only or any(stage_patterns.picks(p, stage_name, run) for p in only)
 
 
 def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None) -> Plan:
@@ -150,12 +148,13 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
     with Repo(str(root)) as repo:
         stages = list(repo.index.stages)
         changed = repo.status()
-    training, current = [], 0
+    training, current, every = [], 0, []
     for stage in stages:
         outs = [Path(o.def_path) for o in stage.outs]
         if len(outs) != 1 or outs[0].parts[:2] != ("data", "runs") or len(outs[0].parts) != 5:
             continue  # not a training stage: data/runs/<suite>/<config>/trial<k>
         _, _, suite, cfg, slot = outs[0].parts
+        every.append((stage.addressing, f"{suite}/{cfg}/{slot}"))
         if not selected(stage.addressing, f"{suite}/{cfg}/{slot}", only):
             continue
         out = root / outs[0]
@@ -186,6 +185,7 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
         cmds = stage.cmd if isinstance(stage.cmd, list) else [stage.cmd]
         training.append(TrainingStage(stage.addressing, cmds, out, suite, cfg, trial, reason, max(left, 0), est,
                                       unused_slot))
+    stage_patterns.require_matches(only, every)
     training.sort(key=lambda s: -(s.seconds or 0.0))  # longest first: the last stages to start are the short ones
     return Plan(training, current, params, jobs or os.cpu_count() or 1, device)
 

@@ -56,7 +56,8 @@ def pipeline(bare_pipeline: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     """A fresh copy of :func:`bare_pipeline`, as the CLI's root."""
     root = tmp_path / "project"
     shutil.copytree(bare_pipeline, root)
-    monkeypatch.setattr(paths, "ROOT", root)
+    for name in ("RUNS", "CHECKPOINTS", "ROOT"):  # ROOT last: the others are placed relative to it
+        monkeypatch.setattr(paths, name, root / getattr(paths, name).relative_to(paths.ROOT))
     monkeypatch.chdir(root)
     return root
 
@@ -357,3 +358,23 @@ def test_traces_check_refuses_a_trace_train_cannot_drive(tmp_path: Path, capsys:
     write_tiny_trace(slow, speed=1.0)
     line = one_line_error(["traces", "check", str(slow)], capsys)
     assert f"{slow}: no good frames (speed > 2.5 m/s, labels); the trace cannot be driven" in line
+
+
+# --- --only patterns that pick nothing --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("argv", [["reproduce", "--plan"], ["sweep", "--backend", "local", "--plan"]], ids=" ".join)
+def test_an_only_pattern_that_picks_nothing_is_one_line(pipeline: Path, capsys: pytest.CaptureFixture,
+                                                        argv: list[str]) -> None:
+    line = one_line_error([*argv, "--only", "vista/ppo-cnn", "vsta/ppo-cnn*"], capsys)
+    assert "--only 'vsta/ppo-cnn*' picks no training stage; did you mean vista/ppo-cnn" in line
+
+
+def test_only_patterns_pick_by_name_or_run() -> None:
+    from avlib.stage_patterns import require_matches
+
+    stages = [("train_vista@exp0-1", "vista/ppo-cnn/trial1"), ("train_racecar@exp0-0", "racecar/ppo-cnn/trial0")]
+    require_matches(["train_vista@*", "racecar/ppo-cnn", "vista/ppo-cnn/trial1", "*trial0"], stages)
+    with pytest.raises(ValueError, match=r"--only 'train_vist@exp0-1' picks no training stage; did you mean "
+                                         r"train_vista@exp0-1"):
+        require_matches(["train_vist@exp0-1"], stages)
