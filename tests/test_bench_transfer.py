@@ -147,7 +147,7 @@ def _one_line(argv: list[str], capsys: pytest.CaptureFixture) -> str:
 
 def test_bad_input_gives_one_line(trained: Path, tmp_path: Path, capsys, monkeypatch) -> None:
     line = _one_line(["bench", "transfer", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")], capsys)
-    assert line.startswith("avlib bench: error: ") and "no checkpoint" in line
+    assert line.startswith("avlib bench: error: ") and "nothing: no such run folder" in line
     line = _one_line(["bench", "transfer", str(trained), "--episodes", "0"], capsys)
     assert "--episodes must be >= 1" in line
     running = tmp_path / "running"

@@ -378,3 +378,25 @@ def test_only_patterns_pick_by_name_or_run() -> None:
     with pytest.raises(ValueError, match=r"--only 'train_vist@exp0-1' picks no training stage; did you mean "
                                          r"train_vista@exp0-1"):
         require_matches(["train_vist@exp0-1"], stages)
+
+
+# --- folders that are not what a command needs ------------------------------------------------------------------
+
+
+def test_resume_of_a_folder_that_does_not_exist_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    argv = ["train", "--env", "avlib/RacecarLane-v0", "--algo", "ppo", "--model", "cnn", "--seed", "0",
+            "--episodes", "1", "--out", str(tmp_path / "typo"), "--resume"]
+    line = one_line_error(argv, capsys)
+    assert f"{tmp_path / 'typo'}: no such run folder to resume; check --out, or drop --resume" in line
+    assert not (tmp_path / "typo").exists()
+
+
+def test_bench_transfer_says_what_a_folder_is_not(tmp_path: Path) -> None:
+    from avlib.bench.transfer import checkpoint
+
+    with pytest.raises(FileNotFoundError, match=r"missing: no such run folder"):
+        checkpoint(tmp_path / "missing")
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "todo.txt").write_text("x\n")
+    with pytest.raises(ValueError, match=r"notes: is not a run folder \(no run.json, episodes.csv or checkpoint\)"):
+        checkpoint(tmp_path / "notes")

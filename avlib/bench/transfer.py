@@ -101,6 +101,11 @@ def checkpoint(run: Path) -> str:
     from avlib.rollout import checkpoint_file
 
     path = checkpoint_file(run)
+    if not Path(run).exists():
+        raise FileNotFoundError(f"{run}: no such run folder; pass folders avlib train or the pipeline wrote")
+    if not path.is_file() and not any((Path(run) / name).is_file() for name in ("run.json", "episodes.csv")):
+        raise ValueError(f"{run}: is not a run folder (no run.json, episodes.csv or checkpoint); pass folders avlib "
+                         f"train or the pipeline wrote, e.g. data/runs/vista/ppo-cnn/trial0")
     if not path.is_file():
         raise FileNotFoundError(f"{run}: no checkpoint ({path}); train the run first")
     meta = Path(run) / "run.json"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
+from pathlib import Path
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -37,6 +38,9 @@ def _run(args: argparse.Namespace) -> int:
     from avlib import config
 
     check_options(args)
+    if args.resume and not Path(args.out).is_dir():
+        raise FileNotFoundError(f"{args.out}: no such run folder to resume; check --out, or drop --resume to start "
+                                f"a new run there")
     params = config.load(args.params, profile=args.profile)
     if args.precision:
         params.models.precision = args.precision
