@@ -400,3 +400,29 @@ def test_bench_transfer_says_what_a_folder_is_not(tmp_path: Path) -> None:
     (tmp_path / "notes" / "todo.txt").write_text("x\n")
     with pytest.raises(ValueError, match=r"notes: is not a run folder \(no run.json, episodes.csv or checkpoint\)"):
         checkpoint(tmp_path / "notes")
+
+
+# --- avlib analyze without --params -----------------------------------------------------------------------------
+
+
+def test_analyze_reads_params_yaml_by_default(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """A suite only params.yaml gives a bar (vista_overtake): found without --params."""
+    runs = tmp_path / "runs"
+    for csv in _runs(runs):
+        target = runs / "vista_overtake" / csv.parent.relative_to(runs / "vista")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        csv.parent.rename(target)
+    assert cli.main(["analyze", str(runs), "--out", str(tmp_path / "out"), "--no-figures", "--reps", "100"]) == 0
+    assert "analyzed 2 runs of 1 configurations" in capsys.readouterr().out
+
+
+def test_analyze_names_a_suite_without_a_bar(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    runs = tmp_path / "runs"
+    for csv in _runs(runs):
+        target = runs / "unheard_of" / csv.parent.relative_to(runs / "vista")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        csv.parent.rename(target)
+    line = one_line_error(["analyze", str(runs), "--out", str(tmp_path / "out"), "--no-figures", "--reps", "100"],
+                          capsys)
+    assert f"{runs}: convergence bar: none for suite 'unheard_of'" in line
+    assert not (tmp_path / "out").exists()

@@ -31,6 +31,7 @@ from avlib.analysis import baselines, basis, claims, comparisons, load, summary,
 from avlib.analysis.config import AnalysisConfig
 from avlib.folders import make_temporary, swap_in
 from avlib.io import OutputError, atomic_open, output_error, write_json, write_text
+from avlib.schema import ParamsError
 
 TABLES = {
     "table1": ("Table 1", "Pearson r of episode vs trial-averaged eval reward (the paper's statistic)"),
@@ -220,6 +221,11 @@ def analyze(runs_root: str | Path, out_dir: str | Path, cfg: AnalysisConfig | No
     cfg = cfg or AnalysisConfig()
     out = Path(out_dir)
     loaded = load.load_runs(runs_root, lrs)
+    for suite in loaded.episodes["suite"].unique():
+        try:
+            cfg.bar(suite)
+        except KeyError as exc:  # one line before any computing, not a traceback half-way through it
+            raise ParamsError(f"{runs_root}: {exc.args[0]}") from None
     analysed = basis.analysed_runs(loaded.episodes, loaded.runs, cfg.incomplete)
     baseline_episodes = baselines.read_baselines(baselines_dir) if baselines_dir is not None else None
     curve, final, tabs = compute(analysed.episodes, cfg, analysed.table, baseline_episodes)

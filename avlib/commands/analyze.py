@@ -10,7 +10,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("runs", help="runs folder: <suite>/<algo>-<model>/seed<k>/episodes.csv below it (e.g. data/runs)")
     parser.add_argument("--out", required=True, help="output folder for tables, metrics.json, curves.csv and figures/")
     parser.add_argument("--params", default=None,
-                        help="params file: learning rates for runs without one, and the analysis section")
+                        help="params file: learning rates for runs without one, and the analysis section "
+                             "(default: params.yaml at the repository root)")
     parser.add_argument("--last-k", type=int, default=None, help="final performance over the last K episodes (default 20)")
     parser.add_argument("--window", type=int, default=None, help="rolling-mean window (default: params or 20)")
     parser.add_argument("--bar", type=_suite_bar, action="append", default=None, metavar="SUITE=BAR",
@@ -42,13 +43,10 @@ def _suite_bar(text: str) -> tuple[str, float]:
 
 def settings(args: argparse.Namespace):
     """The analysis settings and learning rates: flags override the params file, which overrides defaults."""
+    from avlib import config, paths
     from avlib.analysis.config import from_params
 
-    params = None
-    if args.params is not None:
-        from avlib import config
-
-        params = config.load(args.params)
+    params = config.load(args.params if args.params is not None else paths.PARAMS)
     return from_params(params, last_k=args.last_k, rolling_window=args.window, convergence_bar=dict(args.bar or []),
                        incomplete=args.incomplete, bootstrap_reps=args.reps, bootstrap_seed=args.seed, spread=args.spread)
 
