@@ -46,6 +46,8 @@ def sweep(root: Path | None = None, backend: str = "local", address: str | None 
     def make_executor() -> LocalExecutor | RayExecutor:
         if backend == "ray":
             require_ray()
+            if plan_only and not address:  # a plan starts no Ray instance: the one it would start has this machine
+                return LocalExecutor(_local_ray_parallel(cpus_per_trial, gpus_per_trial))
             return RayExecutor(address, cpus_per_trial, gpus_per_trial)
         return LocalExecutor(jobs or max(1, int((os.cpu_count() or 1) // cpus_per_trial)))
 
@@ -55,6 +57,15 @@ def sweep(root: Path | None = None, backend: str = "local", address: str | None 
     print("sweep done: every trained stage is recorded in dvc.lock; `make paper` (or `dvc repro`) builds the "
           "analysis and paper/ from them", flush=True)
     return 0
+
+
+def _local_ray_parallel(cpus: float, gpus: float) -> int:
+    """Trials at once on a Ray instance started on this machine (its cores and GPUs), as
+    :class:`~avlib.executors.RayExecutor` counts them on a cluster."""
+    import torch
+
+    fits = [have / need for have, need in ((os.cpu_count() or 1, cpus), (torch.cuda.device_count(), gpus)) if need]
+    return max(1, int(min(fits)))
 
 
 def require_ray() -> None:

@@ -426,3 +426,24 @@ def test_analyze_names_a_suite_without_a_bar(tmp_path: Path, capsys: pytest.Capt
                           capsys)
     assert f"{runs}: convergence bar: none for suite 'unheard_of'" in line
     assert not (tmp_path / "out").exists()
+
+
+# --- a Ray sweep's plan -----------------------------------------------------------------------------------------
+
+
+def test_a_ray_sweep_plan_starts_no_ray(pipeline: Path, capsys: pytest.CaptureFixture,
+                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    """Only a plan: no Ray instance (its session folder, its token), and the count of trials this machine fits."""
+    import tempfile
+
+    ray = pytest.importorskip("ray")
+    short = Path(tempfile.mkdtemp(prefix="ray", dir="/tmp"))  # Ray's socket paths must stay short
+    monkeypatch.setenv("RAY_TMPDIR", str(short))  # where a Ray instance started here keeps its session
+    try:
+        assert cli.main(["sweep", "--backend", "ray", "--cpus-per-trial", "1", "--plan"]) == 0
+    finally:
+        ray.shutdown()
+        started = list(short.iterdir())
+        shutil.rmtree(short, ignore_errors=True)
+    assert not started, started
+    assert f"{os.cpu_count()} at once on" in capsys.readouterr().out
