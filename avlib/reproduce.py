@@ -395,6 +395,7 @@ def run_in_profile_copy(root: Path, profile: str | None, argv: list[str]) -> int
 
     if not profile or profile == config.load(root / "params.yaml").profile:
         return None
+    config.load(root / "params.yaml", profile=profile)  # an unknown profile: one line, before anything is copied
     copy = profile_copy(root, profile)
     print(f"profile {profile}: running in {copy.relative_to(root)} (a copy of the project; its tables and "
           f"figures go to {copy.relative_to(root)}/paper)", flush=True)

@@ -447,3 +447,14 @@ def test_a_ray_sweep_plan_starts_no_ray(pipeline: Path, capsys: pytest.CaptureFi
         shutil.rmtree(short, ignore_errors=True)
     assert not started, started
     assert f"{os.cpu_count()} at once on" in capsys.readouterr().out
+
+
+# --- an unknown profile -----------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("argv", [["reproduce", "--plan"], ["reproduce"], ["sweep", "--plan"]], ids=" ".join)
+def test_an_unknown_profile_copies_nothing(pipeline: Path, capsys: pytest.CaptureFixture, argv: list[str]) -> None:
+    subprocess.run(["git", "init", "-q"], cwd=pipeline, check=True)  # a project a profile copy can be made of
+    line = one_line_error([*argv, "--profile", "nosuch"], capsys)
+    assert "profile: 'nosuch' is not defined; choose one of paper, quick, smoke" in line
+    assert not (pipeline / "build").exists()
