@@ -458,3 +458,23 @@ def test_an_unknown_profile_copies_nothing(pipeline: Path, capsys: pytest.Captur
     line = one_line_error([*argv, "--profile", "nosuch"], capsys)
     assert "profile: 'nosuch' is not defined; choose one of paper, quick, smoke" in line
     assert not (pipeline / "build").exists()
+
+
+# --- a refused run ----------------------------------------------------------------------------------------------
+
+
+def test_a_refused_run_leaves_no_empty_folder(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """A replay buffer larger than this machine's memory is refused before training: no run folder is left."""
+    from image_env import ENV_ID
+
+    from avlib import config
+
+    params = config.Params()
+    params.algos.sac.buffer_size = 10_000_000  # of 64x64 frames: ~120 GB
+    (tmp_path / "params.yaml").write_text(config.dump(params))
+    out = tmp_path / "new" / "run"
+    line = one_line_error(["train", "--env", ENV_ID, "--algo", "sac", "--model", "cnn", "--seed", "0", "--episodes",
+                           "1", "--out", str(out), "--params", str(tmp_path / "params.yaml"), "--device", "cpu",
+                           "--env-kwargs", '{"height": 64, "width": 64, "max_steps": 16}'], capsys)
+    assert "algos.sac.buffer_size 10000000: a replay buffer of" in line
+    assert not out.exists()

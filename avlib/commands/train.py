@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import shlex
 import sys
 from pathlib import Path
@@ -54,10 +55,16 @@ def _run(args: argparse.Namespace) -> int:
 
     spec = run_spec(params, args.env, args.algo, args.model, args.seed, episodes=args.episodes, traces=args.trace,
                     lr=args.lr, env_kwargs=parse_env_kwargs(args.env_kwargs))
+    fresh = not Path(args.out).exists()
     try:
         csv_path = train(spec, args.out, device=args.device, resume=args.resume, progress=not args.no_progress)
     except TrainingInterrupted as exc:
         raise TrainingInterrupted(f"{exc}; resume with: {resume_command(sys.argv[1:])}") from None
+    except BaseException:
+        if fresh:  # a run refused before its first write leaves no empty folder behind
+            with contextlib.suppress(OSError):
+                Path(args.out).rmdir()
+        raise
     print(f"wrote {csv_path}")
     return 0
 
