@@ -13,7 +13,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``avlib train`` to ``parser``."""
     from avlib.models.config import PRECISIONS
 
-    parser.add_argument("--env", required=True, help="Gymnasium id, e.g. avlib/VistaLaneObstacle-v0")
+    parser.add_argument("--env", required=True,
+                        help="Gymnasium id, e.g. avlib/VistaLaneObstacle-v0; module:Id imports module (your own "
+                             "environment) from the Python path, the working directory included under python -m")
     parser.add_argument("--algo", required=True, help="reinforce, a2c, ppo (on-policy), sac, td3 or ddpg (off-policy)")
     parser.add_argument("--model", required=True, help="cnn, vit or resnet50")
     parser.add_argument("--seed", type=int, required=True, help="the run's seed")
