@@ -101,7 +101,7 @@ SLOW_STAGES = """stages:
   make:
     foreach: [a, b]
     do:
-      cmd: sleep $(cat delay 2>/dev/null || echo 0); mkdir -p out/${item} && echo ${item} > out/${item}/v
+      cmd: for i in $(seq 300); do [ -f hold ] || break; sleep 0.1; done; mkdir -p out/${item} && echo ${item} > out/${item}/v
       outs:
         - out/${item}:
             cache: false
@@ -161,7 +161,7 @@ def slow_project(tmp_path: Path) -> tuple[Path, dict[str, str]]:
 
 def _runner(root: Path, name: str) -> Runner:
     out = root / "out" / name.split("@")[1]
-    cmd = [f"sleep 1; mkdir -p {out} && echo runner > {out}/v"]
+    cmd = [f"for i in $(seq 300); do [ -f {root}/hold ] || break; sleep 0.1; done; mkdir -p {out} && echo runner > {out}/v"]
     stage = TrainingStage(name, cmd, out, "suite", "cfg", 0, "out of date", 1, Estimate(1.0, "test"))
     return Runner(root, Plan([stage], 0, None, 1, "cpu"), 1, LocalExecutor(1))  # type: ignore[arg-type]
 
@@ -169,14 +169,16 @@ def _runner(root: Path, name: str) -> Runner:
 def test_the_runner_refuses_a_stage_dvc_repro_is_running(slow_project: tuple[Path, dict[str, str]],
                                                          capsys: pytest.CaptureFixture) -> None:
     root, env = slow_project
-    (root / "delay").write_text("3")
+    (root / "hold").touch()  # the stage runs until the test removes it (30 s at most)
     dvc = subprocess.Popen([str(BIN / "dvc"), "repro", "-q", "make@a"], cwd=root, env=env, start_new_session=True)
     try:
         rwlock = root / ".dvc" / "tmp" / "rwlock"
         _wait_for(lambda: str(root / "out" / "a") in (rwlock.read_text() if rwlock.exists() else ""), "dvc repro")
         assert _runner(root, "make@a").train_all() == ["make@a"]
+        (root / "hold").unlink()
         assert dvc.wait(timeout=60) == 0
     finally:
+        (root / "hold").unlink(missing_ok=True)
         _kill(dvc)
     said = capsys.readouterr().out
     assert f"[make@a] {root / 'out' / 'a'}: another process is running this stage (pid {dvc.pid}: " in said, said
@@ -185,6 +187,7 @@ def test_the_runner_refuses_a_stage_dvc_repro_is_running(slow_project: tuple[Pat
 
 def test_dvc_repro_refuses_a_stage_the_runner_is_running(slow_project: tuple[Path, dict[str, str]]) -> None:
     root, env = slow_project
+    (root / "hold").touch()  # the runner's stage runs until the test removes it (30 s at most)
     runner = threading.Thread(target=_runner(root, "make@a").train_all)
     runner.start()
     try:
@@ -193,6 +196,7 @@ def test_dvc_repro_refuses_a_stage_the_runner_is_running(slow_project: tuple[Pat
         result = subprocess.run([str(BIN / "dvc"), "repro", "make@a"], cwd=root, env=env, capture_output=True,
                                 text=True)
     finally:
+        (root / "hold").unlink()
         runner.join()
     assert result.returncode != 0 and f"(PID {os.getpid()})" in result.stderr, result.stderr
     assert (root / "out" / "a" / "v").read_text() == "runner\n"  # the runner's stage, trained once, kept
