@@ -25,7 +25,6 @@ so a small-budget run never replaces the committed paper-budget results.
 
 from __future__ import annotations
 
-import fnmatch
 import json
 import os
 import re
@@ -40,7 +39,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from avlib import config, lockfile, paths
+from avlib import config, console, lockfile, paths, stage_lock, stage_patterns
 from avlib.estimate import Estimate, estimate
 from avlib.executors import STARTED, LocalExecutor, RayExecutor
 from avlib.stages.train import write_skipped
@@ -100,8 +99,9 @@ class Plan:
 
 
 def dvc_repro(root: Path, env: dict[str, str], *args: str) -> int:
-    """``dvc repro ARGS`` in ``root``, its output on the console; returns the exit status."""
-    return subprocess.run([*_dvc(), "repro", *args], cwd=root, env=env).returncode
+    """``dvc repro ARGS`` in ``root``, its output in ``data/logs/dvc-repro.log`` and on the console without
+    papermill's tracebacks (:mod:`avlib.console`); returns the exit status."""
+    return console.run_shown([*_dvc(), "repro", *args], root, env, root / "data" / "logs" / "dvc-repro.log")
 
 
 def _dvc() -> list[str]:
@@ -132,8 +132,7 @@ def _run_status(out: Path) -> tuple[str | None, int]:
 def selected(stage_name: str, run: str, only: list[str] | None) -> bool:
     """Whether ``--only`` patterns (shell-style) pick a training stage, by its DVC name
     (``train@exp1-2``) or its run (``vista/a2c-cnn/trial2``); no patterns pick every stage."""
-    return not only or any(fnmatch.fnmatchcase(stage_name, p) or fnmatch.fnmatchcase(run, p)
-                           or fnmatch.fnmatchcase(run, p.rstrip("/") + "/*") for p in only)
+    return not only or any(stage_patterns.picks(p, stage_name, run) for p in only)
 
 
 def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None) -> Plan:
@@ -148,12 +147,13 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
     with Repo(str(root)) as repo:
         stages = list(repo.index.stages)
         changed = repo.status()
-    training, current = [], 0
+    training, current, every = [], 0, []
     for stage in stages:
         outs = [Path(o.def_path) for o in stage.outs]
         if len(outs) != 1 or outs[0].parts[:2] != ("data", "runs") or len(outs[0].parts) != 5:
             continue  # not a training stage: data/runs/<suite>/<config>/trial<k>
         _, _, suite, cfg, slot = outs[0].parts
+        every.append((stage.addressing, f"{suite}/{cfg}/{slot}"))
         if not selected(stage.addressing, f"{suite}/{cfg}/{slot}", only):
             continue
         out = root / outs[0]
@@ -184,6 +184,7 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
         cmds = stage.cmd if isinstance(stage.cmd, list) else [stage.cmd]
         training.append(TrainingStage(stage.addressing, cmds, out, suite, cfg, trial, reason, max(left, 0), est,
                                       unused_slot))
+    stage_patterns.require_matches(only, every)
     training.sort(key=lambda s: -(s.seconds or 0.0))  # longest first: the last stages to start are the short ones
     return Plan(training, current, params, jobs or os.cpu_count() or 1, device)
 
@@ -212,7 +213,7 @@ def follow(stage: TrainingStage, log: Path, done: threading.Event, say: Callable
            on_start: Callable[[], None] | None = None) -> None:
     """Print the progress lines of ``stage``'s log (which its trial appends to, wherever it runs) until ``done``;
     call ``on_start`` when the log says the trial started (on a queueing executor, long after its submission)."""
-    pos = 0
+    pos, shown = 0, console.Shown()
     while True:
         finished = done.wait(0.5)
         try:
@@ -224,7 +225,7 @@ def follow(stage: TrainingStage, log: Path, done: threading.Event, say: Callable
             chunk = ""
         for line in chunk.splitlines():
             text = line.rstrip().split(" - ", 1)[-1]
-            if PROGRESS.search(text) or any(k in text for k in SHOWN):
+            if shown(text) and (PROGRESS.search(text) or any(k in text for k in SHOWN)):  # no traceback frames
                 say(f"[{stage.name}] {text}")
             if on_start is not None and text.startswith(STARTED):
                 on_start()
@@ -256,6 +257,14 @@ class Runner:
             print(text, flush=True)
 
     def _train(self, stage: TrainingStage) -> int:
+        try:
+            with stage_lock.held(self.root, [stage.out]):  # no `dvc repro` of this stage meanwhile
+                return self._train_held(stage)
+        except stage_lock.StageBusy as exc:
+            self.say(f"[{stage.name}] {exc}")
+            return 1
+
+    def _train_held(self, stage: TrainingStage) -> int:
         self.logs.mkdir(parents=True, exist_ok=True)
         log = self.logs / f"{stage.name}.log"
         log.write_text("")
@@ -383,6 +392,7 @@ def run_in_profile_copy(root: Path, profile: str | None, argv: list[str]) -> int
 
     if not profile or profile == config.load(root / "params.yaml").profile:
         return None
+    config.load(root / "params.yaml", profile=profile)  # an unknown profile: one line, before anything is copied
     copy = profile_copy(root, profile)
     print(f"profile {profile}: running in {copy.relative_to(root)} (a copy of the project; its tables and "
           f"figures go to {copy.relative_to(root)}/paper)", flush=True)
@@ -396,6 +406,7 @@ def train_matrix(root: Path, make_executor: Callable[[], LocalExecutor | RayExec
     (a failure or an interruption, or ``plan_only``), or ``None`` when every planned stage trained."""
 
     params = config.load(root / "params.yaml")
+    lockfile.check(root)
     if not plan_only and dvc_repro(root, child_env(root, params.protocol.threads), "trace_prep"):
         return 1
     executor = make_executor()
@@ -437,6 +448,7 @@ def reproduce(root: Path | None = None, jobs: int | None = None, profile: str | 
     root = Path(root or paths.ROOT)
     env = child_env(root, config.load(root / "params.yaml").protocol.threads)
     if not training:
+        lockfile.check(root)
         return dvc_repro(root, env, "--single-item", *PAPER_STAGES)
     argv = ["reproduce", *(["--jobs", str(jobs)] if jobs else []), *(["--plan"] if plan_only else []),
             *(["--only", *only] if only else [])]

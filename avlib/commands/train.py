@@ -3,17 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import shlex
 import sys
+from pathlib import Path
 
 from avlib import config
 from avlib.models.config import PRECISIONS
+from avlib.schema import check_field
 
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``avlib train`` to ``parser``."""
 
-    parser.add_argument("--env", required=True, help="Gymnasium id, e.g. avlib/VistaLaneObstacle-v0")
+    parser.add_argument("--env", required=True,
+                        help="Gymnasium id, e.g. avlib/VistaLaneObstacle-v0; module:Id imports module (your own "
+                             "environment) from the Python path, the working directory included under python -m")
     parser.add_argument("--algo", required=True, help="reinforce, a2c, ppo (on-policy), sac, td3 or ddpg (off-policy)")
     parser.add_argument("--model", required=True, help="cnn, vit or resnet50")
     parser.add_argument("--seed", type=int, required=True, help="the run's seed")
@@ -36,6 +41,10 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    check_options(args)
+    if args.resume and not Path(args.out).is_dir():
+        raise FileNotFoundError(f"{args.out}: no such run folder to resume; check --out, or drop --resume to start "
+                                f"a new run there")
     params = config.load(args.params, profile=args.profile)
     if args.precision:
         params.models.precision = args.precision
@@ -49,12 +58,34 @@ def _run(args: argparse.Namespace) -> int:
 
     spec = run_spec(params, args.env, args.algo, args.model, args.seed, episodes=args.episodes, traces=args.trace,
                     lr=args.lr, env_kwargs=parse_env_kwargs(args.env_kwargs))
+    fresh = not Path(args.out).exists()
     try:
         csv_path = train(spec, args.out, device=args.device, resume=args.resume, progress=not args.no_progress)
     except TrainingInterrupted as exc:
         raise TrainingInterrupted(f"{exc}; resume with: {resume_command(sys.argv[1:])}") from None
+    except BaseException:
+        if fresh:  # a run refused before its first write leaves no empty folder behind
+            with contextlib.suppress(OSError):
+                Path(args.out).rmdir()
+        raise
     print(f"wrote {csv_path}")
     return 0
+
+
+OPTION_RANGES = {"seed": ("Profile", "seeds"), "lr": ("Experiment", "lr"), "threads": ("Protocol", "threads")}
+"""Options that take the range of a params.yaml field (``config.<class>.<field>``)."""
+
+
+def check_options(args: argparse.Namespace) -> None:
+    """Refuse an option outside the range params.yaml allows for it, before anything is set up.
+
+    Raises:
+        ParamsError: one line naming the option, its value and the range.
+    """
+    for option, (cls, field) in OPTION_RANGES.items():
+        value = getattr(args, option)
+        if value is not None:
+            check_field(getattr(config, cls), field, value, f"--{option}")
 
 
 def resume_command(argv: list[str]) -> str:

@@ -41,7 +41,7 @@ from avlib.envs.racecar.scene import WALL_RGBA, Scene, build_generated
 from avlib.envs.racecar.scene_files import SceneFolderError, check_size, clip, load_npz, npz_headers
 from avlib.envs.racecar.texture import draw_map_ground
 from avlib.envs.racecar.track import SHAPES, TrackCenterline, generate_track
-from avlib.schema import quote
+from avlib.schema import BoundedLoader, quote
 
 MAP_KEYS = ("norm_distance_from_start", "norm_distance_to_obstacle", "drivable_area")
 RESOLUTION_RANGE = (0.005, 0.5)
@@ -146,7 +146,7 @@ def _read_yaml(path: Path) -> dict:
 
     check_size(path, MAX_TEXT_BYTES, "description (.yml)")
     try:
-        spec = yaml.safe_load(path.read_text(errors="replace"))
+        spec = yaml.load(path.read_text(errors="replace"), Loader=BoundedLoader)
     except yaml.YAMLError as exc:
         raise SceneFolderError(f"{path}: not valid YAML ({clip(str(exc))})") from None
     if not isinstance(spec, dict):
