@@ -184,6 +184,8 @@ algos:
     ent_coef: 0.0
     max_grad_norm: 2.0
     minibatch_size: 256
+    max_transitions: null             # update on all of the episode's steps (authors: a random 300 at most)
+    grad_clip: network                # clip only networks in models.clip_grad (authors: always, at 100)
   a2c:
     num_envs: 3                       # paper: three parallel workers
     vector: async                     # workers in subprocesses (sync: in-process)
@@ -193,6 +195,8 @@ algos:
     vf_coef: 0.5
     ent_coef: 0.0
     max_grad_norm: 2.0
+    value_loss: mse                   # authors: smooth_l1 (with vf_coef 1)
+    grad_clip: network                # clip only networks in models.clip_grad (authors: the ViT at 2.0)
     episode_end: update               # one gradient step per update: a short tail is an ordinary update
   ppo:
     n_steps: 128
@@ -205,6 +209,10 @@ algos:
     vf_coef: 0.5
     ent_coef: 0.0
     max_grad_norm: 2.0
+    value_loss: mse                   # authors: smooth_l1 (with vf_coef 1)
+    value_target: gae                 # the lambda-return (authors: td, r + gamma V(s'))
+    advantages: once                  # from the values at collection (authors: every_epoch, with the current critic)
+    grad_clip: network                # clip only networks in models.clip_grad (authors: never)
     episode_end: carry                # update every n_steps ("after every T steps"); update: also at episode ends
   # Beyond the paper (its future work): the off-policy family. One worker, a replay buffer of uint8 frames stored
   # once, Polyak-averaged targets; the encoder learns through the critics, the actor on its detached features

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-from torch.nn import functional as F
-
 from avlib.algos.buffer import Batch
-from avlib.algos.on_policy import OnPolicyAlgorithm
+from avlib.algos.on_policy import OnPolicyAlgorithm, critic_loss
 
 
 class A2C(OnPolicyAlgorithm):
-    """``-mean(A * log pi) + vf_coef * MSE(V, R) - ent_coef * H`` on each ``n_steps x num_envs`` rollout."""
+    """``-mean(A * log pi) + vf_coef * L(V, R) - ent_coef * H`` on each ``n_steps x num_envs`` rollout (``L``: the
+    settings' ``value_loss``)."""
 
     name = "a2c"
 
@@ -17,7 +16,7 @@ class A2C(OnPolicyAlgorithm):
         """One gradient step on the whole rollout."""
         logp, entropy, value = self.evaluate_actions(batch.obs, batch.actions)
         pg = -(batch.advantages * logp).mean()
-        vf = F.mse_loss(value, batch.returns)
+        vf = critic_loss(self.cfg.value_loss, value, batch.returns)
         ent = entropy.mean()
         loss = pg + self.cfg.vf_coef * vf - self.cfg.ent_coef * ent
         norm = self.step(loss)

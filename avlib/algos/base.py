@@ -39,8 +39,9 @@ class Algorithm:
     def __init__(self, policy: nn.Module, cfg: Any, lr: float, clip_grad: bool = True) -> None:
         self.policy = policy
         self.cfg = cfg
-        self.clip_grad = clip_grad
-        """Clip the gradient norm at ``cfg.max_grad_norm`` (the paper: only for the AC-ViT)."""
+        self.clip_grad = {"network": clip_grad, "always": True, "never": False}[getattr(cfg, "grad_clip", "network")]
+        """Clip the gradient norm at ``cfg.max_grad_norm``: ``clip_grad`` (the network is in ``models.clip_grad``;
+        the paper: only the AC-ViT) unless the settings' ``grad_clip`` says ``always`` or ``never``."""
         self.updates = 0
         """Gradient steps so far (the ``updates`` column)."""
 

@@ -24,6 +24,11 @@ class Batch:
     """``(B,)`` the algorithm's advantage (REINFORCE: the discounted return)."""
     returns: torch.Tensor
     """``(B,)`` the critic's targets."""
+    rollout: dict[str, np.ndarray] | None = None
+    """``(T, N)`` ``rewards``, ``terminated``, ``truncated`` and ``final_values`` of the rollout, for an algorithm
+    that recomputes its targets with a newer critic (:func:`target_arrays`)."""
+    last_obs: torch.Tensor | None = None
+    """``(N, H, W, C)`` the observations the rollout stopped in (what its last row bootstraps from)."""
 
     def __len__(self) -> int:
         return int(self.obs.shape[0])
@@ -86,25 +91,49 @@ class RolloutBuffer:
             setattr(self, key, list(state[key].numpy()))
 
     def arrays(self, last_values: np.ndarray) -> dict[str, np.ndarray]:
-        """``(T, N)`` float64 arrays for :mod:`avlib.algos.returns`.
+        """``(T, N)`` float64 arrays for :mod:`avlib.algos.returns` (see :func:`target_arrays`)."""
+        return target_arrays(np.stack(self.values), last_values, self.steps())
 
-        ``next_values[t]`` is ``V(s_{t+1})``: the next row's value inside an episode, ``final_values`` after a
-        truncation, and ``last_values`` (the state the rollout stopped in) after the last row.
-        """
-        values = np.stack(self.values).astype(np.float64)
-        terminated = np.stack(self.terminated).astype(np.float64)
-        truncated = np.stack(self.truncated).astype(np.float64)
-        ends = np.maximum(terminated, truncated)
-        following = np.concatenate([values[1:], last_values[None].astype(np.float64)])
-        next_values = np.where(truncated > 0, np.stack(self.final_values).astype(np.float64), following)
-        return {"rewards": np.stack(self.rewards).astype(np.float64), "values": values, "next_values": next_values,
-                "terminated": terminated, "ends": ends}
+    def steps(self) -> dict[str, np.ndarray]:
+        """``(T, N)`` ``rewards``, ``terminated``, ``truncated`` and ``final_values`` as stored."""
+        return {k: np.stack(getattr(self, k)) for k in ("rewards", "terminated", "truncated", "final_values")}
 
-    def batch(self, advantages: np.ndarray, returns: np.ndarray, device: torch.device) -> Batch:
-        """Flatten everything (step-major) into a :class:`Batch` on ``device``."""
+    def batch(self, advantages: np.ndarray, returns: np.ndarray, device: torch.device,
+              last_obs: torch.Tensor | None = None) -> Batch:
+        """Flatten everything (step-major) into a :class:`Batch` on ``device`` (with the rollout's step arrays and
+        ``last_obs``, the observations it stopped in)."""
         def flat(x: np.ndarray) -> torch.Tensor:
             return torch.as_tensor(x.reshape(-1), dtype=torch.float32, device=device)
 
         return Batch(obs=torch.cat(self.obs).to(device), actions=torch.cat(self.actions).to(device),
                      logp=torch.cat(self.logp).to(device), values=flat(np.stack(self.values)),
-                     advantages=flat(advantages), returns=flat(returns))
+                     advantages=flat(advantages), returns=flat(returns), rollout=self.steps(),
+                     last_obs=None if last_obs is None else last_obs.to(device))
+
+
+def target_arrays(values: np.ndarray, last_values: np.ndarray, steps: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``(T, N)`` float64 ``rewards``, ``values``, ``next_values``, ``terminated`` and ``ends`` of a rollout.
+
+    ``next_values[t]`` is ``V(s_{t+1})``: the next row's value inside an episode, ``final_values`` after a
+    truncation, and ``last_values`` (the state the rollout stopped in) after the last row.
+
+    Args:
+        values: ``(T, N)`` ``V(s_t)``.
+        last_values: ``(N,)`` the value of the state the rollout stopped in.
+        steps: what :meth:`RolloutBuffer.steps` returns.
+    """
+    values = np.asarray(values, dtype=np.float64)
+    terminated = steps["terminated"].astype(np.float64)
+    truncated = steps["truncated"].astype(np.float64)
+    ends = np.maximum(terminated, truncated)
+    following = np.concatenate([values[1:], np.asarray(last_values, dtype=np.float64)[None]])
+    next_values = np.where(truncated > 0, steps["final_values"].astype(np.float64), following)
+    return {"rewards": steps["rewards"].astype(np.float64), "values": values, "next_values": next_values,
+            "terminated": terminated, "ends": ends}
+
+
+def subset(batch: Batch, index: torch.Tensor) -> Batch:
+    """The rows ``index`` of ``batch`` (its per-step tensors; the rollout arrays, shaped by step and worker, are
+    dropped)."""
+    return Batch(obs=batch.obs[index], actions=batch.actions[index], logp=batch.logp[index],
+                 values=batch.values[index], advantages=batch.advantages[index], returns=batch.returns[index])

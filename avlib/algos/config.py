@@ -8,10 +8,22 @@ from typing import ClassVar, Literal
 
 from avlib.schema import bounded
 
+GradClip = Literal["network", "always", "never"]
+"""When an on-policy update clips the gradient norm at ``max_grad_norm``: ``network`` (only for the networks
+``models.clip_grad`` lists, the paper's rule), ``always`` or ``never``."""
+ValueLoss = Literal["mse", "smooth_l1"]
+"""The critic's loss against its targets: ``mse`` or ``smooth_l1`` (Huber with threshold 1,
+``torch.nn.functional.smooth_l1_loss``)."""
+
 
 @dataclass
 class ReinforceConfig:
-    """REINFORCE: Monte-Carlo discounted returns, no critic."""
+    """REINFORCE: Monte-Carlo discounted returns, no critic.
+
+    The authors' settings (DRIVE-Sim 19f694e ``vista_nautilus/REINFORCE/collision_reinforce.py`` with
+    ``vista_nautilus/helper.py``): one update per episode, ``gamma`` 0.95, returns normalised, ``max_transitions``
+    300, ``grad_clip: always`` at ``max_grad_norm`` 100, no entropy.
+    """
 
     num_envs: ClassVar[int] = 1
     vector: ClassVar[str] = "sync"
@@ -23,11 +35,24 @@ class ReinforceConfig:
     max_grad_norm: float = bounded(2.0, 0.0, 1e6, lo_open=True, doc="gradient clipping")
     minibatch_size: int = bounded(256, 1, 100000, doc="steps per forward pass of the update (gradients accumulate; "
                                   "bounds memory, not the math)")
+    max_transitions: int | None = bounded(None, 1, 10_000_000, doc="update on a random subset of at most this many "
+                                          "of the episode's transitions, its returns computed and normalised over the "
+                                          "whole episode first (null: all; authors: 300, DRIVE-Sim 19f694e "
+                                          "vista_nautilus/REINFORCE/collision_reinforce.py max_batch_size)")
+    grad_clip: GradClip = "network"
+    """When to clip at ``max_grad_norm`` (authors: ``always`` at 100, DRIVE-Sim 19f694e ``vista_nautilus/helper.py``
+    ``train_step``)."""
 
 
 @dataclass
 class A2CConfig:
-    """A2C: critic advantage, parallel environment workers."""
+    """A2C: critic advantage, parallel environment workers.
+
+    The authors' settings (DRIVE-Sim 19f694e ``vista_nautilus/a2c/a2c.py``): 3 workers, an update every 10 vector
+    steps (``n_steps`` 10; with ``protocol.rows: authors`` the workers' episodes run on across updates), n-step
+    targets bootstrapped from V (``gae_lambda`` 1), ``gamma`` 0.95, no entropy, ``value_loss: smooth_l1`` with
+    ``vf_coef`` 1, no clipping for the CNN (the ViT script ``a2c/transformer_a2c.py``: 2.0).
+    """
 
     num_envs: int = bounded(3, 1, 64, doc="parallel environment workers (paper: 3)")
     vector: Literal["async", "sync"] = "async"
@@ -38,6 +63,11 @@ class A2CConfig:
     vf_coef: float = bounded(0.5, 0.0, 100.0, doc="value-loss weight")
     ent_coef: float = bounded(0.0, 0.0, 1.0, doc="entropy bonus")
     max_grad_norm: float = bounded(2.0, 0.0, 1e6, lo_open=True, doc="gradient clipping")
+    value_loss: ValueLoss = "mse"
+    """The critic's loss (authors: ``smooth_l1``, weight 1, DRIVE-Sim 19f694e ``vista_nautilus/a2c/a2c.py``)."""
+    grad_clip: GradClip = "network"
+    """When to clip at ``max_grad_norm`` (authors: the ViT only, at 2.0: ``network`` with ``models.clip_grad: [vit]``;
+    the CNN script ``a2c/a2c.py`` clips nothing)."""
     episode_end: Literal["update", "carry"] = "update"
     """What a protocol episode's end does to the rollout: ``update`` (Algorithm 1 line 16: learn from whatever was
     collected, however short) or ``carry`` (keep it for the next update, so every update has ``n_steps`` steps per
@@ -46,7 +76,14 @@ class A2CConfig:
 
 @dataclass
 class PPOConfig:
-    """PPO: clipped surrogate objective, several epochs per batch, 1 worker."""
+    """PPO: clipped surrogate objective, several epochs per batch, 1 worker.
+
+    The authors' settings (DRIVE-Sim fdcac1e and 19f694e ``vista_nautilus/ppo/minimal_ppo_continuous.py``): an
+    update every 20 steps or at the episode's end (``n_steps`` 20, ``episode_end: update``), 10 full-batch epochs
+    (``minibatch_size`` 20: the whole chunk), ``gamma`` = ``gae_lambda`` = 0.9, ``ent_coef`` 0.01, ``clip`` 0.2,
+    ``vf_coef`` 1 with ``value_loss: smooth_l1`` and ``value_target: td``, ``normalize_advantage`` off,
+    ``advantages: every_epoch``, ``grad_clip: never``.
+    """
 
     num_envs: ClassVar[int] = 1  # the paper runs PPO with one worker to show its stable step
     vector: ClassVar[str] = "sync"
@@ -62,6 +99,17 @@ class PPOConfig:
     vf_coef: float = bounded(0.5, 0.0, 100.0, doc="value-loss weight")
     ent_coef: float = bounded(0.0, 0.0, 1.0, doc="entropy bonus")
     max_grad_norm: float = bounded(2.0, 0.0, 1e6, lo_open=True, doc="gradient clipping")
+    value_loss: ValueLoss = "mse"
+    """The critic's loss (authors: ``smooth_l1``, weight ``vf_coef`` 1, DRIVE-Sim fdcac1e and 19f694e
+    ``vista_nautilus/ppo/minimal_ppo_continuous.py``)."""
+    value_target: Literal["gae", "td"] = "gae"
+    """The critic's target: ``gae`` (the lambda-return, advantage + value) or ``td`` (the one-step target
+    ``r + gamma V(s')``, the authors')."""
+    advantages: Literal["once", "every_epoch"] = "once"
+    """When the advantages and critic targets are computed: ``once`` from the values at collection, or at the start
+    of ``every_epoch`` with the current critic (the authors' ``train_net``)."""
+    grad_clip: GradClip = "network"
+    """When to clip at ``max_grad_norm`` (authors: ``never``; ``eps_clip`` 0.2 is the ratio clip, ``clip`` here)."""
     episode_end: Literal["update", "carry"] = "carry"
     """``carry`` (default): the rollout continues across protocol episodes and PPO updates every ``n_steps`` steps,
     the paper's "update the NN after every T steps" and SB3's schedule. ``update``: also update at every episode

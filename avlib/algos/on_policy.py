@@ -7,6 +7,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 import torch
+from torch.nn import functional as F
 
 from avlib.algos.base import Algorithm
 from avlib.algos.buffer import Batch, RolloutBuffer
@@ -16,6 +17,13 @@ from avlib.models.policy import ActorCritic, log_prob_entropy
 DIAGNOSTICS = ("policy_loss", "value_loss", "entropy", "grad_norm", "approx_kl", "clip_frac")
 """The on-policy family's ``episodes.csv`` diagnostics, one set for all three so their tables stack (an algorithm
 leaves what it does not compute empty: REINFORCE has no value loss, only PPO a KL and clip fraction)."""
+
+
+def critic_loss(kind: str, values: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+    """The critic's loss ``kind`` (``mse`` or ``smooth_l1``, the settings' ``value_loss``), a mean over the batch."""
+    if kind == "smooth_l1":
+        return F.smooth_l1_loss(values, targets)
+    return F.mse_loss(values, targets)
 
 
 class OnPolicyAlgorithm(Algorithm):

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+import torch
 
-from avlib.algos.buffer import Batch, RolloutBuffer
+from avlib.algos.buffer import Batch, RolloutBuffer, subset
 from avlib.algos.on_policy import OnPolicyAlgorithm
 from avlib.algos.returns import discounted_returns
 
@@ -25,7 +26,14 @@ class Reinforce(OnPolicyAlgorithm):
         return adv, returns
 
     def update(self, batch: Batch) -> dict[str, float]:
-        """Accumulate the gradient over chunks of ``minibatch_size`` steps (bounds memory, same math), then step."""
+        """Accumulate the gradient over chunks of ``minibatch_size`` steps (bounds memory, same math), then step.
+
+        With ``max_transitions``, a longer episode updates on a random subset of that many of its transitions
+        (their returns computed over the whole episode), the mean taken over the subset.
+        """
+        limit = self.cfg.max_transitions
+        if limit is not None and len(batch) > limit:
+            batch = subset(batch, torch.randperm(len(batch))[:limit].to(batch.obs.device))
         n = len(batch)
         pg_total = ent_total = 0.0
         for start in range(0, n, self.cfg.minibatch_size):

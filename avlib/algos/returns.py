@@ -55,3 +55,8 @@ def gae(rewards: np.ndarray, values: np.ndarray, next_values: np.ndarray, termin
         running = deltas[t] + gamma * lam * (1.0 - ends[t]) * running
         adv[t] = running
     return adv, adv + values
+
+
+def td_targets(rewards: np.ndarray, next_values: np.ndarray, terminated: np.ndarray, gamma: float) -> np.ndarray:
+    """One-step critic targets ``r_t + gamma * (1 - terminated_t) * V(s_{t+1})`` (arrays ``(T, N)``)."""
+    return rewards + gamma * (1.0 - terminated) * next_values

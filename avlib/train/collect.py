@@ -138,7 +138,7 @@ class RolloutCollector:
         # Rows that did not end bootstrap from the state the rollout stopped in (a protocol-episode cut too).
         last = self._values(obs) if self.algo.uses_critic else np.zeros(self.envs.num_envs)
         advantages, returns = self.algo.targets(self.buffer, last)
-        batch = self.buffer.batch(advantages, returns, self.device)
+        batch = self.buffer.batch(advantages, returns, self.device, last_obs=torch.from_numpy(np.ascontiguousarray(obs)))
         self.buffer.clear()
         self.algo.policy.train()
         try:
