@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import yaml
 
@@ -102,6 +102,14 @@ def _default_envs() -> dict[str, Any]:
 class Protocol:
     """Algorithm 1: train one episode, then evaluate the current policy for one episode."""
 
+    rows: Literal["evaluation", "authors"] = "evaluation"
+    """What each ``episodes.csv`` row logs, in ``eval_return``: ``evaluation`` (Algorithm 1: after each training
+    episode, the mean return of ``eval_episodes`` mean-action evaluation episodes) or ``authors`` (the authors' result
+    logs, per algorithm: PPO the training episode's return under sampled actions, its first episode not logged;
+    REINFORCE 1 + that return; A2C, after every update of ``n_steps`` vector steps, the mean return of
+    ``test_episodes`` test episodes under sampled actions). A run's ``episodes`` counts rows (A2C: updates)."""
+    test_episodes: int = bounded(1, 1, 1000, doc="test episodes after each update under rows: authors (A2C; the "
+                                 "authors' DRIVE-Sim 19f694e a2c/a2c.py num_test: 1, the CNN script before it: 5)")
     eval_episodes: int = bounded(1, 1, 1000, doc="evaluation episodes after each training episode")
     eval_seed_offset: int = bounded(10_000, 0, 2**30, doc="evaluation seeds are disjoint from training seeds")
     trials: list[int] = bounded([0, 1, 2, 3], 0, 63, doc="trial slots of the DVC matrix; trial k uses the profile's k-th seed")

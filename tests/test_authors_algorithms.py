@@ -4,6 +4,7 @@ REINFORCE's subset, gradient clipping on and off."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import gymnasium
@@ -18,7 +19,8 @@ from avlib.algos.on_policy import critic_loss
 from avlib.algos.ppo import PPO
 from avlib.algos.reinforce import Reinforce
 from avlib.models import create_policy
-from avlib.train import train
+from avlib.train import Trainer, loop, train
+from avlib.train.collect import RolloutCollector
 
 OBS = gymnasium.spaces.Box(0, 255, (64, 64, 3), np.uint8)
 ACT = gymnasium.spaces.Box(-1.0, 1.0, (1,), np.float32)
@@ -197,3 +199,81 @@ def test_params_yaml_keeps_todays_algorithm_settings() -> None:
     assert (ppo.value_loss, ppo.value_target, ppo.advantages, ppo.grad_clip) == ("mse", "gae", "once", "network")
     assert (params.algos.a2c.value_loss, params.algos.a2c.grad_clip) == ("mse", "network")
     assert (params.algos.reinforce.max_transitions, params.algos.reinforce.grad_clip) == (None, "network")
+
+
+def authors_rows(params, test_episodes: int = 1):
+    params.protocol.rows, params.protocol.test_episodes = "authors", test_episodes
+    return params
+
+
+def _spy_evaluations(monkeypatch) -> list[tuple[object, dict]]:
+    """Every evaluation episode the trainer runs: the action function it was given and what it returned."""
+    calls: list[tuple[object, dict]] = []
+    original = loop.evaluate_episode
+
+    def spy(factory, policy, seed, device, act=None):
+        out = original(factory, policy, seed, device, act=act)
+        calls.append((act, out))
+        return out
+
+    monkeypatch.setattr(loop, "evaluate_episode", spy)
+    return calls
+
+
+def test_a2c_rows_are_updates_each_followed_by_its_sampled_test_episodes(tmp_path: Path, monkeypatch) -> None:
+    calls = _spy_evaluations(monkeypatch)
+    params = authors_rows(tiny_params(), test_episodes=2)  # 3 sync workers, an update every 5 vector steps
+    spec = spec_for("a2c", "cnn", episodes=3, params=params, max_steps=12, can_fail=False)
+    train(spec, tmp_path / "run", device="cpu", progress=False)
+    rows = read_rows(tmp_path / "run" / "episodes.csv")
+    assert [r["updates"] for r in rows] == ["1", "2", "3"]  # a row per update
+    assert [r["env_steps"] for r in rows] == ["15", "30", "45"] and {r["train_steps"] for r in rows} == {"15"}
+    # The workers' 12-step episodes run on across updates: all three end in the third update's steps (11-15).
+    assert [r["train_episodes"] for r in rows] == ["0", "0", "3"] and rows[0]["train_return"] == ""
+    assert len(calls) == 6  # two test episodes after each update
+    for k, row in enumerate(rows):
+        tests = [out for _, out in calls[2 * k:2 * k + 2]]
+        assert float(row["eval_return"]) == pytest.approx(np.mean([t["return"] for t in tests]))
+        assert row["eval_terminal"] == "time_limit|time_limit"
+    act = calls[0][0]
+    assert act is not None  # the algorithm's sampled actions, not the mean
+    obs = torch.zeros(1, 64, 64, 3, dtype=torch.uint8)
+    assert not torch.equal(act(obs), act(obs))
+    meta = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert meta["spec"]["protocol"]["rows"] == "authors" and meta["spec"]["protocol"]["test_episodes"] == 2
+
+
+def test_reinforce_rows_log_one_plus_the_training_return_and_run_no_evaluation(tmp_path: Path, monkeypatch) -> None:
+    calls = _spy_evaluations(monkeypatch)
+    train(spec_for("reinforce", "cnn", episodes=3, params=authors_rows(tiny_params())), tmp_path / "run",
+          device="cpu", progress=False)
+    rows = read_rows(tmp_path / "run" / "episodes.csv")
+    assert not calls and len(rows) == 3
+    for r in rows:
+        assert r["train_episodes"] == "1"
+        assert float(r["eval_return"]) == pytest.approx(1.0 + float(r["train_return"]))
+        assert r["eval_steps"] == r["train_steps"] and r["eval_terminal"] in ("out_of_lane", "time_limit")
+        assert 0.0 < float(r["eval_completion"]) <= 1.0
+
+
+def test_ppo_rows_log_the_training_return_from_the_second_episode_on(tmp_path: Path, monkeypatch) -> None:
+    calls = _spy_evaluations(monkeypatch)
+    episodes: list[int] = []
+    original = RolloutCollector.run_episode
+    monkeypatch.setattr(RolloutCollector, "run_episode",
+                        lambda self, episode, **kw: episodes.append(episode) or original(self, episode, **kw))
+    params = authors_rows(authors_ppo(tiny_params()))
+    train(spec_for("ppo", "cnn", episodes=2, params=params), tmp_path / "run", device="cpu", progress=False)
+    rows = read_rows(tmp_path / "run" / "episodes.csv")
+    assert episodes == [0, 1, 2] and not calls  # episode 0 trains but writes no row
+    assert [r["episode"] for r in rows] == ["1", "2"]
+    for r in rows:
+        assert r["eval_return"] == r["train_return"] and r["eval_steps"] == r["train_steps"]
+    first = int(rows[0]["env_steps"]) - int(rows[0]["train_steps"])
+    assert first >= 1  # the unlogged episode's steps count in env_steps
+
+
+def test_rows_authors_refuses_an_algorithm_the_authors_did_not_run(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="protocol.rows: authors has no reading for sac"):
+        Trainer(spec_for("sac", "cnn", episodes=1, params=authors_rows(tiny_params())), tmp_path / "run", device="cpu")
+    assert not (tmp_path / "run").exists()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from avlib.algos.base import AuthorsRows
 from avlib.algos.buffer import Batch
 from avlib.algos.on_policy import OnPolicyAlgorithm, critic_loss
 
@@ -11,6 +12,8 @@ class A2C(OnPolicyAlgorithm):
     settings' ``value_loss``)."""
 
     name = "a2c"
+    authors_rows = AuthorsRows("update")
+    """DRIVE-Sim 19f694e ``vista_nautilus/a2c/a2c.py``: ``test()`` after every update of ``update_interval`` steps."""
 
     def update(self, batch: Batch) -> dict[str, float]:
         """One gradient step on the whole rollout."""

@@ -12,12 +12,26 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from typing import Any, ClassVar
+from dataclasses import dataclass
+from typing import Any, ClassVar, Literal
 
 import torch
 from torch import nn
 
 from avlib.models import create_policy
+
+
+@dataclass(frozen=True)
+class AuthorsRows:
+    """What one ``episodes.csv`` row logs under ``protocol.rows: authors`` (the authors' scripts' result logs)."""
+
+    per: Literal["episode", "update"]
+    """``episode``: a row per training episode, its return under the sampled actions; ``update``: a row after every
+    update, the mean return of ``protocol.test_episodes`` test episodes under sampled actions."""
+    offset: float = 0.0
+    """Added to the logged return (REINFORCE's first memory entry, a dummy with reward 1, is counted in it)."""
+    skip_first: bool = False
+    """The first training episode writes no row (the authors' PPO logs from episode 1 on)."""
 
 
 class TrainingDiverged(ValueError):
@@ -35,6 +49,8 @@ class Algorithm:
     name: ClassVar[str] = "base"
     collector: ClassVar[str] = "rollout"
     diagnostics: ClassVar[tuple[str, ...]] = ()
+    authors_rows: ClassVar[AuthorsRows | None] = None
+    """What its rows log under ``protocol.rows: authors`` (``None``: the authors ran no such algorithm)."""
 
     def __init__(self, policy: nn.Module, cfg: Any, lr: float, clip_grad: bool = True) -> None:
         self.policy = policy

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from avlib.algos.base import AuthorsRows
 from avlib.algos.buffer import Batch, RolloutBuffer, target_arrays
 from avlib.algos.on_policy import OnPolicyAlgorithm, critic_loss
 from avlib.algos.returns import gae, td_targets
@@ -14,6 +15,9 @@ class PPO(OnPolicyAlgorithm):
     """``epochs`` passes of shuffled minibatches over each rollout of the single worker."""
 
     name = "ppo"
+    authors_rows = AuthorsRows("episode", skip_first=True)
+    """DRIVE-Sim 19f694e ``vista_nautilus/ppo/minimal_ppo_continuous.py``: the training episode's score, written
+    for ``n_epi != 0``."""
 
     def targets(self, buffer: RolloutBuffer, last_values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """GAE advantages and the critic's targets (``value_target``: the lambda-return or the one-step target)."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from avlib.algos.base import AuthorsRows
 from avlib.algos.buffer import Batch, RolloutBuffer, subset
 from avlib.algos.on_policy import OnPolicyAlgorithm
 from avlib.algos.returns import discounted_returns
@@ -14,6 +15,9 @@ class Reinforce(OnPolicyAlgorithm):
     """One gradient step per episode on ``-mean(G_t * log pi(a_t|s_t))``."""
 
     name = "reinforce"
+    authors_rows = AuthorsRows("episode", offset=1.0)
+    """DRIVE-Sim 19f694e ``vista_nautilus/REINFORCE/collision_reinforce.py``: ``sum(memory.rewards)``, whose first
+    entry is a dummy with reward 1."""
     uses_critic = False
 
     def targets(self, buffer: RolloutBuffer, last_values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -15,6 +15,7 @@ from avlib.algos.buffer import RolloutBuffer
 from avlib.algos.on_policy import OnPolicyAlgorithm
 from avlib.seeding import train_seeds
 from avlib.train.envs import ActionScaler
+from avlib.train.evaluate import episode_result
 
 
 @dataclass
@@ -23,6 +24,9 @@ class EpisodeStats:
 
     returns: list[float] = field(default_factory=list)
     """Returns of every worker episode that finished."""
+    finished: list[dict] = field(default_factory=list)
+    """What each of those episodes reports, in the same order (:func:`~avlib.train.evaluate.episode_result`: its
+    return, steps, completion, distance and terminal cause)."""
     steps: int = 0
     """Environment steps over all workers."""
     updates: int = 0
@@ -48,6 +52,8 @@ class RolloutCollector:
         self.envs, self.algo, self.seed, self.device = envs, algo, seed, device
         self.scaler = ActionScaler(envs.single_action_space)
         self.buffer = RolloutBuffer()
+        self._stream: tuple[np.ndarray, _Running] | None = None
+        """Where :meth:`run_update` left the workers (their observations and running episodes)."""
 
     def state_dict(self) -> dict[str, dict[str, torch.Tensor]]:
         """The checkpoint's share: the rollout carried into the next protocol episode (empty when none is)."""
@@ -81,31 +87,64 @@ class RolloutCollector:
         self.algo.policy.eval()  # BatchNorm (ResNet50) acts with running statistics, also at batch size 1
         obs, _ = self.envs.reset(seed=train_seeds(self.seed, episode, n))
         finished_once = np.zeros(n, dtype=bool)
-        ep_return = np.zeros(n)
+        running = _Running(n)
         t0 = time.perf_counter()
         carry = self.algo.carries_rollouts and not continuous
         while True:
-            obs, done, rewards = self._step(obs)
-            ep_return += rewards
-            for i in np.flatnonzero(done):
-                stats.returns.append(float(ep_return[i]))
-                ep_return[i] = 0.0
+            obs, done = self._advance(obs, running, stats)
             finished_once |= done
-            stats.steps += n
             end = (not continuous and finished_once.all()) or (max_steps is not None and stats.steps >= max_steps)
             if (end and not carry) or (self.algo.n_steps is not None and len(self.buffer) >= self.algo.n_steps):
-                t1 = time.perf_counter()
-                stats.collect_s += t1 - t0
-                for key, value in self._update(obs).items():
-                    stats.diagnostics[key].append(value)
-                stats.updates += 1
-                t0 = time.perf_counter()
-                stats.update_s += t0 - t1
+                t0 = self._timed_update(obs, stats, t0)
             if end:
                 if carry and len(self.buffer):
                     self._cut_running(obs, ~done)
                 break
         return stats
+
+    def run_update(self, index: int) -> EpisodeStats:
+        """``n_steps`` vector steps, then one update (``protocol.rows: authors`` for an algorithm whose rows are
+        updates: A2C). The workers' episodes run on across calls, each worker reset as its episode ends; the first
+        call (and the first after a resume, which cannot restore a simulator mid-episode) resets them all with the
+        training seeds of ``index``."""
+        if self._stream is None:
+            obs, _ = self.envs.reset(seed=train_seeds(self.seed, index, self.envs.num_envs))
+            self._stream = (obs, _Running(self.envs.num_envs))
+        obs, running = self._stream
+        stats = EpisodeStats()
+        self.algo.policy.eval()
+        t0 = time.perf_counter()
+        for _ in range(self.algo.n_steps):
+            obs, _ = self._advance(obs, running, stats)
+        self._timed_update(obs, stats, t0)
+        self._stream = (obs, running)
+        return stats
+
+    def _advance(self, obs: np.ndarray, running: _Running, stats: EpisodeStats) -> tuple[np.ndarray, np.ndarray]:
+        """One vector step; the episodes it finishes go into ``stats``. Returns the next observations and which
+        workers' episodes ended."""
+        obs, done, rewards, terminated, info = self._step(obs)
+        running.returns += rewards
+        running.steps += 1
+        final = info.get("final_info", {})
+        for i in np.flatnonzero(done):
+            stats.returns.append(float(running.returns[i]))
+            stats.finished.append(episode_result(float(running.returns[i]), int(running.steps[i]), bool(terminated[i]),
+                                                 not terminated[i], worker_info(final, i)))
+            running.returns[i], running.steps[i] = 0.0, 0
+        stats.steps += self.envs.num_envs
+        return obs, done
+
+    def _timed_update(self, obs: np.ndarray, stats: EpisodeStats, t0: float) -> float:
+        """Update on the buffered rollout, timing collection (since ``t0``) and the update; returns the time now."""
+        t1 = time.perf_counter()
+        stats.collect_s += t1 - t0
+        for key, value in self._update(obs).items():
+            stats.diagnostics[key].append(value)
+        stats.updates += 1
+        t2 = time.perf_counter()
+        stats.update_s += t2 - t1
+        return t2
 
     def _cut_running(self, obs: np.ndarray, running: np.ndarray) -> None:
         """Close the carried rollout at a protocol episode's end: still-running workers are truncated there."""
@@ -114,7 +153,7 @@ class RolloutCollector:
         values = self._values(obs) if self.algo.uses_critic else np.zeros(len(running))
         self.buffer.cut(running, values)
 
-    def _step(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _step(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         obs_t = torch.from_numpy(obs).to(self.device)
         action, logp, value = self.algo.act(obs_t)
         self.algo.check_actions(action)
@@ -129,7 +168,7 @@ class RolloutCollector:
             final_values[idx] = self._values(final)
         self.buffer.add(obs_t, action, logp, value.cpu().numpy(), np.asarray(rewards, np.float64), terminated,
                         truncated, final_values)
-        return next_obs, terminated | truncated, np.asarray(rewards, np.float64)
+        return next_obs, terminated | truncated, np.asarray(rewards, np.float64), terminated, info
 
     def _values(self, obs: np.ndarray) -> np.ndarray:
         return self.algo.values(torch.from_numpy(np.ascontiguousarray(obs)).to(self.device)).cpu().numpy()
@@ -145,3 +184,16 @@ class RolloutCollector:
             return self.algo.update(batch)
         finally:
             self.algo.policy.eval()
+
+
+class _Running:
+    """The return and length so far of each worker's current episode."""
+
+    def __init__(self, n: int) -> None:
+        self.returns = np.zeros(n)
+        self.steps = np.zeros(n, dtype=np.int64)
+
+
+def worker_info(batched: dict, i: int) -> dict:
+    """Worker ``i``'s entries of a vector env's batched ``info`` (a key is present where its ``_key`` mask is set)."""
+    return {k: v[i] for k, v in batched.items() if not k.startswith("_") and batched.get(f"_{k}", np.ones(i + 1))[i]}

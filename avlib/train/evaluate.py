@@ -11,27 +11,32 @@ import torch
 from avlib.train.envs import ActionScaler
 
 
-def evaluate_episode(factory: Callable[[], Any], policy: torch.nn.Module, seed: int, device: torch.device) -> dict[str, Any]:
+def evaluate_episode(factory: Callable[[], Any], policy: torch.nn.Module, seed: int, device: torch.device,
+                     act: Callable[[torch.Tensor], torch.Tensor] | None = None) -> dict[str, Any]:
     """One evaluation episode until termination or the time limit.
 
     The environment is built for this episode and closed after it (the paper's "new instance"), reset with
-    an evaluation seed, and driven by the policy's ``mean_action`` (no exploration noise).
+    an evaluation seed, and driven by the policy's ``mean_action`` (no exploration noise) unless ``act`` is given
+    (see :func:`drive_episode`).
 
     Returns:
         See :func:`drive_episode`.
     """
     env = factory()
     try:
-        return drive_episode(env, policy, seed, device)
+        return drive_episode(env, policy, seed, device, act=act)
     finally:
         env.close()
 
 
 def drive_episode(env: Any, policy: torch.nn.Module, seed: int, device: torch.device,
-                  observe: Callable[[Any, int], None] | None = None) -> dict[str, Any]:
+                  observe: Callable[[Any, int], None] | None = None,
+                  act: Callable[[torch.Tensor], torch.Tensor] | None = None) -> dict[str, Any]:
     """Drive ``env`` (reset with ``seed``) by ``policy.mean_action`` until termination or the time limit.
 
     Args:
+        act: the actions for a batch of observations instead of ``policy.mean_action`` (e.g. the algorithm's
+            sampled ones: the authors' A2C test episodes).
         observe: called as ``observe(env, step)`` before every step and once after the last one (``step`` then
             equals the episode length) — the hook evaluation videos record frames through.
 
@@ -41,6 +46,7 @@ def drive_episode(env: Any, policy: torch.nn.Module, seed: int, device: torch.de
         ``terminal`` (``info["terminal"]``, else ``time_limit`` for a truncation, else ``done``).
     """
     policy.eval()
+    act = act or policy.mean_action
     scaler = ActionScaler(env.action_space)
     obs, info = env.reset(seed=seed)
     total, steps = 0.0, 0
@@ -48,7 +54,7 @@ def drive_episode(env: Any, policy: torch.nn.Module, seed: int, device: torch.de
         if observe is not None:
             observe(env, steps)
         with torch.no_grad():
-            mu = policy.mean_action(torch.from_numpy(np.ascontiguousarray(obs)[None]).to(device))[0]
+            mu = act(torch.from_numpy(np.ascontiguousarray(obs)[None]).to(device))[0]
         obs, reward, terminated, truncated, info = env.step(scaler(mu.cpu().numpy()))
         total += float(reward)
         steps += 1

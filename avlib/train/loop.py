@@ -17,6 +17,7 @@ import torch
 
 from avlib import io as avio
 from avlib import seeding
+from avlib.algos import ALGORITHMS, algorithm_class
 from avlib.algos.base import TrainingDiverged
 from avlib.train import checkpoint, records
 from avlib.train.build import build_collector, build_learner
@@ -25,6 +26,11 @@ from avlib.train.envs import portable_env_kwargs
 from avlib.train.evaluate import evaluate_episode
 from avlib.train.lock import RunLock
 from avlib.train.spec import RunSpec
+
+
+def authors_algorithms() -> list[str]:
+    """The registered algorithms with a reading under ``protocol.rows: authors``."""
+    return [name for name in ALGORITHMS if algorithm_class(name).authors_rows is not None]
 
 
 def resolve_device(device: str) -> torch.device:
@@ -79,6 +85,9 @@ class Trainer:
         self.csv_path, self.meta_path = self.out / "episodes.csv", self.out / "run.json"
         self.ckpt_path = Path(checkpoint_path) if checkpoint_path else self.out / "checkpoint.pt"
         self.factory, self.algo = build_learner(spec, self.device)  # before the lock: bad settings write nothing
+        if spec.protocol.rows == "authors" and self.algo.authors_rows is None:
+            raise ValueError(f"protocol.rows: authors has no reading for {spec.algo} (the authors ran "
+                             f"{', '.join(sorted(authors_algorithms()))}); use rows: evaluation")
         self.columns = records.columns(self.algo.diagnostics)
         self.rows: list[dict[str, Any]] = []
         self.episode, self.env_steps, self.elapsed = 0, 0, 0.0
@@ -248,22 +257,48 @@ class Trainer:
                                   f"{self.spec.episodes}") from None
 
     def _episode(self) -> dict[str, Any]:
-        stats: EpisodeStats = self.collector.run_episode(self.episode)
-        self.env_steps += stats.steps
+        """One row: train, then evaluate as ``protocol.rows`` says."""
+        protocol = self.spec.protocol
+        reading = self.algo.authors_rows if protocol.rows == "authors" else None
+        if reading is not None and reading.per == "update":
+            stats = self.collector.run_update(self.episode)
+            return self._row(stats, self._evaluate(protocol.test_episodes, sampled=True))
+        if reading is None:
+            stats = self.collector.run_episode(self.episode)
+            return self._row(stats, self._evaluate(protocol.eval_episodes, sampled=False))
+        if reading.skip_first and self.episode == 0:  # its first training episode writes no row
+            self.env_steps += self.collector.run_episode(0).steps
+        stats = self.collector.run_episode(self.episode + reading.skip_first)
+        logged = [{**e, "return": e["return"] + reading.offset} for e in stats.finished]
+        return self._row(stats, (logged, 0.0))
+
+    def _evaluate(self, count: int, sampled: bool) -> tuple[list[dict[str, Any]], float]:
+        """``count`` episodes of the current policy, each on a fresh environment with its evaluation seed: its mean
+        action, or (``sampled``) the algorithm's sampled one. Returns their results and the time they took."""
         t0 = time.perf_counter()
         protocol = self.spec.protocol
+        act = (lambda obs: self.algo.act(obs)[0]) if sampled else None
         evals = [evaluate_episode(self.factory, self.algo.policy,
-                                  seeding.eval_seed(self.spec.seed, self.episode, protocol.eval_seed_offset, k,
-                                                    protocol.eval_episodes), self.device)
-                 for k in range(protocol.eval_episodes)]
+                                  seeding.eval_seed(self.spec.seed, self.episode, protocol.eval_seed_offset, k, count),
+                                  self.device, act=act)
+                 for k in range(count)]
+        return evals, time.perf_counter() - t0
+
+    def _row(self, stats: EpisodeStats, evaluated: tuple[list[dict[str, Any]], float]) -> dict[str, Any]:
+        """The ``episodes.csv`` row of a training stretch (``stats``) and the episodes its ``eval_*`` columns
+        summarise (with the time they took)."""
+        self.env_steps += stats.steps
+        evals, eval_s = evaluated
         row: dict[str, Any] = {
-            "episode": self.episode + 1, "train_return": float(np.mean(stats.returns)), "train_steps": stats.steps,
+            "episode": self.episode + 1,
+            "train_return": float(np.mean(stats.returns)) if stats.returns else float("nan"),
+            "train_steps": stats.steps,
             "train_episodes": len(stats.returns), "eval_return": float(np.mean([e["return"] for e in evals])),
             "eval_steps": float(np.mean([e["steps"] for e in evals])) if len(evals) > 1 else evals[0]["steps"],
             "eval_completion": float(np.mean([e["completion"] for e in evals])),
             "eval_terminal": "|".join(e["terminal"] for e in evals),
             "eval_distance_m": float(np.mean([e["distance_m"] for e in evals])), "env_steps": self.env_steps,
-            "updates": self.algo.updates, "train_s": stats.collect_s + stats.update_s, "eval_s": time.perf_counter() - t0}
+            "updates": self.algo.updates, "train_s": stats.collect_s + stats.update_s, "eval_s": eval_s}
         for key in self.algo.diagnostics:
             values = stats.diagnostics.get(key)
             row[key] = float(np.mean(values)) if values else None
