@@ -67,6 +67,8 @@ suites:
 
 # Algorithm 1: one training episode, then one evaluation episode on a fresh environment instance.
 protocol:
+  rows: evaluation                   # a row per training episode, one mean-action evaluation (authors: their logs)
+  test_episodes: 1                   # rows: authors, A2C: sampled test episodes after each update (authors: 1)
   eval_episodes: 1
   eval_seed_offset: 10000
   trials: [0, 1, 2, 3]               # DVC matrix slots; trial k uses the active profile's k-th seed
