@@ -178,6 +178,15 @@ models:
   resnet50:
     head_hidden: 256
     norm: group                       # GroupNorm (batch: torchvision's BatchNorm)
+  cnn_authors:                        # the authors' CNN: 5 padded 3x3 stride-1 GroupNorm convs, FC 100-100, linear heads
+    fc_hidden: 100
+  vit_authors:                        # the authors' AC-ViT on the 70x310 crop resized to 144x144: 81 tokens, linear heads
+    patch_size: 16
+    dim: 1024
+    depth: 6
+    heads: 16
+    dim_head: 64
+    mlp_dim: 2048
 
 algos:
   reinforce:

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 from test_train import read_rows, spec_for, tiny_params
+from vista_sim_fixtures import write_plane_trace
 
 from avlib.algos import create_algorithm
 from avlib.algos.buffer import RolloutBuffer
@@ -19,8 +20,10 @@ from avlib.algos.on_policy import critic_loss
 from avlib.algos.ppo import PPO
 from avlib.algos.reinforce import Reinforce
 from avlib.models import create_policy
+from avlib.models.config import ModelsConfig
 from avlib.train import Trainer, loop, train
 from avlib.train.collect import RolloutCollector
+from avlib.train.envs import env_kwargs
 
 OBS = gymnasium.spaces.Box(0, 255, (64, 64, 3), np.uint8)
 ACT = gymnasium.spaces.Box(-1.0, 1.0, (1,), np.float32)
@@ -277,3 +280,92 @@ def test_rows_authors_refuses_an_algorithm_the_authors_did_not_run(tmp_path: Pat
     with pytest.raises(ValueError, match="protocol.rows: authors has no reading for sac"):
         Trainer(spec_for("sac", "cnn", episodes=1, params=authors_rows(tiny_params())), tmp_path / "run", device="cpu")
     assert not (tmp_path / "run").exists()
+
+
+def _parameters(name: str, obs: gymnasium.spaces.Box) -> int:
+    """The policy's parameter count, counted on PyTorch's meta device (nothing allocated)."""
+    with torch.device("meta"):
+        policy = create_policy(name, obs, ACT, ModelsConfig())
+    return sum(p.numel() for p in policy.parameters())
+
+
+def test_the_authors_cnn_has_the_parameters_of_its_definition() -> None:
+    # Five 3x3 convolutions (weights 9 x in x out, a bias per output) with GroupNorm (a scale and a shift per channel)
+    # 3 -> 24 -> 36 -> 48 -> 64 -> 2; the flattened 2 x 70 x 310 into FC 100, FC 100; actor 100 -> 2 (mu and sigma of
+    # the one action), critic 100 -> 1.
+    convs = [(3, 24), (24, 36), (36, 48), (48, 64), (64, 2)]
+    expected = sum(9 * i * o + o + 2 * o for i, o in convs)
+    expected += (2 * 70 * 310 * 100 + 100) + (100 * 100 + 100) + (100 * 2 + 2) + (100 + 1)
+    assert expected == 4_403_801
+    assert _parameters("cnn_authors", gymnasium.spaces.Box(0, 255, (70, 310, 3), np.uint8)) == expected
+
+
+def test_the_authors_vit_has_the_parameters_of_its_definition() -> None:
+    dim, depth, heads, dim_head, mlp, patch_dim = 1024, 6, 16, 64, 2048, 16 * 16 * 3
+    inner = heads * dim_head
+    embed = 2 * patch_dim + (patch_dim * dim + dim) + 2 * dim  # LayerNorm, Linear, LayerNorm
+    block = (2 * dim + dim * 3 * inner + inner * dim  # LayerNorm, bias-free q/k/v and output projections
+             + 2 * dim + (dim * mlp + mlp) + (mlp * dim + dim))  # LayerNorm, Linear, GELU, Linear
+    expected = embed + depth * block + 2 * dim + (dim * 2 + 2) + (dim + 1)  # final LayerNorm, actor, critic
+    assert expected == 51_170_819  # fixed sine-cosine positions and no class token add no parameters
+    assert _parameters("vit_authors", gymnasium.spaces.Box(0, 255, (144, 144, 3), np.uint8)) == expected
+
+
+def test_the_authors_vit_reads_81_tokens_with_fixed_positions_and_linear_heads() -> None:
+    cfg = ModelsConfig()
+    cfg.vit_authors.dim, cfg.vit_authors.depth, cfg.vit_authors.mlp_dim = 64, 1, 32
+    policy = create_policy("vit_authors", gymnasium.spaces.Box(0, 255, (144, 144, 3), np.uint8), ACT, cfg)
+    assert policy.encoder.positions.shape == (81, 64)
+    assert not any(p is policy.encoder.positions for p in policy.parameters())
+    # Token (row 0, column 1): sin(1 w), cos(1 w) for x, then sin(0), cos(0) for y, w_k = 10000^(-k / 15).
+    w = 10000.0 ** -(torch.arange(16) / 15)
+    want = torch.cat([torch.sin(w), torch.cos(w), torch.zeros(16), torch.ones(16)])
+    torch.testing.assert_close(policy.encoder.positions[1], want)
+    assert [type(m).__name__ for m in policy.actor] == ["Linear"] and policy.actor[0].in_features == 64
+    assert [type(m).__name__ for m in policy.critic] == ["Linear"]
+    # A patch is the 16x16x3 block of pixels, row by row: token 9 is the first patch of the second patch row.
+    img = torch.arange(144 * 144 * 3, dtype=torch.float32).reshape(1, 144, 144, 3) % 251
+    patches = policy.encoder.patches(img)
+    assert patches.shape == (1, 81, 768)
+    torch.testing.assert_close(patches[0, 9], (img[0, 16:32, 0:16, :] / 255.0).reshape(-1))
+
+
+def test_the_authors_networks_train_under_the_authors_settings(tmp_path: Path) -> None:
+    params = authors_rows(authors_ppo(tiny_params()))
+    for model in ("cnn_authors", "vit_authors"):
+        spec = spec_for("ppo", model, episodes=1, params=params)
+        train(spec, tmp_path / model, device="cpu", progress=False)
+        assert len(read_rows(tmp_path / model / "episodes.csv")) == 1
+
+
+@pytest.fixture(scope="module")
+def plane_trace(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 16 m straight drive (40 frames, 100x160), its frame cache kept aside."""
+    from avlib import paths
+
+    root = tmp_path_factory.mktemp("crop_resized")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(paths, "DATA", root / "data")
+        yield write_plane_trace(root / "plane", n=40)
+
+
+def test_the_authors_vit_sees_the_70x310_crop_resized_to_144x144(plane_trace: Path, monkeypatch) -> None:
+    import cv2
+
+    from avlib import paths
+    from avlib.envs import VISTA_LANE
+
+    monkeypatch.setattr(paths, "DATA", plane_trace.parent / "data")
+    params = tiny_params()
+    assert env_kwargs("vista", "vit_authors", params)["obs"] == "crop_resized"
+    assert env_kwargs("vista", "vit", params)["obs"] == "vit" and env_kwargs("vista", "cnn", params)["obs"] == "cnn"
+    crop = gymnasium.make(VISTA_LANE, trace_paths=[plane_trace], obs="cnn", min_steps_ahead=5)
+    resized = gymnasium.make(VISTA_LANE, trace_paths=[plane_trace], obs="crop_resized", min_steps_ahead=5)
+    assert resized.observation_space.shape == (144, 144, 3)
+    for k in range(2):
+        a, b = crop.reset(seed=k)[0], resized.reset(seed=k)[0]
+        assert a.shape == (70, 310, 3)
+        # The authors' helper: cv2.resize(crop, (144, 144)), bilinear, the aspect not kept.
+        assert np.array_equal(b, cv2.resize(a, (144, 144), interpolation=cv2.INTER_LINEAR))
+        step = [np.zeros(1, np.float32)]
+        assert np.array_equal(resized.step(*step)[0], cv2.resize(crop.step(*step)[0], (144, 144)))

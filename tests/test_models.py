@@ -55,7 +55,7 @@ def test_rejects_non_images_and_unknown_names() -> None:
 
 
 def test_registry_and_paper_shapes() -> None:
-    assert set(NETWORKS) == {"cnn", "vit", "resnet50"}
+    assert set(NETWORKS) == {"cnn", "vit", "resnet50", "cnn_authors", "vit_authors"}
     cnn = create_policy("cnn", _obs(70, 310), ACT)
     convs = [m for m in cnn.encoder.modules() if isinstance(m, torch.nn.Conv2d)]
     assert [(c.out_channels, c.kernel_size[0], c.stride[0]) for c in convs] == [(24, 5, 2), (36, 5, 2), (48, 5, 2),
@@ -98,7 +98,7 @@ def test_resnet_norm_choice() -> None:
     assert torch.isfinite(mu).all()
 
 
-@pytest.mark.parametrize("name", list(NETWORKS))
+@pytest.mark.parametrize("name", ["cnn", "vit", "resnet50"])
 def test_bf16_precision_runs_the_encoder_in_bfloat16_and_keeps_the_heads_in_float32(name: str) -> None:
     size = {"cnn": 64, "vit": 32, "resnet50": 32}[name]
     full, half = ModelsConfig(), ModelsConfig(precision="bf16")

@@ -20,7 +20,7 @@ from avlib.train import Trainer, loop, records, run_spec, train
 from avlib.train import checkpoint as ckpt
 from avlib.train.records import TIME_COLUMNS, columns
 
-SIZES = {"cnn": 64, "vit": 32, "resnet50": 32}
+SIZES = {"cnn": 64, "vit": 32, "resnet50": 32, "cnn_authors": 16, "vit_authors": 32}
 PAIRS = list(itertools.product(ALGORITHMS, NETWORKS))
 """Every registered pair, the protocol's six and the other three."""
 
@@ -41,6 +41,9 @@ def tiny_params() -> config.Params:
     vit.patch_size, vit.embed_dim, vit.depth, vit.num_heads, vit.head_hidden = 8, 32, 1, 2, 64
     params.models.cnn.head_hidden = 32
     params.models.resnet50.head_hidden = 32
+    params.models.cnn_authors.fc_hidden = 16
+    tiny = params.models.vit_authors
+    tiny.patch_size, tiny.dim, tiny.depth, tiny.heads, tiny.dim_head, tiny.mlp_dim = 8, 32, 1, 2, 8, 64
     params.algos.a2c.vector, params.algos.a2c.n_steps = "sync", 5
     params.algos.ppo.n_steps, params.algos.ppo.epochs, params.algos.ppo.minibatch_size = 8, 2, 4
     for name in ("sac", "td3", "ddpg"):

@@ -1,4 +1,5 @@
-"""Policies by name: ``create_policy("cnn" | "vit" | "resnet50", obs_space, action_space, cfg)``.
+"""Policies by name: ``create_policy("cnn" | "vit" | "resnet50" | "cnn_authors" | "vit_authors", obs_space,
+action_space, cfg)``.
 
 Every policy is an :class:`~avlib.models.policy.ActorCritic`: an encoder exposing ``features_dim`` and
 actor/critic MLP heads, returning ``(mu, sigma, value)`` for a batch of uint8 HWC images.
@@ -51,18 +52,39 @@ def _resnet50(h: int, w: int, c: int, cfg: ModelsConfig) -> tuple[nn.Module, int
     return ResNet50Encoder(h, w, c, cfg.resnet50), cfg.resnet50.head_hidden, nn.ReLU
 
 
+def _cnn_authors(h: int, w: int, c: int, cfg: ModelsConfig) -> tuple[nn.Module, None, type]:
+    from torch import nn
+
+    from avlib.models.cnn_authors import CNNAuthorsEncoder
+
+    return CNNAuthorsEncoder(h, w, c, cfg.cnn_authors), None, nn.ReLU
+
+
+def _vit_authors(h: int, w: int, c: int, cfg: ModelsConfig) -> tuple[nn.Module, None, type]:
+    from torch import nn
+
+    from avlib.models.vit_authors import ViTAuthorsEncoder
+
+    return ViTAuthorsEncoder(h, w, c, cfg.vit_authors), None, nn.GELU
+
+
 @dataclass(frozen=True)
 class NetworkEntry:
     """One registered network."""
 
     build: Callable[[int, int, int, ModelsConfig], tuple]
-    """``(height, width, channels, params.models)`` -> (encoder, head width, head activation class)."""
+    """``(height, width, channels, params.models)`` -> (encoder, head width or ``None`` for linear heads, head
+    activation class)."""
     title: str
     """Its name in tables and figures."""
+    observation: str = "cnn"
+    """The observation kind a trace-driven task renders for it (:data:`avlib.envs.vista.regions.OBSERVATIONS`)."""
 
 
-NETWORKS = {"cnn": NetworkEntry(_cnn, "CNN"), "vit": NetworkEntry(_vit, "AC-ViT"),
-            "resnet50": NetworkEntry(_resnet50, "ResNet50")}
+NETWORKS = {"cnn": NetworkEntry(_cnn, "CNN"), "vit": NetworkEntry(_vit, "AC-ViT", observation="vit"),
+            "resnet50": NetworkEntry(_resnet50, "ResNet50"),
+            "cnn_authors": NetworkEntry(_cnn_authors, "CNN (authors')"),
+            "vit_authors": NetworkEntry(_vit_authors, "AC-ViT (authors')", observation="crop_resized")}
 """The registry: name -> :class:`NetworkEntry`. A new network is its encoder module, its entry here and its settings
 section in :class:`~avlib.models.config.ModelsConfig` (``params.yaml: models.<name>``)."""
 

@@ -17,7 +17,7 @@ from torch.nn import functional as F
 
 from avlib.models import NETWORKS, check_action_space
 from avlib.models.config import PRECISIONS
-from avlib.models.layers import mlp
+from avlib.models.layers import linear, mlp
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
 """Bounds of the squashed Gaussian's log standard deviation (SB3 and the SAC authors' code)."""
@@ -29,7 +29,7 @@ class ActorQ(nn.Module):
     Args:
         encoder: image encoder exposing ``features_dim``.
         action_dim: action dimensions (the actor acts in [-1, 1]).
-        head_hidden: hidden width of the MLP heads.
+        head_hidden: hidden width of the MLP heads (``None``: single linear layers).
         n_critics: 2 for SAC/TD3 (clipped double Q), 1 for DDPG.
         stochastic: a tanh-squashed Gaussian actor (SAC) instead of a deterministic tanh actor (TD3/DDPG).
         init_sigma: the stochastic actor's initial standard deviation (before the tanh), as for the on-policy
@@ -38,19 +38,21 @@ class ActorQ(nn.Module):
         precision: ``fp32``, or ``bf16`` (the encoders run under bfloat16 autocast, the heads in float32).
     """
 
-    def __init__(self, encoder: nn.Module, action_dim: int, head_hidden: int, n_critics: int, stochastic: bool,
+    def __init__(self, encoder: nn.Module, action_dim: int, head_hidden: int | None, n_critics: int, stochastic: bool,
                  init_sigma: float = 1.0, act: type[nn.Module] = nn.ReLU, precision: str = "fp32") -> None:
         super().__init__()
         if precision not in PRECISIONS:
             raise ValueError(f"precision {precision!r} is not allowed; choose {' or '.join(PRECISIONS)}")
         self.encoder, self.precision, self.stochastic = encoder, precision, stochastic
         self.features_dim, self.action_dim = int(encoder.features_dim), action_dim
-        self.actor = mlp(self.features_dim, head_hidden, (2 if stochastic else 1) * action_dim, out_gain=0.01, act=act)
+        def head(in_dim: int, out_dim: int, gain: float) -> nn.Sequential:  # None: linear (the authors' networks)
+            return linear(in_dim, out_dim) if head_hidden is None else mlp(in_dim, head_hidden, out_dim, gain, act=act)
+
+        self.actor = head(self.features_dim, (2 if stochastic else 1) * action_dim, 0.01)
         if stochastic:
             with torch.no_grad():
                 self.actor[-1].bias[action_dim:] = math.log(init_sigma)
-        self.critics = nn.ModuleList(mlp(self.features_dim + action_dim, head_hidden, 1, out_gain=1.0, act=act)
-                                     for _ in range(n_critics))
+        self.critics = nn.ModuleList(head(self.features_dim + action_dim, 1, 1.0) for _ in range(n_critics))
         self.target_encoder = copy.deepcopy(encoder)
         self.target_critics = copy.deepcopy(self.critics)
         self.target_actor = None if stochastic else copy.deepcopy(self.actor)

@@ -38,6 +38,33 @@ class ViTConfig:
 
 
 @dataclass
+class CNNAuthorsConfig:
+    """The authors' CNN (``cnn_authors``): five 3x3 stride-1 padded GroupNorm convolutions (24-36-48-64-2 channels,
+    8-9-12-64-1 groups), then two fully connected layers and linear heads (DRIVE-Sim fdcac1e
+    ``vista_nautilus/ppo/minimal_ppo_continuous.py``, ``vista_nautilus/models/a2c_cnn.py``)."""
+
+    fc_hidden: int = bounded(100, 1, 65536, doc="width of the two fully connected layers (authors: 100)")
+
+
+@dataclass
+class ViTAuthorsConfig:
+    """The authors' AC-ViT (``vit_authors``, DRIVE-Sim 19f694e ``vista_nautilus/models/simple_vit_ac.py`` as the PPO
+    and A2C scripts build it): on the 144x144 resized crop, patch 16 (81 tokens), 1024 wide, 6 blocks, 16 heads of 64,
+    MLP 2048, linear heads."""
+
+    patch_size: int = bounded(16, 1, 144, doc="square patch size in pixels (authors: 16)")
+    dim: int = bounded(1024, 4, 8192, doc="token width, a multiple of 4 (authors: 1024)")
+    depth: int = bounded(6, 1, 48, doc="transformer blocks (authors: 6)")
+    heads: int = bounded(16, 1, 64, doc="attention heads per block (authors: 16)")
+    dim_head: int = bounded(64, 1, 1024, doc="width of each head (authors: 64)")
+    mlp_dim: int = bounded(2048, 1, 65536, doc="hidden width of each block's MLP (authors: 2048)")
+
+    def __post_init__(self) -> None:
+        if self.dim % 4:
+            raise ParamsError(f"dim: {self.dim} is not a multiple of 4 (the sine-cosine positions need four quarters)")
+
+
+@dataclass
 class ResNetConfig:
     """torchvision's ResNet50, randomly initialised, with the same heads."""
 
@@ -78,6 +105,8 @@ class ModelsConfig:
     cnn: CNNConfig = field(default_factory=CNNConfig)
     vit: ViTConfig = field(default_factory=ViTConfig)
     resnet50: ResNetConfig = field(default_factory=ResNetConfig)
+    cnn_authors: CNNAuthorsConfig = field(default_factory=CNNAuthorsConfig)
+    vit_authors: ViTAuthorsConfig = field(default_factory=ViTAuthorsConfig)
     init_sigma: float = bounded(0.03, 1e-3, 10.0, doc="initial standard deviation of the action Gaussian, in units of "
                                 "the action range's half-width (VISTA, curvature box +-0.3354 1/m: 0.03 -> 0.010 1/m, "
                                 "well inside the 0.0559 1/m where the 130-degree steering-wheel limit ends an episode)")

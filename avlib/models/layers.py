@@ -39,3 +39,9 @@ def mlp(in_dim: int, hidden: int, out_dim: int, out_gain: float, act: type[nn.Mo
     nn.init.orthogonal_(last.weight, gain=out_gain)
     nn.init.zeros_(last.bias)
     return nn.Sequential(first, act(), last)
+
+
+def linear(in_dim: int, out_dim: int) -> nn.Sequential:
+    """One ``Linear`` layer with PyTorch's default initialization (the authors' heads), in a ``Sequential`` as
+    :func:`mlp` returns, so the output layer is ``[-1]`` either way."""
+    return nn.Sequential(nn.Linear(in_dim, out_dim))

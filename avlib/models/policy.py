@@ -9,7 +9,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from avlib.models.config import PRECISIONS, ModelsConfig
-from avlib.models.layers import mlp
+from avlib.models.layers import linear, mlp
 
 
 class SoftplusHead:
@@ -61,11 +61,12 @@ class ActorCritic(nn.Module):
     """Gaussian actor and value critic on a shared image encoder.
 
     ``forward(obs)`` returns ``(mu, sigma, value)``: the Gaussian over the (normalized, [-1, 1]) action the
-    paper samples steering commands from, and the critic's state value. REINFORCE ignores the value. ``head``
+    paper samples steering commands from, and the critic's state value. REINFORCE ignores the value. The actor and
+    critic are MLPs of width ``head_hidden``, or single linear layers where it is ``None``. ``head``
     (:func:`gaussian_head`) turns the actor's two raw outputs per action dimension into ``(mu, sigma)``.
     """
 
-    def __init__(self, encoder: nn.Module, action_dim: int, head_hidden: int, head: SoftplusHead | BoundedHead,
+    def __init__(self, encoder: nn.Module, action_dim: int, head_hidden: int | None, head: SoftplusHead | BoundedHead,
                  act: type[nn.Module] = nn.ReLU, precision: str = "fp32") -> None:
         super().__init__()
         if precision not in PRECISIONS:
@@ -75,9 +76,11 @@ class ActorCritic(nn.Module):
         self.features_dim = int(encoder.features_dim)
         self.action_dim = action_dim
         self.head = head
-        # Small output gain: the initial policy is centred with the same spread in every state.
-        self.actor = mlp(self.features_dim, head_hidden, 2 * action_dim, out_gain=0.01, act=act)
-        self.critic = mlp(self.features_dim, head_hidden, 1, out_gain=1.0, act=act)
+        if head_hidden is None:  # linear heads on the encoder's features (the authors' networks)
+            self.actor, self.critic = linear(self.features_dim, 2 * action_dim), linear(self.features_dim, 1)
+        else:  # small output gain: the initial policy is centred with the same spread in every state
+            self.actor = mlp(self.features_dim, head_hidden, 2 * action_dim, out_gain=0.01, act=act)
+            self.critic = mlp(self.features_dim, head_hidden, 1, out_gain=1.0, act=act)
         with torch.no_grad():
             self.actor[-1].bias[action_dim:] = head.sigma_bias
 

@@ -15,6 +15,7 @@ import numpy as np
 
 import avlib  # noqa: F401 - registers the avlib ids inside subprocess workers
 from avlib import paths
+from avlib.models import NETWORKS
 from avlib.schema import to_data
 
 if TYPE_CHECKING:
@@ -29,13 +30,13 @@ def env_kwargs(task: str | None, model: str, params: Params, traces: list[str | 
     Every task takes its settings as keyword arguments, its own time limit included (Racecar derives its distance
     reward from it); the profile's cap on episode length goes to the TimeLimit wrapper instead (see
     :func:`max_episode_steps`), so it shortens episodes without changing the reward scale. A trace-driven task
-    (the VISTA-style ones) also gets its traces and the observation the network needs (the ViT's 144x144 crop
-    for ``vit``, the 70x310 ROI otherwise). ``task`` ``None`` (an environment no task lists: a user's or a
-    test's) gets none.
+    (the VISTA-style ones) also gets its traces and the observation the network needs (the network's
+    ``observation`` in :data:`avlib.models.NETWORKS`: the 70x310 ROI, the ViT's 144x144 square, or the authors'
+    resized crop). ``task`` ``None`` (an environment no task lists: a user's or a test's) gets none.
 
     Args:
         task: a registered task's name (:mod:`avlib.envs.tasks`), or ``None``.
-        model: network name (``cnn``, ``vit``, ``resnet50``).
+        model: a registered network's name (:data:`avlib.models.NETWORKS`).
         params: the experiment parameters.
         traces: trace folders; default the hard trace ``params.traces.hard_trace`` of the recorded traces.
     """
@@ -46,8 +47,7 @@ def env_kwargs(task: str | None, model: str, params: Params, traces: list[str | 
     kwargs = {k: v for k, v in to_data(settings).items() if k != "id"}
     if getattr(settings, "trace_driven", False):
         folders = traces or [paths.SYNTHETIC_TRACES / params.traces.hard_trace]
-        return {"trace_paths": [paths.portable(t) for t in folders], "obs": "vit" if model == "vit" else "cnn",
-                **kwargs}
+        return {"trace_paths": [paths.portable(t) for t in folders], "obs": NETWORKS[model].observation, **kwargs}
     return kwargs  # includes image_size, the camera resolution the ResNet50 sees
 
 

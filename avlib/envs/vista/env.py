@@ -19,13 +19,20 @@ from avlib.envs.episode import ends_episodes
 from avlib.envs.vista.config import VistaDriving, VistaEnvConfig
 from avlib.envs.vista.dynamics import CarGeometry, Localization, RecordedPath, arc_step, compose
 from avlib.envs.vista.obstacle import PAINTS, ObstacleCar
-from avlib.envs.vista.regions import Region, cnn_region, full_region, vit_region
+from avlib.envs.vista.regions import (
+    OBSERVATIONS,
+    Region,
+    finish_observation,
+    full_region,
+    observation_region,
+    observation_shape,
+)
 from avlib.envs.vista.reward import EgoCollider, StepState, TaskRules, on_road_part, road_patch
 from avlib.envs.vista.routes import Route, StartSampler, find_traces, load_route
 from avlib.envs.vista.synthesis import CameraModel, synthesize
 from avlib.schema import ParamsError, from_data
 
-OBS_KINDS = ("cnn", "vit")
+OBS_KINDS = OBSERVATIONS
 
 
 def task_config(env: gym.Env, obs: str, render_mode: str | None, task: dict[str, Any],
@@ -68,7 +75,8 @@ _DOC = """{title}
     ``obs="cnn"``: ``Box(0, 255, (70, 310, 3), uint8)``, RGB, VISTA's region of interest (90x310 at 400x640)
     trimmed by 10 rows top and bottom, the paper's CNN input. ``obs="vit"``: ``(144, 144, 3)``, a square as wide
     as the ROI and centred on it (310x310 at 400x640, so it also shows the horizon), synthesized directly at
-    144x144. Only these pixels are computed; normalization to [0, 1] belongs to the model.
+    144x144. ``obs="crop_resized"``: ``(144, 144, 3)``, the 70x310 crop resized without keeping its aspect (the
+    authors' ViT input). Only these pixels are computed; normalization to [0, 1] belongs to the model.
 
     ## Rewards
     Paper eq. 3-5: ``r = r_lane + r_collision``, ``r_lane = 1 - (q_lat / Z_lat)^2`` with ``q_lat`` the lateral
@@ -220,11 +228,11 @@ class VistaLaneEnv(gym.Env):
         self.routes: list[Route] = [load_route(p) for p in find_traces(trace_paths)]
         self._models = [CameraModel(r.camera, r.source_camera, convention=self.config.synthesis) for r in self.routes]
         # One window per trace (calibrations may differ); every window renders at the same observation shape.
-        self._regions = [cnn_region(r.camera) if obs == "cnn" else vit_region(r.camera) for r in self.routes]
+        self._regions = [observation_region(r.camera, obs) for r in self.routes]
         self._region: Region = self._regions[0]
         self._max_curvature = curvature_bound(self.config, self.car)
         self.action_space = spaces.Box(-self._max_curvature, self._max_curvature, (1,), np.float32)
-        self.observation_space = spaces.Box(0, 255, (*self._region.shape, 3), np.uint8)
+        self.observation_space = spaces.Box(0, 255, (*observation_shape(self._region, obs), 3), np.uint8)
         self.step_timings = dict.fromkeys(TIMING_KEYS, 0.0)
         self._route = self._path = self._loc = self._obstacle = None
         self._setup_task()
@@ -332,7 +340,7 @@ class VistaLaneEnv(gym.Env):
         return image
 
     def _observe(self) -> np.ndarray:
-        return self._view(self._region)
+        return finish_observation(self._view(self._region), self.obs_kind)
 
     def render(self) -> np.ndarray | None:
         """The full 400x640 synthesized ego view with the obstacle (``render_mode="rgb_array"``)."""

@@ -1,4 +1,5 @@
-"""The windows of the full camera frame an observation shows: the CNN's ROI crop, the ViT's square, the whole frame.
+"""The windows of the full camera frame an observation shows: the CNN's ROI crop, the ViT's square, the whole frame,
+and the observation kinds built on them (:data:`OBSERVATIONS`).
 
 A :class:`Region` is folded into the view synthesis' homographies (:mod:`avlib.envs.vista.synthesis`), so only the
 pixels an observation needs are computed, at the observation's size.
@@ -69,3 +70,31 @@ def vit_region(camera: CameraParams, size: int = 144) -> Region:
 def full_region(camera: CameraParams) -> Region:
     """The whole frame (for ``render()``)."""
     return Region(x0=0.0, y0=0.0, width=camera.width, height=camera.height)
+
+
+OBSERVATIONS = ("cnn", "vit", "crop_resized")
+"""The observation kinds: ``cnn`` the 70x310 ROI crop (:func:`cnn_region`), ``vit`` the 144x144 square
+(:func:`vit_region`), ``crop_resized`` the 70x310 crop resized to :data:`RESIZED_SHAPE` without keeping its aspect,
+the authors' ViT input (DRIVE-Sim 19f694e ``vista_nautilus/helper.py`` ``grab_and_preprocess_obs``:
+``cv2.resize(crop, (144, 144))``, bilinear)."""
+RESIZED_SHAPE = (144, 144)
+"""(rows, columns) of the ``crop_resized`` observation."""
+
+
+def observation_region(camera: CameraParams, obs: str) -> Region:
+    """The window observation kind ``obs`` renders: the square for ``vit``, the ROI crop otherwise."""
+    return vit_region(camera) if obs == "vit" else cnn_region(camera)
+
+
+def observation_shape(region: Region, obs: str) -> tuple[int, int]:
+    """(rows, columns) of observation kind ``obs`` rendered through ``region``."""
+    return RESIZED_SHAPE if obs == "crop_resized" else region.shape
+
+
+def finish_observation(image: np.ndarray, obs: str) -> np.ndarray:
+    """The observation of kind ``obs`` from its rendered ``region`` (``crop_resized``: resized bilinearly)."""
+    if obs != "crop_resized":
+        return image
+    import cv2
+
+    return cv2.resize(image, (RESIZED_SHAPE[1], RESIZED_SHAPE[0]), interpolation=cv2.INTER_LINEAR)

@@ -32,7 +32,7 @@ from avlib.envs.vista.env import (
     task_config,
 )
 from avlib.envs.vista.obstacle import PAINTS
-from avlib.envs.vista.regions import Region, cnn_region, vit_region
+from avlib.envs.vista.regions import Region, finish_observation, observation_region, observation_shape
 from avlib.envs.vista.reward import TaskRules
 from avlib.envs.vista.routes import SIM_SIZE, find_traces
 from avlib.envs.vista_real import task as vtask
@@ -70,11 +70,11 @@ class VistaRealLaneObstacleEnv(gym.Env):
                              "clipped to the road); use reward='paper'")
         self._starts = obstacle_starts(self.routes, self.config, self.car, with_obstacle=True)
         camera = self.routes[0].source_camera.resized(*self.size)
-        self._region: Region = cnn_region(camera) if obs == "cnn" else vit_region(camera)
+        self._region: Region = observation_region(camera, obs)
         self.rules = TaskRules(self.config, self.car)
         self._max_curvature = curvature_bound(self.config, self.car)
         self.action_space = spaces.Box(-self._max_curvature, self._max_curvature, (1,), np.float32)
-        self.observation_space = spaces.Box(0, 255, (*self._region.shape, 3), np.uint8)
+        self.observation_space = spaces.Box(0, 255, (*observation_shape(self._region, obs), 3), np.uint8)
         self.step_timings = dict.fromkeys(TIMING_KEYS, 0.0)
         import_vista()
         self.task = vtask.build_task(self.trace_paths, self.routes, self.size, self.config, self.car, mesh_dir)
@@ -135,7 +135,7 @@ class VistaRealLaneObstacleEnv(gym.Env):
 
     # -- views ---------------------------------------------------------------------------------------------
     def _observe(self) -> np.ndarray:
-        return crop_region(self._frame_bgr[..., ::-1], self._region)
+        return finish_observation(crop_region(self._frame_bgr[..., ::-1], self._region), self.obs_kind)
 
     def render(self) -> np.ndarray | None:
         """VISTA's full synthesized frame (RGB) with the obstacle (``render_mode="rgb_array"``)."""
