@@ -369,3 +369,12 @@ def test_the_authors_vit_sees_the_70x310_crop_resized_to_144x144(plane_trace: Pa
         assert np.array_equal(b, cv2.resize(a, (144, 144), interpolation=cv2.INTER_LINEAR))
         step = [np.zeros(1, np.float32)]
         assert np.array_equal(resized.step(*step)[0], cv2.resize(crop.step(*step)[0], (144, 144)))
+
+
+def test_an_a2c_run_of_update_rows_resumes_from_its_checkpoint(tmp_path: Path) -> None:
+    params = authors_rows(tiny_params())
+    out = tmp_path / "run"
+    train(spec_for("a2c", "cnn", episodes=2, params=params), out, device="cpu", progress=False)
+    train(spec_for("a2c", "cnn", episodes=3, params=params), out, device="cpu", resume=True, progress=False)
+    rows = read_rows(out / "episodes.csv")
+    assert [r["updates"] for r in rows] == ["1", "2", "3"] and rows[2]["env_steps"] == "45"
