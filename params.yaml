@@ -67,6 +67,8 @@ suites:
 
 # Algorithm 1: one training episode, then one evaluation episode on a fresh environment instance.
 protocol:
+  rows: evaluation                   # a row per training episode, one mean-action evaluation (authors: their logs)
+  test_episodes: 1                   # rows: authors, A2C: sampled test episodes after each update (authors: 1)
   eval_episodes: 1
   eval_seed_offset: 10000
   trials: [0, 1, 2, 3]               # DVC matrix slots; trial k uses the active profile's k-th seed
@@ -176,6 +178,15 @@ models:
   resnet50:
     head_hidden: 256
     norm: group                       # GroupNorm (batch: torchvision's BatchNorm)
+  cnn_authors:                        # the authors' CNN: 5 padded 3x3 stride-1 GroupNorm convs, FC 100-100, linear heads
+    fc_hidden: 100
+  vit_authors:                        # the authors' AC-ViT on the 70x310 crop resized to 144x144: 81 tokens, linear heads
+    patch_size: 16
+    dim: 1024
+    depth: 6
+    heads: 16
+    dim_head: 64
+    mlp_dim: 2048
 
 algos:
   reinforce:
@@ -184,6 +195,8 @@ algos:
     ent_coef: 0.0
     max_grad_norm: 2.0
     minibatch_size: 256
+    max_transitions: null             # update on all of the episode's steps (authors: a random 300 at most)
+    grad_clip: network                # clip only networks in models.clip_grad (authors: always, at 100)
   a2c:
     num_envs: 3                       # paper: three parallel workers
     vector: async                     # workers in subprocesses (sync: in-process)
@@ -193,6 +206,8 @@ algos:
     vf_coef: 0.5
     ent_coef: 0.0
     max_grad_norm: 2.0
+    value_loss: mse                   # authors: smooth_l1 (with vf_coef 1)
+    grad_clip: network                # clip only networks in models.clip_grad (authors: the ViT at 2.0)
     episode_end: update               # one gradient step per update: a short tail is an ordinary update
   ppo:
     n_steps: 128
@@ -205,6 +220,10 @@ algos:
     vf_coef: 0.5
     ent_coef: 0.0
     max_grad_norm: 2.0
+    value_loss: mse                   # authors: smooth_l1 (with vf_coef 1)
+    value_target: gae                 # the lambda-return (authors: td, r + gamma V(s'))
+    advantages: once                  # from the values at collection (authors: every_epoch, with the current critic)
+    grad_clip: network                # clip only networks in models.clip_grad (authors: never)
     episode_end: carry                # update every n_steps ("after every T steps"); update: also at episode ends
   # Beyond the paper (its future work): the off-policy family. One worker, a replay buffer of uint8 frames stored
   # once, Polyak-averaged targets; the encoder learns through the critics, the actor on its detached features

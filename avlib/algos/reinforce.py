@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import torch
 
-from avlib.algos.buffer import Batch, RolloutBuffer
+from avlib.algos.base import AuthorsRows
+from avlib.algos.buffer import Batch, RolloutBuffer, subset
 from avlib.algos.on_policy import OnPolicyAlgorithm
 from avlib.algos.returns import discounted_returns
 
@@ -13,6 +15,9 @@ class Reinforce(OnPolicyAlgorithm):
     """One gradient step per episode on ``-mean(G_t * log pi(a_t|s_t))``."""
 
     name = "reinforce"
+    authors_rows = AuthorsRows("episode", offset=1.0)
+    """DRIVE-Sim 19f694e ``vista_nautilus/REINFORCE/collision_reinforce.py``: ``sum(memory.rewards)``, whose first
+    entry is a dummy with reward 1."""
     uses_critic = False
 
     def targets(self, buffer: RolloutBuffer, last_values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -25,7 +30,14 @@ class Reinforce(OnPolicyAlgorithm):
         return adv, returns
 
     def update(self, batch: Batch) -> dict[str, float]:
-        """Accumulate the gradient over chunks of ``minibatch_size`` steps (bounds memory, same math), then step."""
+        """Accumulate the gradient over chunks of ``minibatch_size`` steps (bounds memory, same math), then step.
+
+        With ``max_transitions``, a longer episode updates on a random subset of that many of its transitions
+        (their returns computed over the whole episode), the mean taken over the subset.
+        """
+        limit = self.cfg.max_transitions
+        if limit is not None and len(batch) > limit:
+            batch = subset(batch, torch.randperm(len(batch))[:limit].to(batch.obs.device))
         n = len(batch)
         pg_total = ent_total = 0.0
         for start in range(0, n, self.cfg.minibatch_size):
