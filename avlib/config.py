@@ -24,8 +24,7 @@ from avlib.algos import ALGORITHMS, AlgosConfig
 from avlib.analysis.config import AnalysisConfig
 from avlib.envs import tasks
 from avlib.envs.vista.config import TracesConfig
-from avlib.models import NETWORKS
-from avlib.models.config import ModelsConfig
+from avlib.models import NETWORKS, ModelsConfig
 from avlib.schema import ParamsError, bounded, compose_yaml, from_data, quote, read_yaml, to_data
 
 

@@ -110,8 +110,8 @@ def test_ppo_minibatches_cover_everything_without_singletons(n: int, size: int, 
 def _actor_q(n_critics: int = 2, stochastic: bool = True):
     import gymnasium
 
+    from avlib.models import ModelsConfig
     from avlib.models.actor_q import create_actor_q
-    from avlib.models.config import ModelsConfig
 
     cfg = ModelsConfig()
     cfg.cnn.head_hidden = 16

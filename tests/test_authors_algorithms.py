@@ -19,8 +19,7 @@ from avlib.algos.buffer import RolloutBuffer
 from avlib.algos.on_policy import critic_loss
 from avlib.algos.ppo import PPO
 from avlib.algos.reinforce import Reinforce
-from avlib.models import create_policy
-from avlib.models.config import ModelsConfig
+from avlib.models import ModelsConfig, create_policy
 from avlib.train import Trainer, loop, train
 from avlib.train.collect import RolloutCollector
 from avlib.train.envs import env_kwargs

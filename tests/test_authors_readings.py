@@ -104,8 +104,7 @@ def test_a_fixed_start_repeats_the_first_view_while_the_obstacle_moves(trace: Pa
 
 
 def _authors_policy(algo: str | None = None, bias: float | None = None):
-    from avlib.models import create_policy
-    from avlib.models.config import ModelsConfig
+    from avlib.models import ModelsConfig, create_policy
 
     obs = gym.spaces.Box(0, 255, (70, 310, 3), np.uint8)
     act = gym.spaces.Box(-0.3351, 0.3351, (1,), np.float32)  # VISTA's controller box, 1/m
@@ -143,8 +142,7 @@ def test_the_authors_head_starts_near_sigma_0055_and_keeps_its_bounds() -> None:
 
 
 def test_the_default_head_is_todays() -> None:
-    from avlib.models import create_policy
-    from avlib.models.config import ModelsConfig
+    from avlib.models import ModelsConfig, create_policy
 
     obs = gym.spaces.Box(0, 255, (70, 310, 3), np.uint8)
     act = gym.spaces.Box(-0.3351, 0.3351, (1,), np.float32)

@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from avlib.models import NETWORKS, create_policy
-from avlib.models.config import ModelsConfig
+from avlib.models import NETWORKS, ModelsConfig, create_policy
 from avlib.models.layers import ObservationSizeError
 from avlib.schema import from_data
 

@@ -22,8 +22,7 @@ from typing import Any
 
 from avlib import baselines, config
 from avlib.io import write_text
-from avlib.models import create_policy
-from avlib.models.config import ModelsConfig
+from avlib.models import ModelsConfig, create_policy
 
 AUTHORS: dict[str, Any] = {"collision_denominator": "buffered", "reward_floor": 0.0, "start_seed": 47,
                            "rotation_limit": "heading", "max_episode_steps": None}

@@ -7,7 +7,7 @@ actor/critic MLP heads, returning ``(mu, sigma, value)`` for a batch of uint8 HW
 Example:
     >>> import gymnasium, numpy as np
     >>> from avlib.models import create_policy
-    >>> from avlib.models.config import ModelsConfig
+    >>> from avlib.models import ModelsConfig
     >>> obs = gymnasium.spaces.Box(0, 255, (70, 310, 3), np.uint8)
     >>> act = gymnasium.spaces.Box(-1.0, 1.0, (1,), np.float32)
     >>> create_policy("cnn", obs, act, ModelsConfig()).features_dim
@@ -17,10 +17,17 @@ Example:
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field, make_dataclass
 from typing import TYPE_CHECKING
 
-from avlib.models.config import ModelsConfig
+from avlib.models.config import (
+    CNNAuthorsConfig,
+    CNNConfig,
+    ResNetConfig,
+    SharedModelSettings,
+    ViTAuthorsConfig,
+    ViTConfig,
+)
 
 if TYPE_CHECKING:
     from torch import nn
@@ -75,18 +82,27 @@ class NetworkEntry:
     build: Callable[[int, int, int, ModelsConfig], tuple]
     """``(height, width, channels, params.models)`` -> (encoder, head width or ``None`` for linear heads, head
     activation class)."""
+    settings: type
+    """The dataclass of its ``params.yaml: models.<name>`` section."""
     title: str
     """Its name in tables and figures."""
     observation: str = "cnn"
     """The observation kind a trace-driven task renders for it (:data:`avlib.envs.vista.regions.OBSERVATIONS`)."""
 
 
-NETWORKS = {"cnn": NetworkEntry(_cnn, "CNN"), "vit": NetworkEntry(_vit, "AC-ViT", observation="vit"),
-            "resnet50": NetworkEntry(_resnet50, "ResNet50"),
-            "cnn_authors": NetworkEntry(_cnn_authors, "CNN (authors')"),
-            "vit_authors": NetworkEntry(_vit_authors, "AC-ViT (authors')", observation="crop_resized")}
-"""The registry: name -> :class:`NetworkEntry`. A new network is its encoder module, its entry here and its settings
-section in :class:`~avlib.models.config.ModelsConfig` (``params.yaml: models.<name>``)."""
+NETWORKS = {"cnn": NetworkEntry(_cnn, CNNConfig, "CNN"), "vit": NetworkEntry(_vit, ViTConfig, "AC-ViT", observation="vit"),
+            "resnet50": NetworkEntry(_resnet50, ResNetConfig, "ResNet50"),
+            "cnn_authors": NetworkEntry(_cnn_authors, CNNAuthorsConfig, "CNN (authors')"),
+            "vit_authors": NetworkEntry(_vit_authors, ViTAuthorsConfig, "AC-ViT (authors')", observation="crop_resized")}
+"""The registry: name -> :class:`NetworkEntry`. A new network is its encoder module, its settings class (in
+:mod:`avlib.models.config`), its entry here and its section under ``params.yaml: models``."""
+
+ModelsConfig = make_dataclass(
+    "ModelsConfig", [(name, entry.settings, field(default_factory=entry.settings)) for name, entry in NETWORKS.items()],
+    bases=(SharedModelSettings,),
+    namespace={"__module__": __name__, "__doc__": "``params.yaml: models``: the settings every network shares "
+               "(:class:`~avlib.models.config.SharedModelSettings`) and one section per registered network."})
+"""The schema of ``params.yaml: models``, built from :data:`NETWORKS`."""
 
 
 def create_policy(name: str, obs_space: object, action_space: object, cfg: ModelsConfig | None = None,

@@ -95,18 +95,14 @@ class AuthorsHead:
 
 Precision = Literal["fp32", "bf16"]
 PRECISIONS: tuple[str, ...] = get_args(Precision)
-"""The compute precisions a policy can run at (see :attr:`ModelsConfig.precision`)."""
+"""The compute precisions a policy can run at (see :attr:`SharedModelSettings.precision`)."""
 
 
 @dataclass
-class ModelsConfig:
-    """One entry per registered network, plus the Gaussian head shared by all."""
+class SharedModelSettings:
+    """What every network shares: the Gaussian head, gradient clipping and the compute precision. The schema of
+    ``params.yaml: models`` (:class:`avlib.models.ModelsConfig`) adds one settings section per registered network."""
 
-    cnn: CNNConfig = field(default_factory=CNNConfig)
-    vit: ViTConfig = field(default_factory=ViTConfig)
-    resnet50: ResNetConfig = field(default_factory=ResNetConfig)
-    cnn_authors: CNNAuthorsConfig = field(default_factory=CNNAuthorsConfig)
-    vit_authors: ViTAuthorsConfig = field(default_factory=ViTAuthorsConfig)
     init_sigma: float = bounded(0.03, 1e-3, 10.0, doc="initial standard deviation of the action Gaussian, in units of "
                                 "the action range's half-width (VISTA, curvature box +-0.3354 1/m: 0.03 -> 0.010 1/m, "
                                 "well inside the 0.0559 1/m where the 130-degree steering-wheel limit ends an episode)")

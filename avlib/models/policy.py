@@ -8,7 +8,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from avlib.models.config import PRECISIONS, ModelsConfig
+from avlib.models.config import PRECISIONS, SharedModelSettings
 from avlib.models.layers import linear, mlp
 
 
@@ -38,7 +38,7 @@ class BoundedHead:
         return self.mu_max * torch.tanh(raw_mu), self.sigma_scale * torch.sigmoid(raw_sigma) + self.sigma_floor
 
 
-def gaussian_head(cfg: ModelsConfig, action_space: object, algo: str | None = None) -> SoftplusHead | BoundedHead:
+def gaussian_head(cfg: SharedModelSettings, action_space: object, algo: str | None = None) -> SoftplusHead | BoundedHead:
     """The head ``cfg.head`` picks. ``authors`` takes its values in the action's units (VISTA: 1/m) and divides them
     by the half-range of ``action_space`` (a bounded Box symmetric about 0), the unit of the policy's actions;
     REINFORCE (``algo``) uses ``sigma_scale_reinforce``."""

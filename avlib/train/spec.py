@@ -9,8 +9,7 @@ from typing import TYPE_CHECKING, Any
 from avlib.algos import ALGORITHMS, AlgosConfig
 from avlib.config import Experiment, Protocol
 from avlib.envs import tasks
-from avlib.models import NETWORKS
-from avlib.models.config import ModelsConfig
+from avlib.models import NETWORKS, ModelsConfig
 from avlib.schema import from_data, to_data
 
 if TYPE_CHECKING:
