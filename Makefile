@@ -22,9 +22,10 @@ $(STAMP): environment.lock pyproject.toml
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
 	@touch $(STAMP)
 
-# PROFILE=quick|smoke runs that profile in build/profile-<name>/; JOBS=N trials at once (default: one per core).
+# PROFILE=quick|smoke runs that profile in build/profile-<name>/; JOBS=N trials at once (default: one per core);
+# RESTART='STAGE...' trains those stages from the start (the only way a committed run is replaced).
 reproduce: $(STAMP)
-	avlib reproduce $(if $(PROFILE),--profile $(PROFILE)) $(if $(JOBS),--jobs $(JOBS))
+	avlib reproduce $(if $(PROFILE),--profile $(PROFILE)) $(if $(JOBS),--jobs $(JOBS)) $(if $(RESTART),--restart $(RESTART))
 
 # Train nothing: rebuild data/analysis and paper/ from the runs in data/runs (the committed ones on a fresh clone).
 paper: $(STAMP)

@@ -9,7 +9,8 @@ from __future__ import annotations
 import fnmatch
 import json
 import os
-from dataclasses import dataclass
+import subprocess
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -36,6 +37,8 @@ class TrainingStage:
     estimate: Estimate
     unused: bool = False
     """A slot the active profile leaves unused: the runner writes its ``skipped.json`` itself, without the notebook."""
+    restart: bool = False
+    """Named by ``--restart``: its checkpoint is removed first, so it trains from the start."""
 
     @property
     def seconds(self) -> float | None:
@@ -53,6 +56,8 @@ class Plan:
     """``params.yaml`` as the plan read it, its profile applied."""
     jobs: int
     device: str
+    kept: list[TrainingStage] = field(default_factory=list)
+    """Committed runs that would train again (out of date, no checkpoint here to resume): left as they are."""
 
     @property
     def profile(self) -> str:
@@ -80,9 +85,43 @@ def selected(stage_name: str, run: str, only: list[str] | None) -> bool:
                            or fnmatch.fnmatchcase(run, p.rstrip("/") + "/*") for p in only)
 
 
-def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None) -> Plan:
+UPSTREAM = ("trace_prep",)
+"""The stages the training depends on: run before it."""
+KEPT = "kept (no checkpoint here; `--restart` to train it again)"
+"""Why a committed run that is out of date does not train."""
+
+
+def committed_runs(root: Path) -> set[Path]:
+    """The run folders (``data/runs/<suite>/<config>/trial<k>``, relative to ``root``) with files tracked by git
+    (none when ``root`` is not a git work tree)."""
+    listed = subprocess.run(["git", "ls-files", "-z", "--", "data/runs"], cwd=root, capture_output=True)
+    if listed.returncode:
+        return set()
+    return {Path(*Path(name).parts[:5]) for name in listed.stdout.decode().split("\0") if len(Path(name).parts) > 5}
+
+
+def run_folder(stage: object) -> Path | None:
+    """A training stage's one output, its run folder ``data/runs/<suite>/<config>/trial<k>`` (relative to the
+    project root); ``None`` for any other DVC stage."""
+    outs = [Path(o.def_path) for o in stage.outs]  # type: ignore[attr-defined]
+    if len(outs) != 1 or outs[0].parts[:2] != ("data", "runs") or len(outs[0].parts) != 5:
+        return None
+    return outs[0]
+
+
+def stages_after_training(root: Path) -> list[str]:
+    """The stages that follow the training (baselines, analysis, paper), in ``dvc.yaml``'s order."""
+    from dvc.repo import Repo
+
+    with Repo(str(root)) as repo:
+        return [s.addressing for s in repo.index.stages if run_folder(s) is None and s.addressing not in UPSTREAM]
+
+
+def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None,
+              restart: list[str] | None = None) -> Plan:
     """Read ``dvc.yaml``, ``dvc status`` and the run folders: the training stages to run and their estimates
-    (only those ``only`` selects, see :func:`selected`)."""
+    (only those ``only`` selects, see :func:`selected`). The stages ``restart`` picks (same patterns; none by
+    default) train from the start whatever their state; a committed run is otherwise never replaced."""
     import torch
     from dvc.repo import Repo
 
@@ -91,26 +130,34 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
     params = config.load(root / "params.yaml")
     device = "cuda" if torch.cuda.is_available() else "cpu"
     runs_dir = root / "data" / "runs"
+    committed = committed_runs(root)
     with Repo(str(root)) as repo:
         stages = list(repo.index.stages)
         changed = repo.status()
-    training, current = [], 0
+    training, kept, current = [], [], 0
     for stage in stages:
-        outs = [Path(o.def_path) for o in stage.outs]
-        if len(outs) != 1 or outs[0].parts[:2] != ("data", "runs") or len(outs[0].parts) != 5:
-            continue  # not a training stage: data/runs/<suite>/<config>/trial<k>
-        _, _, suite, cfg, slot = outs[0].parts
-        if not selected(stage.addressing, f"{suite}/{cfg}/{slot}", only):
+        folder = run_folder(stage)
+        if folder is None:
             continue
-        out = root / outs[0]
+        _, _, suite, cfg, slot = folder.parts
+        run = f"{suite}/{cfg}/{slot}"
+        if not selected(stage.addressing, run, only):
+            continue
+        out = root / folder
         status, done = run_status(out)
         has_ckpt = paths.pipeline_checkpoint(out, root).is_file()
         trial = int(slot.removeprefix("trial"))
         unused_slot = params.seed_of_run(suite, trial) is None
-        if stage.addressing in changed:
+        restarted = bool(restart) and selected(stage.addressing, run, restart)
+        if restarted:
+            reason, has_ckpt = "--restart: trains from the start" + (
+                f", replacing the {done} episodes in its folder" if done else ""), False
+        elif stage.addressing in changed:
             reason = "out of date"
             if has_ckpt and done:
                 reason += f"; resumes from its checkpoint (episode {done})"
+            elif folder in committed and (done or not unused_slot):
+                reason = f"committed run ({done} episodes, {status or 'no run.json'}), out of date; {KEPT}"
             elif done:
                 reason += f"; no checkpoint here: trains from the start, replacing the {done} episodes in its folder"
         elif status not in (None, "complete") and has_ckpt and not unused_slot:
@@ -121,15 +168,15 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
         algo, model = cfg.split("-", 1)
         env_id = params.suite_env(suite)[0]
         if unused_slot:
-            left, reason = 0, "a slot this profile leaves unused (writes skipped.json)"
+            left, reason = 0, ("--restart: " if restarted else "") + "a slot this profile leaves unused (writes skipped.json)"
             est = Estimate(0.0, "nothing to train")
         else:
             left = params.episodes(suite) - (done if has_ckpt else 0)
             est = estimate(runs_dir, suite, env_id, algo, model, params.models.precision, device,
                            params.budget.max_episode_steps)
         cmds = stage.cmd if isinstance(stage.cmd, list) else [stage.cmd]
-        training.append(TrainingStage(stage.addressing, cmds, out, suite, cfg, trial, reason, max(left, 0), est,
-                                      unused_slot))
+        planned = TrainingStage(stage.addressing, cmds, out, suite, cfg, trial, reason, max(left, 0), est,
+                                unused_slot, restarted)
+        (kept if reason.endswith(KEPT) else training).append(planned)
     training.sort(key=lambda s: -(s.seconds or 0.0))  # longest first: the last stages to start are the short ones
-    return Plan(training, current, params, jobs or os.cpu_count() or 1, device)
-
+    return Plan(training, current, params, jobs or os.cpu_count() or 1, device, kept)

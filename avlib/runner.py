@@ -17,7 +17,7 @@ from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from pathlib import Path
 
-from avlib import lockfile
+from avlib import lockfile, paths
 from avlib.executors import STARTED, LocalExecutor, RayExecutor
 from avlib.plan import Plan, TrainingStage, run_status
 from avlib.train.loop import format_duration
@@ -99,6 +99,8 @@ class Runner:
         self.logs.mkdir(parents=True, exist_ok=True)
         log = self.logs / f"{stage.name}.log"
         log.write_text("")
+        if stage.restart:  # named by --restart: from the start, not from where its checkpoint stopped
+            paths.pipeline_checkpoint(stage.out, self.root).unlink(missing_ok=True)
         done = threading.Event()
         began = lambda: self.began.setdefault(stage.name, time.monotonic())  # noqa: E731
         shower = threading.Thread(target=follow, args=(stage, log, done, self.say, began), daemon=True)

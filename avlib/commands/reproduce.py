@@ -18,6 +18,9 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="train only the stages these shell-style patterns pick, by stage name "
                              "(train_vista@exp1-2) or run (vista/a2c-cnn, vista/a2c-cnn/trial2); the paper is "
                              "not rebuilt")
+    parser.add_argument("--restart", nargs="+", metavar="PATTERN", default=None,
+                        help="train these stages (same patterns as --only) from the start, whatever their state: "
+                             "the only way a committed run is replaced")
     parser.set_defaults(func=_run)
 
 
@@ -27,4 +30,4 @@ def _run(args: argparse.Namespace) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise ValueError(f"--jobs {args.jobs} must be at least 1")
     return reproduce(jobs=args.jobs, profile=args.profile, plan_only=args.plan, training=not args.no_training,
-                     only=args.only)
+                     only=args.only, restart=args.restart)
