@@ -23,9 +23,10 @@ $(STAMP): environment.lock pyproject.toml
 	@touch $(STAMP)
 
 # PROFILE=quick|smoke runs that profile in build/profile-<name>/; JOBS=N trials at once (default: one per core);
-# RESTART='STAGE...' trains those stages from the start (the only way a committed run is replaced).
+# RESTART='STAGE...' trains those stages from the start (the only way a committed run is replaced); YES=1 also
+# trains the stages estimated to take longer than a day of this machine.
 reproduce: $(STAMP)
-	avlib reproduce $(if $(PROFILE),--profile $(PROFILE)) $(if $(JOBS),--jobs $(JOBS)) $(if $(RESTART),--restart $(RESTART))
+	avlib reproduce $(if $(PROFILE),--profile $(PROFILE)) $(if $(JOBS),--jobs $(JOBS)) $(if $(RESTART),--restart $(RESTART)) $(if $(YES),--yes)
 
 # Train nothing: rebuild data/analysis and paper/ from the runs in data/runs (the committed ones on a fresh clone).
 paper: $(STAMP)

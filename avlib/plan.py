@@ -58,15 +58,28 @@ class Plan:
     device: str
     kept: list[TrainingStage] = field(default_factory=list)
     """Committed runs that would train again (out of date, no checkpoint here to resume): left as they are."""
+    held: list[TrainingStage] = field(default_factory=list)
+    """Stages longer than a day of this machine, or without a measurement: they train only when confirmed."""
+    after_traces: int = 0
+    """Of the stages up to date, those that are once ``trace_prep`` records the traces (not recorded here yet)."""
+    cores: int = field(default_factory=lambda: os.cpu_count() or 1)
+    gpu: str | None = None
+    """The CUDA device's name, ``None`` without one."""
 
     @property
     def profile(self) -> str:
         return self.params.profile
 
-    def training_seconds(self) -> float | None:
-        """Estimated one-core seconds of all planned training (``None`` if any stage has no estimate)."""
-        times = [s.seconds for s in self.training]
-        return None if any(t is None for t in times) else float(sum(times))  # type: ignore[arg-type]
+
+def known_seconds(stages: list[TrainingStage]) -> tuple[float, int]:
+    """``(seconds, unknown)``: the one-core seconds of the stages with an estimate, and how many have none."""
+    times = [s.seconds for s in stages]
+    return float(sum(t for t in times if t is not None)), sum(t is None for t in times)
+
+
+def needs_confirmation(stage: TrainingStage) -> bool:
+    """Whether a stage trains only with ``--yes``: longer than :data:`DAY_S` here, or without a measurement."""
+    return not stage.unused and (stage.seconds is None or stage.seconds > DAY_S)
 
 
 def run_status(out: Path) -> tuple[str | None, int]:
@@ -85,6 +98,8 @@ def selected(stage_name: str, run: str, only: list[str] | None) -> bool:
                            or fnmatch.fnmatchcase(run, p.rstrip("/") + "/*") for p in only)
 
 
+DAY_S = 24 * 3600.0
+"""A training stage estimated to take longer than this (one core of this machine) trains only with ``--yes``."""
 UPSTREAM = ("trace_prep",)
 """The stages the training depends on: run before it."""
 KEPT = "kept (no checkpoint here; `--restart` to train it again)"
@@ -117,24 +132,52 @@ def stages_after_training(root: Path) -> list[str]:
         return [s.addressing for s in repo.index.stages if run_folder(s) is None and s.addressing not in UPSTREAM]
 
 
+def waits_for_upstream(changes: list, pending: list[Path]) -> bool:
+    """Whether a stage's ``dvc status`` entries say only that deps under ``pending`` (the outputs of an
+    upstream stage that has not run here, whose own deps, parameters and command are unchanged) are missing."""
+    if not pending or not changes or not all(isinstance(c, dict) and set(c) == {"changed deps"} for c in changes):
+        return False
+    deps = {path: what for change in changes for path, what in change["changed deps"].items()}
+    return bool(deps) and all(what == "deleted" and any(Path(path).is_relative_to(p) for p in pending)
+                              for path, what in deps.items())
+
+
+def pending_outputs(stages: list, changed: dict) -> list[Path]:
+    """The outputs of the :data:`UPSTREAM` stages whose only change is that their outputs are not here (a fresh
+    clone: the traces are not recorded yet); running them writes what the committed lock expects."""
+    pending = []
+    for stage in stages:
+        changes = changed.get(stage.addressing)
+        if stage.addressing in UPSTREAM and changes and all(
+                isinstance(c, dict) and set(c) == {"changed outs"} for c in changes):
+            pending += [Path(o.def_path) for o in stage.outs]
+    return pending
+
+
 def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None,
-              restart: list[str] | None = None) -> Plan:
+              restart: list[str] | None = None, yes: bool = False) -> Plan:
     """Read ``dvc.yaml``, ``dvc status`` and the run folders: the training stages to run and their estimates
     (only those ``only`` selects, see :func:`selected`). The stages ``restart`` picks (same patterns; none by
-    default) train from the start whatever their state; a committed run is otherwise never replaced."""
+    default) train from the start whatever their state; a committed run is otherwise never replaced. Without
+    ``yes``, a stage :func:`needs_confirmation` goes to :attr:`Plan.held`.
+
+    Planned before ``trace_prep`` runs: a stage whose only change is that the traces are not recorded here yet
+    counts as up to date (:func:`waits_for_upstream`)."""
     import torch
     from dvc.repo import Repo
 
     from avlib import config
 
     params = config.load(root / "params.yaml")
-    device = "cuda" if torch.cuda.is_available() else "cpu"
+    gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else None
+    device = "cuda" if gpu else "cpu"
     runs_dir = root / "data" / "runs"
     committed = committed_runs(root)
     with Repo(str(root)) as repo:
         stages = list(repo.index.stages)
         changed = repo.status()
-    training, kept, current = [], [], 0
+    pending = pending_outputs(stages, changed)
+    training, kept, current, after_traces = [], [], 0, 0
     for stage in stages:
         folder = run_folder(stage)
         if folder is None:
@@ -149,10 +192,14 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
         trial = int(slot.removeprefix("trial"))
         unused_slot = params.seed_of_run(suite, trial) is None
         restarted = bool(restart) and selected(stage.addressing, run, restart)
+        waits = stage.addressing in changed and waits_for_upstream(changed[stage.addressing], pending)
+        if waits and not restarted and (status in (None, "complete") or not has_ckpt or unused_slot):
+            current, after_traces = current + 1, after_traces + 1
+            continue
         if restarted:
             reason, has_ckpt = "--restart: trains from the start" + (
                 f", replacing the {done} episodes in its folder" if done else ""), False
-        elif stage.addressing in changed:
+        elif stage.addressing in changed and not waits:
             reason = "out of date"
             if has_ckpt and done:
                 reason += f"; resumes from its checkpoint (episode {done})"
@@ -179,4 +226,6 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
                                 unused_slot, restarted)
         (kept if reason.endswith(KEPT) else training).append(planned)
     training.sort(key=lambda s: -(s.seconds or 0.0))  # longest first: the last stages to start are the short ones
-    return Plan(training, current, params, jobs or os.cpu_count() or 1, device, kept)
+    held = [] if yes else [s for s in training if needs_confirmation(s)]
+    to_run = [s for s in training if not any(s is h for h in held)]
+    return Plan(to_run, current, params, jobs or os.cpu_count() or 1, device, kept, held, after_traces, gpu=gpu)

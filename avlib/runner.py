@@ -6,6 +6,7 @@ by the stage name, and the full log of every stage goes to ``data/logs/<stage>.l
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import shutil
@@ -18,7 +19,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from pathlib import Path
 
 from avlib import lockfile, paths
-from avlib.executors import STARTED, LocalExecutor, RayExecutor
+from avlib.executors import STARTED, STOP_WAIT_S, LocalExecutor, RayExecutor
 from avlib.plan import Plan, TrainingStage, run_status
 from avlib.train.loop import format_duration
 
@@ -26,9 +27,24 @@ PROGRESS = re.compile(r": episode \d+/\d+")
 """A trainer's progress line (:func:`avlib.train.loop.progress_line`)."""
 
 
-def dvc_repro(root: Path, env: dict[str, str], *args: str) -> int:
-    """``dvc repro ARGS`` in ``root``, its output on the console; returns the exit status."""
-    return subprocess.run([*_dvc(), "repro", *args], cwd=root, env=env).returncode
+def dvc_repro(root: Path, env: dict[str, str], *args: str, log: Path | None = None) -> int:
+    """``dvc repro ARGS`` in ``root``, its output on the console or, given ``log``, in that file; returns the exit
+    status. On Ctrl-C (which reaches DVC too) DVC gets :data:`STOP_WAIT_S` to stop its stage and let go of its
+    lock before it is killed; then the ``KeyboardInterrupt`` goes on."""
+    if log is not None:
+        log.parent.mkdir(parents=True, exist_ok=True)
+    with open(log, "w") if log is not None else contextlib.nullcontext() as fh:
+        proc = subprocess.Popen([*_dvc(), "repro", *args], cwd=root, env=env, stdout=fh,
+                                stderr=subprocess.STDOUT if fh else None)
+        try:
+            return proc.wait()
+        except KeyboardInterrupt:
+            try:
+                proc.wait(timeout=STOP_WAIT_S)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+            raise
 
 
 def _dvc() -> list[str]:

@@ -25,8 +25,9 @@ BACKENDS = ("local", "ray")
 
 def sweep(root: Path | None = None, backend: str = "local", address: str | None = None, cpus_per_trial: float = 1.0,
           gpus_per_trial: float = 0.0, jobs: int | None = None, profile: str | None = None,
-          only: list[str] | None = None, plan_only: bool = False) -> int:
-    """Train every planned stage with ``backend`` and record it in ``dvc.lock``; returns the exit status."""
+          only: list[str] | None = None, plan_only: bool = False, yes: bool = False) -> int:
+    """Train every planned stage with ``backend`` and record it in ``dvc.lock``; returns the exit status. ``yes``
+    trains the stages longer than a day of one core too (:func:`avlib.plan.make_plan`)."""
     if backend not in BACKENDS:
         raise ValueError(f"--backend {backend!r}: choose one of {', '.join(BACKENDS)}")
     if cpus_per_trial <= 0 or gpus_per_trial < 0:
@@ -38,7 +39,7 @@ def sweep(root: Path | None = None, backend: str = "local", address: str | None 
     argv = ["sweep", "--backend", backend, "--cpus-per-trial", f"{cpus_per_trial:g}",
             "--gpus-per-trial", f"{gpus_per_trial:g}", *(["--address", address] if address else []),
             *(["--jobs", str(jobs)] if jobs else []), *(["--plan"] if plan_only else []),
-            *(["--only", *only] if only else [])]
+            *(["--only", *only] if only else []), *(["--yes"] if yes else [])]
     forwarded = run_in_profile_copy(root, profile, argv)
     if forwarded is not None:
         return forwarded
@@ -49,7 +50,7 @@ def sweep(root: Path | None = None, backend: str = "local", address: str | None 
             return RayExecutor(address, cpus_per_trial, gpus_per_trial)
         return LocalExecutor(jobs or max(1, int((os.cpu_count() or 1) // cpus_per_trial)))
 
-    code = train_matrix(root, make_executor, only, plan_only)
+    code = train_matrix(root, make_executor, only, plan_only, yes=yes)
     if code is not None:
         return code
     print("sweep done: every trained stage is recorded in dvc.lock; `make paper` (or `dvc repro`) builds the "

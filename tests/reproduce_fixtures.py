@@ -41,7 +41,8 @@ DVC_YAML = """stages:
           cache: false
 """.replace("SLOT", SLOT)
 COMMITTED = {"status": "interrupted", "episodes_done": 18, "timings": {"wall_s": 36.0}}
-"""The committed run of trial slot 0: a partial run, as the Racecar runs on a fresh clone."""
+"""The committed run of trial slot 0: a partial run, as the Racecar runs on a fresh clone (2 s an episode, so
+slot 1's 500 episodes are estimated at 17 min)."""
 
 
 def git(root: Path, *args: str) -> str:
@@ -50,16 +51,19 @@ def git(root: Path, *args: str) -> str:
                           capture_output=True, text=True).stdout
 
 
-def small_project(root: Path, trace_cmd: str = "mkdir -p data/traces/synthetic && echo t > data/traces/synthetic/t"
-                  ) -> Path:
-    """The project in ``root``: slot 0's run committed (18 episodes, no checkpoint), slot 1 never trained."""
+TRACE_CMD = "echo recording-the-traces && mkdir -p data/traces/synthetic && echo t > data/traces/synthetic/t"
+
+
+def small_project(root: Path, trace_cmd: str = TRACE_CMD, seconds_per_episode: float = 2.0) -> Path:
+    """The project in ``root``: slot 0's run committed (18 episodes, no checkpoint), slot 1 never trained; the
+    committed run's timings give the plan ``seconds_per_episode``."""
     root.mkdir(parents=True, exist_ok=True)
     shutil.copy2(paths.ROOT / "params.yaml", root / "params.yaml")
     (root / "dvc.yaml").write_text(DVC_YAML.replace("TRACE_CMD", json.dumps(trace_cmd)))
     run = root / RUN.format(k=0)
     run.mkdir(parents=True)
     (run / "episodes.csv").write_text("episode,train_return\n" + "".join(f"{i},1.0\n" for i in range(18)))
-    (run / "run.json").write_text(json.dumps(COMMITTED))
+    (run / "run.json").write_text(json.dumps(dict(COMMITTED, timings={"wall_s": 18 * seconds_per_episode})))
     (root / ".gitignore").write_text("/data/traces\n/data/logs\n/data/checkpoints\n")
     git(root, "init", "-q")
     subprocess.run([str(BIN / "dvc"), "init", "-q"], cwd=root, check=True)

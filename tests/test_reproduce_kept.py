@@ -29,3 +29,22 @@ def test_a_committed_run_is_kept_unless_restart_names_it(tmp_path: Path, capfd: 
     assert reproduce(root, jobs=1, restart=["racecar/a2c-resnet50/trial0"]) == 0
     assert (root / RUN.format(k=0) / "episodes.csv").read_text() == "trained\n"
     assert "--restart: trains from the start, replacing the 18 episodes" in capfd.readouterr().out
+
+
+def test_the_plan_comes_first_and_a_stage_longer_than_a_day_waits_for_yes(
+        tmp_path: Path, capfd: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    """The plan is printed before the traces are recorded (their output goes to a log); a stage estimated at more
+    than a day of this machine is left untrained without ``--yes``, ``paper/`` is still built, and the closing
+    lines say what was left and the command that trains it."""
+    root = small_project(tmp_path / "project", seconds_per_episode=200.0)  # slot 1: 500 x 200 s, over a day
+    monkeypatch.chdir(root)
+    assert reproduce(root, jobs=1) == 0
+    out = capfd.readouterr().out
+    plan, traces = out.index("profile paper: 0 training stages to run, 1 only with --yes"), out.index("recording the")
+    assert plan < traces and "this machine: " in out[:traces] and "training: ~27.8 h of one core" in out[:traces], out
+    assert "recording-the-traces" not in out and "recording-the-traces" in (root / "data/logs/trace_prep.log").read_text()
+    assert "longer than a day here: trains only with --yes" in out and not (root / RUN.format(k=1)).exists()
+    assert out.rstrip().endswith("train them: make reproduce YES=1 (avlib reproduce --yes)"), out[-2000:]
+    assert (root / "paper/README.md").read_text() == "trial0\n"
+    assert reproduce(root, jobs=1, yes=True) == 0
+    assert (root / RUN.format(k=1) / "episodes.csv").read_text() == "trained\n"

@@ -21,6 +21,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--restart", nargs="+", metavar="PATTERN", default=None,
                         help="train these stages (same patterns as --only) from the start, whatever their state: "
                              "the only way a committed run is replaced")
+    parser.add_argument("--yes", action="store_true",
+                        help="also train the stages estimated to take longer than a day of this machine (or without "
+                             "a measurement); without it they are listed at the end and left untrained")
     parser.set_defaults(func=_run)
 
 
@@ -30,4 +33,4 @@ def _run(args: argparse.Namespace) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise ValueError(f"--jobs {args.jobs} must be at least 1")
     return reproduce(jobs=args.jobs, profile=args.profile, plan_only=args.plan, training=not args.no_training,
-                     only=args.only, restart=args.restart)
+                     only=args.only, restart=args.restart, yes=args.yes)

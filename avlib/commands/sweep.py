@@ -22,6 +22,9 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="only the stages these shell-style patterns pick, by stage name (train_vista@exp1-2) "
                              "or run (vista/a2c-cnn, vista/a2c-cnn/trial2)")
     parser.add_argument("--plan", action="store_true", help="print the plan and its time estimates; run nothing")
+    parser.add_argument("--yes", action="store_true",
+                        help="also train the stages estimated to take longer than a day of one core (or without a "
+                             "measurement); without it they are listed at the end and left untrained")
     parser.set_defaults(func=_run)
 
 
@@ -32,4 +35,4 @@ def _run(args: argparse.Namespace) -> int:
         raise ValueError(f"--jobs {args.jobs} must be at least 1")
     return sweep(backend=args.backend, address=args.address, cpus_per_trial=args.cpus_per_trial,
                  gpus_per_trial=args.gpus_per_trial, jobs=args.jobs, profile=args.profile, only=args.only,
-                 plan_only=args.plan)
+                 plan_only=args.plan, yes=args.yes)
