@@ -80,7 +80,7 @@ def follow(stage: TrainingStage, log: Path, done: threading.Event, say: Callable
             chunk = ""
         for line in chunk.splitlines():
             text = line.rstrip().split(" - ", 1)[-1]
-            if PROGRESS.search(text) or any(k in text for k in SHOWN):
+            if (PROGRESS.search(text) or any(k in text for k in SHOWN)) and not any(k in text for k in HIDDEN):
                 say(f"[{stage.name}] {text}")
             if on_start is not None and text.startswith(STARTED):
                 on_start()
@@ -90,6 +90,8 @@ def follow(stage: TrainingStage, log: Path, done: threading.Event, say: Callable
 
 SHOWN = ("Error", "Moved it to", "resumed from", STARTED, "Ray gave up")
 """Besides progress lines, the log lines the console shows."""
+HIDDEN = ("zmq.error.",)
+"""Lines never shown: a stopped trial's kernel reporting that its sockets are closed (``ZMQError``)."""
 
 
 class Runner:
