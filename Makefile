@@ -35,8 +35,10 @@ paper: $(STAMP)
 test: $(STAMP)
 	pytest
 
+# Jupyter's defaults stay: localhost only, with a token. As root (most containers) Jupyter refuses to start
+# unless told that root is meant, so it is told exactly when the user is root.
 lab: $(STAMP)
-	jupyter lab notebooks/
+	jupyter lab notebooks/ $(if $(filter 0,$(shell id -u)),--allow-root)
 
 lint: $(STAMP)
 	ruff check .

@@ -101,3 +101,9 @@ def test_the_command_line_synopsis_lists_only_real_commands() -> None:
     assert synopsis
     names = {line.split()[1] for line in synopsis.group(1).splitlines() if line.startswith("avlib ")}
     assert names == set(COMMANDS), names ^ set(COMMANDS)
+
+
+def test_make_lab_allows_root_only_for_root_and_keeps_jupyters_localhost_and_token() -> None:
+    (line,) = [line for line in _make_dry_run(["-o", ".venv/.avlib-installed", "lab"]) if "jupyter lab" in line]
+    assert ("--allow-root" in line) is (os.geteuid() == 0), line
+    assert not any(opt in line for opt in ("--ip", "--IdentityProvider.token", "--ServerApp.token", "--no-browser")), line
