@@ -199,10 +199,12 @@ stages:
     cmd:
       - mkdir -p data/notebooks
       - >-
-        papermill --no-progress-bar --log-output notebooks/30_analysis.ipynb data/notebooks/30_analysis.ipynb
+        papermill --no-progress-bar notebooks/30_analysis.ipynb data/notebooks/30_analysis.ipynb
         -p runs_dir data/runs -p out_dir data/analysis -p baselines_dir data/baselines
+      - python -m avlib.notebook_tidy data/notebooks/30_analysis.ipynb  # no timings: same inputs, same bytes
     deps:
       - notebooks/30_analysis.ipynb
+      - avlib/notebook_tidy.py
       - avlib/analysis
       - avlib/baselines.py
       - data/runs
@@ -226,9 +228,11 @@ stages:
   paper:
     cmd:
       - mkdir -p data/notebooks
-      - papermill --no-progress-bar --log-output notebooks/40_paper.ipynb data/notebooks/40_paper.ipynb -p runs_dir data/runs -p analysis_dir data/analysis -p out_dir paper
+      - papermill --no-progress-bar notebooks/40_paper.ipynb data/notebooks/40_paper.ipynb -p runs_dir data/runs -p analysis_dir data/analysis -p out_dir paper
+      - python -m avlib.notebook_tidy data/notebooks/40_paper.ipynb
     deps:
       - notebooks/40_paper.ipynb
+      - avlib/notebook_tidy.py
       - avlib/analysis
       - avlib/pipeline.py
       - avlib/plots.py
