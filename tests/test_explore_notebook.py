@@ -77,3 +77,15 @@ def test_the_obstacle_drive_shows_only_steps_it_reaches(clone: Path, executed: n
     assert match, title
     steps = [int(m[1]) for label, _ in views if (m := re.search(r"step (\d+): obstacle", label))]
     assert steps[0] == 0 and steps[-1] == int(match[1]) < 300 and steps == sorted(set(steps))
+
+
+def test_the_notebook_is_committed_as_jupyterlab_saves_it() -> None:
+    """Opening it in JupyterLab (which autosaves) leaves ``git status`` clean: the file is in the Jupyter server's
+    layout and already holds the metadata the kernel fills in."""
+    from ipykernel.ipkernel import IPythonKernel
+
+    path = paths.ROOT / "notebooks/explore.ipynb"
+    nb = nbformat.read(path, as_version=4)
+    assert nb.metadata.language_info == IPythonKernel.language_info
+    assert nb.metadata.kernelspec == {"display_name": "Python 3", "language": "python", "name": "python3"}
+    assert path.read_text() == nbformat.writes(nb) + "\n"
