@@ -216,14 +216,11 @@ stages:
     outs:
       - data/analysis/tables
       - data/notebooks/30_analysis.ipynb
+      - data/analysis/curves.csv:  # the trials' mean per configuration (the figures); dvc plots: see the end
+          cache: false
     metrics:
-      - data/analysis/metrics.json:
+      - data/analysis/metrics.json:  # committed, so `dvc metrics show` answers on a fresh clone
           cache: false
-    plots:
-      - data/analysis/curves.csv:
-          cache: false
-          x: episode
-          y: eval_return_mean
 
   paper:
     cmd:
@@ -255,3 +252,29 @@ stages:
       - paper/README.md:
           cache: false
       - data/notebooks/40_paper.ipynb
+
+# `dvc plots show` (or `--json` offline: the HTML page loads vega from a CDN): the evaluation return per episode of
+# trial slot 0 of each configuration of the paper's suites, one line per configuration, from the committed runs, so
+# it draws on a fresh clone.
+plots:
+  - vista_eval_return:
+      title: "vista: evaluation return per episode, trial 0 of each configuration"
+      x: episode
+      y:
+        data/runs/vista/reinforce-cnn/trial0/episodes.csv: eval_return
+        data/runs/vista/a2c-cnn/trial0/episodes.csv: eval_return
+        data/runs/vista/ppo-cnn/trial0/episodes.csv: eval_return
+        data/runs/vista/a2c-vit/trial0/episodes.csv: eval_return
+        data/runs/vista/ppo-vit/trial0/episodes.csv: eval_return
+  - vista_well_posed_eval_return:
+      title: "vista_well_posed: evaluation return per episode, trial 0 of each configuration"
+      x: episode
+      y:
+        data/runs/vista_well_posed/reinforce-cnn/trial0/episodes.csv: eval_return
+        data/runs/vista_well_posed/a2c-cnn/trial0/episodes.csv: eval_return
+        data/runs/vista_well_posed/ppo-cnn/trial0/episodes.csv: eval_return
+  - racecar_eval_return:
+      title: "racecar: evaluation return per episode, trial 0"
+      x: episode
+      y:
+        data/runs/racecar/a2c-resnet50/trial0/episodes.csv: eval_return

@@ -81,3 +81,18 @@ def test_make_paper_again_changes_no_file_and_prints_a_summary(clone: tuple[Path
     after = {p: p.read_bytes() for name in outputs for p in sorted([root / name, *(root / name).rglob("*")])
              if p.is_file()}
     assert sorted(p for p in after if after[p] != before.get(p)) == []
+
+
+def test_dvc_plots_draw_one_line_per_configuration_on_a_fresh_clone(clone: tuple[Path, dict[str, str]]) -> None:
+    """``dvc plots show`` draws from the committed runs (no error, one line per configuration); its page folder
+    and the analysis outputs stay out of git, except the small metrics file ``dvc metrics show`` reads."""
+    root, env = clone
+    shown = json.loads(subprocess.run([str(BIN / "dvc"), "plots", "show", "--json"], cwd=root, env=env,
+                                      capture_output=True, text=True, check=True).stdout)
+    assert not shown.get("errors"), shown.get("errors")
+    (plot,) = shown["data"]["vista_eval_return"]
+    assert {row["filename"].split("/")[0] for row in plot["content"]["data"]["values"]} == \
+        {"reinforce-cnn", "a2c-cnn", "ppo-cnn", "a2c-vit", "ppo-vit"}
+    ignored = subprocess.run(["git", "check-ignore", "dvc_plots/index.html", "data/analysis/tables/table1.csv",
+                              "data/analysis/metrics.json"], cwd=root, capture_output=True, text=True).stdout
+    assert ignored.split() == ["dvc_plots/index.html", "data/analysis/tables/table1.csv"]
