@@ -198,19 +198,34 @@ def racecar_views(track: str = "austria", seed: int = 0, image_size: int = 128) 
 def policy_rollout(run_dir: str | Path, seed: int = 0, n: int = 6) -> list[tuple[str, np.ndarray]]:
     """``n`` frames of one evaluation episode of a run's final policy, with its return and terminal cause.
 
-    When the run has no checkpoint yet, prints one line saying how to train it and returns no frames.
+    The policy is the run's checkpoint when it is on this machine, else the ``policy.safetensors`` the run ships
+    (:func:`avlib.rollout.policy_file`). With neither, prints one line saying how to train it and returns no frames.
     """
     from avlib.rollout import rollout
 
     try:
         episode = rollout(run_dir, seed=seed, frame_every=1)
-    except FileNotFoundError:  # the run has no checkpoint (avlib.rollout.load_policy)
-        where = paths.portable(run_dir)
-        print(f"no trained policy in {where}: `make reproduce` trains every run (`avlib train ... --out {where}` this one)")
+    except FileNotFoundError:  # neither its checkpoint nor its policy.safetensors (avlib.rollout.policy_file)
+        print(no_policy_line(run_dir))
         return []
     picks = np.linspace(0, len(episode.frames) - 1, n).round().astype(int)
     title = f"return {episode.total_reward:.1f}, {episode.steps} steps, ends: {episode.terminal}"
     return [(f"{title} | step {i}" if k == 0 else f"step {i}", episode.frames[i]) for k, i in enumerate(picks)]
+
+
+def no_policy_line(run_dir: str | Path) -> str:
+    """What to say of a run with no trained policy here, and the command that trains it."""
+    from avlib.train.weights import WEIGHTS
+
+    where = paths.portable(run_dir)
+    parts = Path(where).parts
+    if len(parts) == 5 and parts[:2] == ("data", "runs"):  # a pipeline run: data/runs/<suite>/<config>/trial<k>
+        run = "/".join(parts[2:])
+        how = f"`make reproduce RESTART={run}` (avlib reproduce --restart {run}) trains it"
+    else:
+        how = f"`avlib train ... --out {where}` trains it"
+    return (f"no trained policy for {where}: its checkpoint is not on this machine and the run holds no {WEIGHTS} "
+            f"(runs trained before it was written, and ResNet50 runs, whose policy is too large to ship); {how}")
 
 
 def show(views: list[tuple[str, np.ndarray]], columns: int = 3, width: float = 15.0):

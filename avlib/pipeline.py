@@ -49,7 +49,8 @@ def train_trial(params: Params, suite: str, algo: str, model: str, lr: float, tr
     analysis ignores such folders).
 
     The run folder ``out_dir`` (a stage output, committed) receives ``episodes.csv`` and ``run.json``, and in slot 0
-    ``eval.mp4``, the final policy's evaluation video; the checkpoint lives beside it under ``data/checkpoints``
+    ``eval.mp4``, the final policy's evaluation video, and ``policy.safetensors``, the final policy itself where it is
+    small (:mod:`avlib.train.weights`: the CNN's, not ResNet50's); the checkpoint lives beside it under ``data/checkpoints``
     (:func:`avlib.paths.pipeline_checkpoint`), so a stage that was stopped at any point resumes from it when it runs
     again, losing at most ``protocol.checkpoint_every`` episodes. A checkpoint that cannot be resumed (damaged, or
     written with other settings) is moved aside as ``checkpoint.unusable.pt`` and the run starts over, saying why.
@@ -64,6 +65,7 @@ def train_trial(params: Params, suite: str, algo: str, model: str, lr: float, tr
     from avlib.config import Experiment
     from avlib.train import run_experiment
     from avlib.train.checkpoint import UnusableCheckpoint
+    from avlib.train.weights import export_checkpoint
 
     out = Path(out_dir)
     seed = params.seed_of_run(suite, trial)
@@ -81,8 +83,9 @@ def train_trial(params: Params, suite: str, algo: str, model: str, lr: float, tr
         ckpt.replace(aside)
         print(f"{exc}. Moved it to {aside}; training {experiment.name} trial {trial} from the start.", flush=True)
         run_experiment(params, suite, experiment, seed, out, device=device, progress="lines", checkpoint_path=ckpt)
-    if trial == 0:
+    if trial == 0:  # the configuration's evaluation video, and its final policy where small enough to ship
         record_video(ckpt, out / VIDEO, seed=params.protocol.eval_seed_offset - 1)
+        export_checkpoint(ckpt, out)
     return out
 
 

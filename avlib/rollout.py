@@ -2,7 +2,9 @@
 
 A run folder is self-describing: ``checkpoint.pt`` holds the run's spec (environment id and arguments,
 network and its settings) next to the weights, so a policy can be rebuilt and driven without the
-``params.yaml`` that trained it. Checkpoints load with ``weights_only=True`` (data, never code).
+``params.yaml`` that trained it. Checkpoints load with ``weights_only=True`` (data, never code). Where the
+checkpoint is not on the machine (a fresh clone), the ``policy.safetensors`` a run ships with its final policy
+and spec (:mod:`avlib.train.weights`) is driven instead.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ def load_policy(run_dir: str | Path, render_mode: str | None = None,
     :data:`avlib.train.build.MAX_CHECKPOINT_PARAMS` parameters, and every key is checked before use.
 
     Args:
-        run_dir: a run folder, or a checkpoint file (see :func:`checkpoint_file`).
+        run_dir: a run folder, a checkpoint file or a ``policy.safetensors`` (see :func:`policy_file`).
         render_mode: passed to ``gymnasium.make``.
         env_id: make this environment instead of the checkpoint's: the caller's own choice, so it may be any id,
             ``module:id`` included (e.g. a test environment).
@@ -44,25 +46,45 @@ def load_policy(run_dir: str | Path, render_mode: str | None = None,
         and the run's spec as plain data.
 
     Raises:
-        FileNotFoundError: the folder holds no ``checkpoint.pt``.
+        FileNotFoundError: neither the run's checkpoint nor its ``policy.safetensors`` is there.
         ValueError: the checkpoint is damaged, names another environment, a missing trace or too large a policy
             (one line naming the file).
     """
     import torch
 
-    from avlib.train import checkpoint
+    from avlib.train import checkpoint, weights
     from avlib.train.spec import RunSpec
 
-    path = checkpoint_file(run_dir)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no checkpoint; train the run first (avlib train ... --out {run_dir})")
-    state = checkpoint.load(path, torch.device("cpu"))
-    spec = RunSpec.from_data(state["spec"])
+    path = policy_file(run_dir)
+    if path.suffix == ".safetensors":  # the final policy the run ships (avlib.train.weights)
+        spec_data, policy_weights = weights.read_policy(path)
+    else:
+        state = checkpoint.load(path, torch.device("cpu"))
+        spec_data, policy_weights = state["spec"], state["policy"]
     try:
-        env, policy = _rebuild(spec, state["policy"], env_id, render_mode)
+        spec = RunSpec.from_data(spec_data)
+        env, policy = _rebuild(spec, policy_weights, env_id, render_mode)
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None
-    return env, policy, state["spec"]
+    return env, policy, spec_data
+
+
+def policy_file(run_dir: str | Path) -> Path:
+    """Where a run's final policy is read from: its checkpoint (:func:`checkpoint_file`) when it is on this machine,
+    else the ``policy.safetensors`` the run ships (or ``run_dir`` itself, such a file).
+
+    Raises:
+        FileNotFoundError: neither is there (the message says which files were looked for).
+    """
+    from avlib.train.weights import WEIGHTS
+
+    run = Path(run_dir)
+    ckpt = checkpoint_file(run)
+    shipped = run if run.suffix == ".safetensors" else run / WEIGHTS
+    for path in (ckpt, shipped):
+        if path.is_file():
+            return path
+    raise FileNotFoundError(f"{run}: no trained policy (neither {ckpt} nor {shipped}); train the run first")
 
 
 def checkpoint_file(run: str | Path) -> Path:

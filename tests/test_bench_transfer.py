@@ -147,7 +147,7 @@ def _one_line(argv: list[str], capsys: pytest.CaptureFixture) -> str:
 
 def test_bad_input_gives_one_line(trained: Path, tmp_path: Path, capsys, monkeypatch) -> None:
     line = _one_line(["bench", "transfer", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")], capsys)
-    assert line.startswith("avlib bench: error: ") and "no checkpoint" in line
+    assert line.startswith("avlib bench: error: ") and "no trained policy" in line
     line = _one_line(["bench", "transfer", str(trained), "--episodes", "0"], capsys)
     assert "--episodes must be >= 1" in line
     running = tmp_path / "running"
@@ -250,3 +250,52 @@ def test_the_paper_readme_says_what_the_transfer_means(tmp_path: Path) -> None:
     text = "\n".join(_transfer(folder, tmp_path, 0.95))
     assert "by at most about 1.0 (the pooled difference's CI under `vista`, the convention the runs trained with)" \
         in text, text
+
+
+def test_a_finished_run_ships_its_policy_as_safetensors_and_drives_without_its_checkpoint(
+        trained: Path, tmp_path: Path) -> None:
+    """``policy.safetensors`` (data only, never pickle) holds the final policy and its spec: a copy of the run folder
+    without ``checkpoint.pt`` (a fresh clone) drives the same episode, and ``bench transfer`` takes it."""
+    import shutil
+
+    from avlib.rollout import rollout
+    from avlib.train.weights import WEIGHTS
+
+    shipped = trained / WEIGHTS
+    raw = shipped.read_bytes()
+    size = int.from_bytes(raw[:8], "little")
+    assert json.loads(raw[8:8 + size])["__metadata__"]["format"] == "avlib-policy-1" and len(raw) < 4 * 2**20
+    clone = tmp_path / "clone-run"
+    shutil.copytree(trained, clone, ignore=shutil.ignore_patterns("checkpoint.pt"))
+    saved, paths.DATA = paths.DATA, trained.parent / "data"  # where the fixture's trace paths resolve
+    try:
+        here, there = rollout(trained, seed=7), rollout(clone, seed=7)
+    finally:
+        paths.DATA = saved
+    assert (there.total_reward, there.steps, there.terminal) == (here.total_reward, here.steps, here.terminal)
+    assert tr.checkpoint(clone) != tr.checkpoint(trained)  # the digest of the file it drives
+
+
+def test_safetensors_files_read_back_and_a_damaged_one_is_one_line(tmp_path: Path) -> None:
+    import torch
+
+    from avlib.train import weights
+
+    tensors = {"a": torch.arange(6, dtype=torch.float32).reshape(2, 3), "b": torch.ones(4, dtype=torch.bfloat16),
+               "n": torch.tensor(3, dtype=torch.int64)}
+    path = tmp_path / "p.safetensors"
+    weights.write(path, tensors, {"format": "x"})
+    metadata, back = weights.read(path)
+    assert metadata == {"format": "x"} and set(back) == set(tensors)
+    assert all(torch.equal(back[k], tensors[k]) and back[k].dtype == tensors[k].dtype for k in tensors)
+    path.write_bytes(path.read_bytes()[:-3])
+    with pytest.raises(ValueError, match=r"p.safetensors: is not a safetensors file of a policy \(tensor 'n'"):
+        weights.read(path)
+
+
+def test_a_run_without_a_policy_here_names_the_command_that_trains_it() -> None:
+    from avlib.explore import no_policy_line
+
+    line = no_policy_line(paths.ROOT / "data/runs/vista/ppo-cnn/trial0")
+    assert "`make reproduce RESTART=vista/ppo-cnn/trial0` (avlib reproduce --restart vista/ppo-cnn/trial0)" in line
+    assert "..." not in line

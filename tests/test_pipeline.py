@@ -102,7 +102,7 @@ def test_the_runner_trained_in_parallel_and_recorded_every_stage(repo: tuple[Pat
     assert _status(root, env) == set()
     # The run folders hold only committed results; the checkpoints live beside them.
     assert sorted(p.name for p in (root / "data/runs/vista/ppo-cnn/trial0").iterdir()) == \
-        ["episodes.csv", "eval.mp4", "run.json", "train.ipynb"]
+        ["episodes.csv", "eval.mp4", "policy.safetensors", "run.json", "train.ipynb"]
     assert (root / "data/checkpoints/vista/ppo-cnn/trial0/checkpoint.pt").is_file()
     # A slot the profile leaves unused holds its marker only: the runner wrote it, no notebook ran for it.
     assert sorted(p.name for p in (root / "data/runs/vista_overtake/a2c-cnn/trial0").iterdir()) == ["skipped.json"]

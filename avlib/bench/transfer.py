@@ -92,17 +92,16 @@ def run_label(run: Path) -> str:
 
 
 def checkpoint(run: Path) -> str:
-    """The first 16 hex digits of the SHA-256 of ``run``'s final checkpoint.
+    """The first 16 hex digits of the SHA-256 of ``run``'s final policy: its checkpoint, or where that is not on
+    this machine the ``policy.safetensors`` it ships (:func:`avlib.rollout.policy_file`).
 
     Raises:
-        FileNotFoundError: ``run`` has no checkpoint.
+        FileNotFoundError: ``run`` has neither.
         ValueError: its ``run.json`` says training has not finished (the checkpoint is not the final policy).
     """
-    from avlib.rollout import checkpoint_file
+    from avlib.rollout import policy_file
 
-    path = checkpoint_file(run)
-    if not path.is_file():
-        raise FileNotFoundError(f"{run}: no checkpoint ({path}); train the run first")
+    path = policy_file(run)  # its checkpoint, else the policy.safetensors it ships
     meta = Path(run) / "run.json"
     status = json.loads(meta.read_text()).get("status") if meta.is_file() else "complete"
     if status != "complete":

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
+from pathlib import Path
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -53,7 +54,11 @@ def _run(args: argparse.Namespace) -> int:
         csv_path = train(spec, args.out, device=args.device, resume=args.resume, progress=not args.no_progress)
     except TrainingInterrupted as exc:
         raise TrainingInterrupted(f"{exc}; resume with: {resume_command(sys.argv[1:])}") from None
-    print(f"wrote {csv_path}")
+    from avlib.rollout import checkpoint_file
+    from avlib.train.weights import export_checkpoint
+
+    shipped = export_checkpoint(checkpoint_file(args.out), Path(args.out))
+    print(f"wrote {csv_path}" + (f" and {shipped}" if shipped else ""))
     return 0
 
 
