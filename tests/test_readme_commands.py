@@ -107,3 +107,15 @@ def test_make_lab_allows_root_only_for_root_and_keeps_jupyters_localhost_and_tok
     (line,) = [line for line in _make_dry_run(["-o", ".venv/.avlib-installed", "lab"]) if "jupyter lab" in line]
     assert ("--allow-root" in line) is (os.geteuid() == 0), line
     assert not any(opt in line for opt in ("--ip", "--IdentityProvider.token", "--ServerApp.token", "--no-browser")), line
+
+
+def test_the_python_example_runs_on_a_fresh_clone(tmp_path: Path) -> None:
+    """The README's Python example, where the traces are not recorded yet (a fresh clone: ``params.yaml`` and an
+    empty ``data/``), runs and gives the observation it describes."""
+    (code,) = re.findall(r"```python\n(.*?)```", README, flags=re.S)
+    shutil.copy2(paths.PARAMS, tmp_path / "params.yaml")
+    (tmp_path / "data").mkdir()
+    check = code + "\nassert obs.shape == (70, 310, 3) and str(obs.dtype) == 'uint8', obs.shape\n"
+    result = subprocess.run([sys.executable, "-c", check], cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                            env=dict(os.environ, AVLIB_ROOT=str(tmp_path)))
+    assert result.returncode == 0, result.stderr[-3000:]

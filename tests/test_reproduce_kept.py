@@ -3,12 +3,13 @@ the small project of :mod:`reproduce_fixtures`)."""
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import pytest
 from reproduce_fixtures import RUN, git, small_project
 
-from avlib.reproduce import reproduce
+from avlib.reproduce import make_plan, reproduce
 
 
 def test_a_committed_run_is_kept_unless_restart_names_it(tmp_path: Path, capfd: pytest.CaptureFixture[str],
@@ -29,6 +30,14 @@ def test_a_committed_run_is_kept_unless_restart_names_it(tmp_path: Path, capfd: 
     assert reproduce(root, jobs=1, restart=["racecar/a2c-resnet50/trial0"]) == 0
     assert (root / RUN.format(k=0) / "episodes.csv").read_text() == "trained\n"
     assert "--restart: trains from the start, replacing the 18 episodes" in capfd.readouterr().out
+
+    # A fresh clone of this project: dvc.lock and the runs, no traces and no DVC cache. Stages whose only change is
+    # the traces not being recorded yet are planned as up to date, before anything records them.
+    shutil.rmtree(root / "data/traces")
+    shutil.rmtree(root / ".dvc/cache")
+    plan = make_plan(root, 1)
+    assert (plan.up_to_date, plan.after_traces, plan.training, plan.kept) == (2, 2, [], [])
+    assert not (root / "data/traces").exists()
 
 
 def test_the_plan_comes_first_and_a_stage_longer_than_a_day_waits_for_yes(
