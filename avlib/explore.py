@@ -225,7 +225,7 @@ def no_policy_line(run_dir: str | Path) -> str:
     else:
         how = f"`avlib train ... --out {where}` trains it"
     return (f"no trained policy for {where}: its checkpoint is not on this machine and the run holds no {WEIGHTS} "
-            f"(runs trained before it was written, and ResNet50 runs, whose policy is too large to ship); {how}")
+            f"(runs trained before it was written, and AC-ViT and ResNet50 runs, whose policy is too large to ship); {how}")
 
 
 def show(views: list[tuple[str, np.ndarray]], columns: int = 3, width: float = 15.0):

@@ -1,7 +1,7 @@
 """A run's final policy as a small file that ships with the run: ``policy.safetensors`` in its run folder.
 
 The checkpoint (``checkpoint.pt``, under ``data/checkpoints`` for a pipeline run) holds everything a resume needs
-and is never committed. When the policy's weights are small (the strided CNN's: ~3.8 MB), a finished run also
+and is never committed. When the policy's weights are small (the strided CNN's: 3.6 MB), a finished run also
 writes them, with the run's spec (``avlib train``; in the pipeline trial slot 0 of each configuration, the slot
 that records the evaluation video), in the safetensors format: an 8-byte little-endian
 header length, a JSON header naming each tensor's dtype, shape and byte range (and ``__metadata__``, strings
@@ -18,11 +18,12 @@ from pathlib import Path
 from typing import Any
 
 from avlib import io as avio
+from avlib import paths
 
 WEIGHTS = "policy.safetensors"
 """The file's name in the run folder."""
 MAX_SHIPPED_BYTES = 4 * 2**20
-"""Larger policies (ResNet50's ~100 MB) are not written: they stay in the checkpoint only."""
+"""Larger policies (the AC-ViT's, ResNet50's) are not written: they stay in the checkpoint only."""
 FORMAT = "avlib-policy-1"
 """``__metadata__.format`` of the files written here."""
 MAX_HEADER_BYTES = 1 << 20
@@ -134,6 +135,6 @@ def export_checkpoint(checkpoint_path: Path, run_dir: Path) -> Path | None:
     state = checkpoint.load(Path(checkpoint_path), torch.device("cpu"))
     shipped = export_policy(state["policy"], state["spec"], run_dir)
     if shipped is None:
-        print(f"the final policy is over {MAX_SHIPPED_BYTES // 2**20} MB: not written to {Path(run_dir) / WEIGHTS}; "
-              f"it stays in {checkpoint_path}", flush=True)
+        print(f"the final policy is over {MAX_SHIPPED_BYTES // 2**20} MB: not written to "
+              f"{paths.portable(Path(run_dir) / WEIGHTS)}; it stays in {paths.portable(checkpoint_path)}", flush=True)
     return shipped
