@@ -289,7 +289,7 @@ def test_a_full_disk_during_the_checkpoint_gives_one_line_and_loses_nothing(tmp_
     assert _one_line(done.stderr) == (f"avlib train: error: {out / 'checkpoint.pt'}: cannot write (File too large); "
                                       f"free disk space and run again (the previous checkpoint.pt, if any, is intact)")
     assert {n: (out / n).read_bytes() for n in before} == before
-    assert sorted(p.name for p in out.iterdir()) == ["checkpoint.pt", "episodes.csv", "run.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["checkpoint.pt", "episodes.csv", "policy.safetensors", "run.json"]
 
 
 def _read_only(folder: Path, cmd: list[str]) -> list[str]:
