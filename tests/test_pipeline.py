@@ -296,17 +296,26 @@ def test_a_suite_added_in_params_alone_trains_and_is_analysed(repo: tuple[Path, 
 
 
 def test_a_fresh_clone_rebuilds_the_paper_from_the_committed_runs(clone: tuple[Path, dict[str, str]]) -> None:
-    """``make paper`` on a fresh clone trains nothing and rebuilds the analysis and ``paper/`` from the runs in git."""
+    """``make paper`` on a fresh clone trains nothing and rebuilds the analysis and ``paper/`` from the runs in git;
+    run again, it changes no file."""
     root, env = clone
     if not any((root / "data/runs").glob("*/*/trial*/episodes.csv")):
         pytest.skip("no runs are committed yet")
     before = {p: p.read_bytes() for p in (root / "data/runs").rglob("*") if p.is_file()}
-    _sh(["make", *KEEP_VENV, "paper"], root, env, timeout=1200)
+    out = _sh(["make", *KEEP_VENV, "paper"], root, env, timeout=1200)
     assert {p: p.read_bytes() for p in (root / "data/runs").rglob("*") if p.is_file()} == before
     readme = (root / "paper/README.md").read_text()
     assert "Claims of the paper" in readme and "Table 1" in readme
     table = pd.read_csv(root / "data/analysis/tables/table1.csv")
     assert {"pearson_r", "paper_pc"} <= set(table.columns)
+    # The console shows a summary of each notebook, not its tables; a rebuild with nothing changed writes the same
+    # bytes (the executed notebooks hold no timings), so dvc.lock and every output stay as they are.
+    assert "data/notebooks/30_analysis.ipynb: ran " in out and "pearson_r" not in out, out[-3000:]
+    built = [root / "dvc.lock", *(p for name in ("data/notebooks", "data/analysis", "paper")
+                                  for p in sorted((root / name).rglob("*")) if p.is_file())]
+    first = {p: p.read_bytes() for p in built}
+    _sh([str(BIN / "dvc"), "repro", "--force", "--single-item", "analysis", "paper"], root, env, timeout=1200)
+    assert [p for p in built if p.read_bytes() != first[p]] == []
 
 
 def test_the_shared_venv_still_installs_avlib_from_this_checkout(clone: tuple[Path, dict[str, str]]) -> None:
