@@ -11,6 +11,7 @@ lines the notebook printed and a count of the tables and figures it shows, not t
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -18,6 +19,10 @@ from avlib.io import write_text
 
 TIMING_KEYS = ("start_time", "end_time", "duration")
 """Papermill's timings, in the notebook's and in each cell's ``metadata.papermill``."""
+PRINTED = "  | "
+"""How a line the notebook printed starts in its summary."""
+COUNTS = re.compile(r"^\S+\.ipynb: ran \d+ code cells; ")
+"""The summary's last line."""
 INJECTED = "injected-parameters"
 """Papermill's tag of the cell it adds with the parameters; also the id that cell gets here."""
 
@@ -53,9 +58,14 @@ def summary(nb: dict, name: str) -> list[str]:
                 figures += 1
             elif "<table" in "".join(data.get("text/html", "")):
                 tables += 1
-    return [*(f"  {line}" for line in printed if line.strip()),
+    return [*(f"{PRINTED}{line}" for line in printed if line.strip()),
             f"{name}: ran {sum(c.get('cell_type') == 'code' for c in nb.get('cells', []))} code cells; shows {tables} "
             f"tables and {figures} figures (open the notebook to see them)"]
+
+
+def is_summary(line: str) -> bool:
+    """Whether a console line is one of :func:`summary`'s (to pick them out of a stage's log)."""
+    return line.startswith(PRINTED) or COUNTS.match(line) is not None
 
 
 def tidy_file(path: str | Path) -> list[str]:

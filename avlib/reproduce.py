@@ -15,7 +15,8 @@ takes. This runner keeps DVC as the record of every stage and only schedules the
    (:func:`avlib.lockfile.record`: ``dvc commit --force``). A slot the profile leaves unused gets its
    ``skipped.json`` from the runner directly (what its command would write, without a notebook per slot), all of
    them recorded at once before training starts;
-3. ``dvc repro --single-item`` of the stages after the training (baselines, analysis, paper).
+3. ``dvc repro --single-item`` of the stages after the training (baselines, analysis, paper), its output in
+   ``data/logs/paper.log`` (the console shows a summary of each notebook).
 
 A committed run (tracked by git under ``data/runs``) is never replaced unless ``--restart`` names it: one that is
 out of date with no checkpoint here is kept as it is. The closing lines list what was left untrained (kept, or
@@ -55,22 +56,42 @@ PAPER_STAGES = ("analysis", "paper")
 
 TRACE_LOG = Path("data/logs/trace_prep.log")
 """Where the trace stage's output goes (the console shows one line for it)."""
+PAPER_LOG = Path("data/logs/paper.log")
+"""Where the output of the stages after the training goes (the console shows a summary of each notebook)."""
 
 
 def record_traces(root: Path, env: dict[str, str]) -> int:
-    """Step 1: ``dvc repro`` of the :data:`~avlib.plan.UPSTREAM` stages, their output in :data:`TRACE_LOG`;
-    returns the exit status. Ctrl-C stops it with nothing half-written left: the temporary folders of the traces
-    being written are removed."""
-    print(f"recording the traces ({', '.join(UPSTREAM)}; log: {TRACE_LOG}) ...", flush=True)
+    """Step 1: ``dvc repro`` of the :data:`~avlib.plan.UPSTREAM` stages (:func:`logged_repro`); returns the exit
+    status."""
+    return logged_repro(root, env, list(UPSTREAM), "recording the traces", TRACE_LOG, [Path("data/traces")])
+
+
+def logged_repro(root: Path, env: dict[str, str], args: list[str], doing: str, log: Path, written: list[Path]) -> int:
+    """``dvc repro ARGS`` with its output in ``log`` and one line on the console (then the summaries of the notebooks
+    it ran, :mod:`avlib.notebook_tidy`); returns the exit status. Ctrl-C stops it with nothing half-written left:
+    DVC lets go of its lock, and the temporary folders of the processes it stopped are removed under ``written``."""
+    from avlib.notebook_tidy import is_summary
+
+    print(f"{doing} ({' '.join(a for a in args if not a.startswith('-'))}; log: {log}) ...", flush=True)
     try:
-        code = dvc_repro(root, env, *UPSTREAM, log=root / TRACE_LOG)
+        code = dvc_repro(root, env, *args, log=root / log)
     except KeyboardInterrupt:
-        remove_abandoned_temporaries(root / "data" / "traces")
-        raise KeyboardInterrupt(f"stopped while recording the traces; nothing half-written is kept (log: "
-                                f"{TRACE_LOG}): run the same command again to record them") from None
+        for folder in written:
+            remove_abandoned_temporaries(root / folder)
+        raise KeyboardInterrupt(f"stopped while {doing}; nothing half-written is kept (log: {log}): run the same "
+                                f"command again") from None
+    for line in (root / log).read_text(errors="replace").splitlines():
+        if is_summary(line):
+            print(line, flush=True)
     if code:
-        print(f"recording the traces failed (exit {code}): see {TRACE_LOG}", file=sys.stderr, flush=True)
+        print(f"{doing} failed (exit {code}): see {log}", file=sys.stderr, flush=True)
     return code
+
+
+def rebuild_paper(root: Path, env: dict[str, str], stages: list[str]) -> int:
+    """``dvc repro --single-item STAGES`` (the stages after the training), logged (:func:`logged_repro`)."""
+    return logged_repro(root, env, ["--single-item", *stages], "building the analysis and paper/", PAPER_LOG,
+                        [Path("data/analysis"), Path("paper")])
 
 
 def remove_abandoned_temporaries(folder: Path) -> None:
@@ -154,7 +175,7 @@ def reproduce(root: Path | None = None, jobs: int | None = None, profile: str | 
     root = Path(root or paths.ROOT)
     env = child_env(root, config.load(root / "params.yaml").protocol.threads)
     if not training:
-        return dvc_repro(root, env, "--single-item", *PAPER_STAGES)
+        return rebuild_paper(root, env, list(PAPER_STAGES))
     argv = ["reproduce", *(["--jobs", str(jobs)] if jobs else []), *(["--plan"] if plan_only else []),
             *(["--only", *only] if only else []), *(["--restart", *restart] if restart else []),
             *(["--yes"] if yes else [])]
@@ -168,7 +189,7 @@ def reproduce(root: Path | None = None, jobs: int | None = None, profile: str | 
                   "data/runs)", flush=True)
             return 0
         # Only the stages after the training, each on its own: a plain `dvc repro` would train the kept runs.
-        return dvc_repro(root, env, "--single-item", *stages_after_training(root))
+        return rebuild_paper(root, env, stages_after_training(root))
 
     code = train_matrix(root, lambda: LocalExecutor(jobs or os.cpu_count() or 1), only, plan_only, restart, yes,
                         then=after_training)

@@ -56,7 +56,7 @@ def test_ctrl_c_while_recording_the_traces_is_one_line_and_leaves_no_temporary_f
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130
     assert err.splitlines() == ["avlib reproduce: stopped while recording the traces; nothing half-written is kept "
-                                "(log: data/logs/trace_prep.log): run the same command again to record them"], err
+                                "(log: data/logs/trace_prep.log): run the same command again"], err
     assert "Traceback" not in out and out.rstrip().splitlines()[-1].startswith("recording the traces"), out[-2000:]
     assert not list((root / "data/traces").rglob("*.tmp"))
     locks = json.loads((root / ".dvc/tmp/rwlock").read_text() or "{}")

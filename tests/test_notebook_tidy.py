@@ -35,4 +35,4 @@ def test_two_runs_that_differ_only_in_timings_write_the_same_bytes(tmp_path: Pat
     assert nb["metadata"]["papermill"] == {"parameters": {"out_dir": "data/analysis"}}  # what ran, not when
     assert nb["cells"][0]["metadata"] == {"tags": ["injected-parameters"], "papermill": {"status": "completed"}}
     out = capsys.readouterr().out
-    assert "  3 runs\n" in out and "ran 2 code cells; shows 1 tables and 0 figures" in out and "pearson_r" not in out
+    assert "  | 3 runs\n" in out and "ran 2 code cells; shows 1 tables and 0 figures" in out and "pearson_r" not in out

@@ -55,5 +55,6 @@ def test_the_plan_comes_first_and_a_stage_longer_than_a_day_waits_for_yes(
     assert "longer than a day here: trains only with --yes" in out and not (root / RUN.format(k=1)).exists()
     assert out.rstrip().endswith("train them: make reproduce YES=1 (avlib reproduce --yes)"), out[-2000:]
     assert (root / "paper/README.md").read_text() == "trial0\n"
+    assert "Running stage 'paper'" not in out and "Running stage 'paper'" in (root / "data/logs/paper.log").read_text()
     assert reproduce(root, jobs=1, yes=True) == 0
     assert (root / RUN.format(k=1) / "episodes.csv").read_text() == "trained\n"
