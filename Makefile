@@ -22,9 +22,11 @@ $(STAMP): environment.lock pyproject.toml
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
 	@touch $(STAMP)
 
-# PROFILE=quick|smoke runs that profile in build/profile-<name>/; JOBS=N trials at once (default: one per core).
+# PROFILE=quick|smoke runs that profile in build/profile-<name>/; JOBS=N trials at once (default: one per core);
+# RESTART='STAGE...' trains those stages from the start (the only way a committed run is replaced); YES=1 also
+# trains the stages estimated to take longer than a day of this machine.
 reproduce: $(STAMP)
-	avlib reproduce $(if $(PROFILE),--profile $(PROFILE)) $(if $(JOBS),--jobs $(JOBS))
+	avlib reproduce $(if $(PROFILE),--profile $(PROFILE)) $(if $(JOBS),--jobs $(JOBS)) $(if $(RESTART),--restart $(RESTART)) $(if $(YES),--yes)
 
 # Train nothing: rebuild data/analysis and paper/ from the runs in data/runs (the committed ones on a fresh clone).
 paper: $(STAMP)
@@ -33,8 +35,10 @@ paper: $(STAMP)
 test: $(STAMP)
 	pytest
 
+# Jupyter's defaults stay: localhost only, with a token. As root (most containers) Jupyter refuses to start
+# unless told that root is meant, so it is told exactly when the user is root.
 lab: $(STAMP)
-	jupyter lab notebooks/
+	jupyter lab notebooks/ $(if $(filter 0,$(shell id -u)),--allow-root)
 
 lint: $(STAMP)
 	ruff check .

@@ -164,8 +164,9 @@ stages:
     cmd:
       - mkdir -p data/notebooks
       - >-
-        papermill --no-progress-bar --log-output notebooks/30_analysis.ipynb data/notebooks/30_analysis.ipynb
+        papermill --no-progress-bar notebooks/30_analysis.ipynb data/notebooks/30_analysis.ipynb
         -p runs_dir data/runs -p out_dir data/analysis -p baselines_dir data/baselines
+      - python -m avlib.notebook_tidy data/notebooks/30_analysis.ipynb  # no timings: same inputs, same bytes
     deps:
       - notebooks/30_analysis.ipynb
       - avlib/__init__.py
@@ -189,6 +190,7 @@ stages:
       - avlib/envs/vista/config.py
       - avlib/stages/__init__.py
       - avlib/stages/analysis.py
+      - avlib/notebook_tidy.py
       - avlib/analysis
       - avlib/columns.py
       - avlib/plots.py
@@ -202,19 +204,17 @@ stages:
     outs:
       - data/analysis/tables
       - data/notebooks/30_analysis.ipynb
+      - data/analysis/curves.csv:  # the trials' mean per configuration (the figures); dvc plots: see the end
+          cache: false
     metrics:
-      - data/analysis/metrics.json:
+      - data/analysis/metrics.json:  # committed, so `dvc metrics show` answers on a fresh clone
           cache: false
-    plots:
-      - data/analysis/curves.csv:
-          cache: false
-          x: episode
-          y: eval_return_mean
 
   paper:
     cmd:
       - mkdir -p data/notebooks
-      - papermill --no-progress-bar --log-output notebooks/40_paper.ipynb data/notebooks/40_paper.ipynb -p runs_dir data/runs -p analysis_dir data/analysis -p out_dir paper
+      - papermill --no-progress-bar notebooks/40_paper.ipynb data/notebooks/40_paper.ipynb -p runs_dir data/runs -p analysis_dir data/analysis -p out_dir paper
+      - python -m avlib.notebook_tidy data/notebooks/40_paper.ipynb
     deps:
       - notebooks/40_paper.ipynb
       - avlib/__init__.py
@@ -238,6 +238,7 @@ stages:
       - avlib/envs/vista/config.py
       - avlib/stages/__init__.py
       - avlib/stages/paper.py
+      - avlib/notebook_tidy.py
       - avlib/analysis
       - avlib/columns.py
       - avlib/plots.py
@@ -261,3 +262,29 @@ stages:
       - paper/README.md:
           cache: false
       - data/notebooks/40_paper.ipynb
+
+# `dvc plots show` (or `--json` offline: the HTML page loads vega from a CDN): the evaluation return per episode of
+# trial slot 0 of each configuration of the paper's suites, one line per configuration, from the committed runs, so
+# it draws on a fresh clone.
+plots:
+  - vista_eval_return:
+      title: "vista: evaluation return per episode, trial 0 of each configuration"
+      x: episode
+      y:
+        data/runs/vista/reinforce-cnn/trial0/episodes.csv: eval_return
+        data/runs/vista/a2c-cnn/trial0/episodes.csv: eval_return
+        data/runs/vista/ppo-cnn/trial0/episodes.csv: eval_return
+        data/runs/vista/a2c-vit/trial0/episodes.csv: eval_return
+        data/runs/vista/ppo-vit/trial0/episodes.csv: eval_return
+  - vista_well_posed_eval_return:
+      title: "vista_well_posed: evaluation return per episode, trial 0 of each configuration"
+      x: episode
+      y:
+        data/runs/vista_well_posed/reinforce-cnn/trial0/episodes.csv: eval_return
+        data/runs/vista_well_posed/a2c-cnn/trial0/episodes.csv: eval_return
+        data/runs/vista_well_posed/ppo-cnn/trial0/episodes.csv: eval_return
+  - racecar_eval_return:
+      title: "racecar: evaluation return per episode, trial 0"
+      x: episode
+      y:
+        data/runs/racecar/a2c-resnet50/trial0/episodes.csv: eval_return

@@ -49,19 +49,27 @@ class Shown:
         return not is_noise(text)
 
 
-def run_shown(cmd: list[str], cwd: Path, env: dict[str, str], log: Path) -> int:
+def run_shown(cmd: list[str], cwd: Path, env: dict[str, str], log: Path, stop_wait_s: float = 10.0) -> int:
     """Run ``cmd``: its whole output (stdout and stderr) to ``log``, what :class:`Shown` keeps to the console, and
-    on a failure the log's path; returns the exit status."""
+    on a failure the log's path; returns the exit status. On Ctrl-C (which reaches ``cmd`` too) it gets
+    ``stop_wait_s`` to stop and let go of its locks before it is killed; then the ``KeyboardInterrupt`` goes on."""
     log.parent.mkdir(parents=True, exist_ok=True)
     shown = Shown()
     with log.open("w") as fh, subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE,
                                                stderr=subprocess.STDOUT, text=True, errors="replace") as proc:
         assert proc.stdout is not None
-        for line in proc.stdout:
-            fh.write(line)
-            fh.flush()
-            if shown(line):
-                print(line, end="", flush=True)
+        try:
+            for line in proc.stdout:
+                fh.write(line)
+                fh.flush()
+                if shown(line):
+                    print(line, end="", flush=True)
+        except KeyboardInterrupt:
+            try:
+                proc.wait(timeout=stop_wait_s)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+            raise
     if proc.returncode:
         print(f"full output: {log}", file=sys.stderr, flush=True)
     return proc.returncode

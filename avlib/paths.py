@@ -23,6 +23,8 @@ state that lets an interrupted stage resume, never a stage output (a run folder 
 BENCH = ROOT / "bench"
 RUN_VIDEO = "eval.mp4"
 """The evaluation video a configuration's trial slot 0 writes into its run folder (the paper stage copies it)."""
+RUN_WEIGHTS = "policy.safetensors"
+"""The final policy a finished run ships in its folder where it is small (:mod:`avlib.train.weights`)."""
 
 
 def pipeline_checkpoint(run_dir: str | Path, root: str | Path = ROOT) -> Path:

@@ -17,7 +17,7 @@ from avlib import paths
 
 LAYERS = {
     "schema": 0, "io": 0, "paths": 0, "folders": 0, "seeding": 0, "columns": 0, "spread": 0,
-    "video": 1,
+    "video": 1, "notebook_tidy": 1,
     "models": 2, "envs": 2,
     "algos": 3, "__init__": 3,
     "names": 4,
@@ -25,13 +25,15 @@ LAYERS = {
     "analysis": 6,
     "config": 7,
     "train": 8,
-    "rollout": 9, "baselines": 9, "estimate": 9, "project_lock": 9,
-    "stages": 10, "explore": 10,
-    "executors": 11, "lockfile": 11, "console": 11, "stage_lock": 11, "stage_patterns": 11,
-    "reproduce": 12,
-    "sweep": 13,
-    "commands": 14, "bench": 14,
-    "cli": 15, "__main__": 16,
+    "rollout": 9, "baselines": 9, "estimate": 9, "project_lock": 9, "console": 9, "stage_lock": 9,
+    "stage_patterns": 9,
+    "stages": 10, "explore": 10, "executors": 10, "lockfile": 10, "plan": 10,
+    "runner": 11, "plan_text": 11,
+    "profile_copy": 12,
+    "reproduce": 13,
+    "sweep": 14,
+    "commands": 15, "bench": 15,
+    "cli": 16, "__main__": 17,
 }
 """Each top-level module or subpackage of ``avlib`` (``__init__``: the package itself) and its layer: a unit imports
 only units of lower layers (ARCHITECTURE.md lists what each layer is)."""

@@ -104,7 +104,7 @@ def test_the_runner_trained_in_parallel_and_recorded_every_stage(repo: tuple[Pat
     assert _status(root, env) == set()
     # The run folders hold only committed results; the checkpoints live beside them.
     assert sorted(p.name for p in (root / "data/runs/vista/ppo-cnn/trial0").iterdir()) == \
-        ["episodes.csv", "eval.mp4", "run.json", "train.ipynb"]
+        ["episodes.csv", "eval.mp4", "policy.safetensors", "run.json", "train.ipynb"]
     assert (root / "data/checkpoints/vista/ppo-cnn/trial0/checkpoint.pt").is_file()
     # A slot the profile leaves unused holds its marker only: the runner wrote it, no notebook ran for it.
     assert sorted(p.name for p in (root / "data/runs/vista_overtake/a2c-cnn/trial0").iterdir()) == ["skipped.json"]
@@ -460,17 +460,26 @@ def test_a_task_added_through_the_registry_and_params_trains_and_is_analysed(rep
 
 
 def test_a_fresh_clone_rebuilds_the_paper_from_the_committed_runs(clone: tuple[Path, dict[str, str]]) -> None:
-    """``make paper`` on a fresh clone trains nothing and rebuilds the analysis and ``paper/`` from the runs in git."""
+    """``make paper`` on a fresh clone trains nothing and rebuilds the analysis and ``paper/`` from the runs in git;
+    run again, it changes no file."""
     root, env = clone
     if not any((root / "data/runs").glob("*/*/trial*/episodes.csv")):
         pytest.skip("no runs are committed yet")
     before = {p: p.read_bytes() for p in (root / "data/runs").rglob("*") if p.is_file()}
-    _sh(["make", *KEEP_VENV, "paper"], root, env, timeout=1200)
+    out = _sh(["make", *KEEP_VENV, "paper"], root, env, timeout=1200)
     assert {p: p.read_bytes() for p in (root / "data/runs").rglob("*") if p.is_file()} == before
     readme = (root / "paper/README.md").read_text()
     assert "Claims of the paper" in readme and "Table 1" in readme
     table = pd.read_csv(root / "data/analysis/tables/table1.csv")
     assert {"pearson_r", "paper_pc"} <= set(table.columns)
+    # The console shows a summary of each notebook, not its tables; a rebuild with nothing changed writes the same
+    # bytes (the executed notebooks hold no timings), so dvc.lock and every output stay as they are.
+    assert "data/notebooks/30_analysis.ipynb: ran " in out and "pearson_r" not in out, out[-3000:]
+    built = [root / "dvc.lock", *(p for name in ("data/notebooks", "data/analysis", "paper")
+                                  for p in sorted((root / name).rglob("*")) if p.is_file())]
+    first = {p: p.read_bytes() for p in built}
+    _sh([str(BIN / "dvc"), "repro", "--force", "--single-item", "analysis", "paper"], root, env, timeout=1200)
+    assert [p for p in built if p.read_bytes() != first[p]] == []
 
 
 def test_the_shared_venv_still_installs_avlib_from_this_checkout(clone: tuple[Path, dict[str, str]]) -> None:

@@ -38,7 +38,7 @@ from avlib.columns import REAL_SIMULATOR, TRANSFER_FILES
 from avlib.envs import VISTA_OBSTACLE, VISTA_REAL_OBSTACLE
 from avlib.envs.vista_real.compat import available
 from avlib.io import write_json, write_text
-from avlib.rollout import checkpoint_file, load_policy
+from avlib.rollout import checkpoint_file, load_policy, policy_file
 from avlib.seeding import eval_seed
 
 CONVENTIONS = ("vista", "exact")
@@ -91,21 +91,20 @@ def run_label(run: Path) -> str:
 
 
 def checkpoint(run: Path) -> str:
-    """The first 16 hex digits of the SHA-256 of ``run``'s final checkpoint.
+    """The first 16 hex digits of the SHA-256 of ``run``'s final policy: its checkpoint, or where that is not on
+    this machine the ``policy.safetensors`` it ships (:func:`avlib.rollout.policy_file`).
 
     Raises:
-        FileNotFoundError: ``run`` has no checkpoint.
+        FileNotFoundError: ``run`` has neither.
         ValueError: its ``run.json`` says training has not finished (the checkpoint is not the final policy).
     """
-
-    path = checkpoint_file(run)
     if not Path(run).exists():
         raise FileNotFoundError(f"{run}: no such run folder; pass folders avlib train or the pipeline wrote")
-    if not path.is_file() and not any((Path(run) / name).is_file() for name in ("run.json", "episodes.csv")):
+    if not checkpoint_file(run).is_file() and not any((Path(run) / name).is_file()
+                                                      for name in ("run.json", "episodes.csv", paths.RUN_WEIGHTS)):
         raise ValueError(f"{run}: is not a run folder (no run.json, episodes.csv or checkpoint); pass folders avlib "
                          f"train or the pipeline wrote, e.g. data/runs/vista/ppo-cnn/trial0")
-    if not path.is_file():
-        raise FileNotFoundError(f"{run}: no checkpoint ({path}); train the run first")
+    path = policy_file(run)  # its checkpoint, else the policy.safetensors it ships
     meta = Path(run) / "run.json"
     status = json.loads(meta.read_text()).get("status") if meta.is_file() else "complete"
     if status != "complete":

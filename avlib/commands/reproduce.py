@@ -21,6 +21,12 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="train only the stages these shell-style patterns pick, by stage name "
                              "(train@exp1-2) or run (vista/a2c-cnn, vista/a2c-cnn/trial2); the paper is "
                              "not rebuilt")
+    parser.add_argument("--restart", nargs="+", metavar="PATTERN", default=None,
+                        help="train these stages (same patterns as --only) from the start, whatever their state: "
+                             "the only way a committed run is replaced")
+    parser.add_argument("--yes", action="store_true",
+                        help="also train the stages estimated to take longer than a day of this machine (or without "
+                             "a measurement); without it they are listed at the end and left untrained")
     parser.set_defaults(func=_run)
 
 
@@ -33,4 +39,4 @@ def _run(args: argparse.Namespace) -> int:
     runner = contextlib.nullcontext() if args.plan else project_lock.held(paths.ROOT)  # a plan only reads
     with runner:  # one runner per project
         return reproduce(jobs=args.jobs, profile=args.profile, plan_only=args.plan, training=not args.no_training,
-                         only=args.only)
+                         only=args.only, restart=args.restart, yes=args.yes)

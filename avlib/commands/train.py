@@ -10,6 +10,7 @@ from pathlib import Path
 
 from avlib import config
 from avlib.models.config import PRECISIONS
+from avlib.rollout import checkpoint_file
 from avlib.schema import check_field
 
 
@@ -55,6 +56,7 @@ def _run(args: argparse.Namespace) -> int:
     from avlib.train import run_spec, train
     from avlib.train.envs import parse_env_kwargs
     from avlib.train.loop import TrainingInterrupted
+    from avlib.train.weights import export_checkpoint
 
     spec = run_spec(params, args.env, args.algo, args.model, args.seed, episodes=args.episodes, traces=args.trace,
                     lr=args.lr, env_kwargs=parse_env_kwargs(args.env_kwargs))
@@ -68,7 +70,8 @@ def _run(args: argparse.Namespace) -> int:
             with contextlib.suppress(OSError):
                 Path(args.out).rmdir()
         raise
-    print(f"wrote {csv_path}")
+    shipped = export_checkpoint(checkpoint_file(args.out), Path(args.out))
+    print(f"wrote {csv_path}" + (f" and {shipped}" if shipped else ""))
     return 0
 
 
