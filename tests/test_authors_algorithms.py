@@ -11,7 +11,12 @@ import gymnasium
 import numpy as np
 import pytest
 import torch
-from test_train import read_rows, spec_for, tiny_params
+from test_train import (
+    _one_thread,  # noqa: F401 - the autouse fixture: one torch thread, here too
+    read_rows,
+    spec_for,
+    tiny_params,
+)
 from vista_sim_fixtures import write_plane_trace
 
 from avlib.algos import create_algorithm
@@ -28,12 +33,6 @@ OBS = gymnasium.spaces.Box(0, 255, (64, 64, 3), np.uint8)
 ACT = gymnasium.spaces.Box(-1.0, 1.0, (1,), np.float32)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
 
 
 def authors_ppo(params):

@@ -15,20 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_errors import one_line_error
 from vista_fixtures import frame_cache_dir, tiny_trace, write_tiny_trace  # noqa: F401
 
 from avlib import cli
 
 # --- helpers ---------------------------------------------------------------------------------------------------
-
-
-def one_line_error(argv: list[str], capsys: pytest.CaptureFixture) -> str:
-    """Run the CLI in-process; assert exit 2 with exactly one short stderr line and return it."""
-    assert cli.main(argv) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1, err
-    assert "Traceback" not in err[0] and len(err[0]) < 400, err[0]
-    return err[0]
 
 
 def broken_copy(trace: Path, name: str) -> Path:

@@ -18,6 +18,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
+from cli_errors import one_line_error
 from pipeline_fixtures import BIN, sh
 
 from avlib import cli, paths, project_lock
@@ -26,15 +27,6 @@ from avlib.executors import LocalExecutor
 from avlib.reproduce import Plan, Runner, TrainingStage
 
 REPO = Path(__file__).resolve().parents[1]
-
-
-def one_line_error(argv: list[str], capsys: pytest.CaptureFixture) -> str:
-    """Run the CLI in-process; assert exit 2 with exactly one short stderr line and return it."""
-    assert cli.main(argv) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1, err
-    assert "Traceback" not in err[0] and len(err[0]) < 400, err[0]
-    return err[0]
 
 
 # --- a damaged dvc.lock -----------------------------------------------------------------------------------------
