@@ -67,10 +67,11 @@ def child_env(root: Path, threads: int) -> dict[str, str]:
 
 
 def follow(stage: TrainingStage, log: Path, done: threading.Event, say: Callable[[str], None],
-           on_start: Callable[[], None] | None = None) -> None:
-    """Print the progress lines of ``stage``'s log (which its trial appends to, wherever it runs) until ``done``;
-    call ``on_start`` when the log says the trial started (on a queueing executor, long after its submission)."""
-    pos, shown = 0, console.Shown()
+           on_start: Callable[[], None] | None = None, start: int = 0) -> None:
+    """Print the progress lines of ``stage``'s log (which its trial appends to, wherever it runs, from byte
+    ``start`` on) until ``done``; call ``on_start`` when the log says the trial started (on a queueing executor,
+    long after its submission)."""
+    pos, shown = start, console.Shown()
     while True:
         finished = done.wait(0.5)
         try:
@@ -89,6 +90,20 @@ def follow(stage: TrainingStage, log: Path, done: threading.Event, say: Callable
                 on_start()
         if finished:
             return
+
+
+KERNEL_DID_NOT_START = ("Kernel didn't respond in", "ZMQError: Address already in use")
+"""What a trial's log holds when its notebook's kernel never started: two kernels started at once may pick the same
+free port (a race in Jupyter's port choice), so nothing was trained and the stage can simply run again."""
+
+
+def kernel_did_not_start(log: Path) -> bool:
+    """Whether ``log`` says the trial's kernel never started (:data:`KERNEL_DID_NOT_START`) and no cell ran."""
+    try:
+        text = log.read_text(errors="replace")
+    except OSError:
+        return False
+    return any(k in text for k in KERNEL_DID_NOT_START) and "Executing Cell" not in text
 
 
 SHOWN = ("Error", "Moved it to", "resumed from", STARTED, "Ray gave up")
@@ -130,9 +145,18 @@ class Runner:
         log.write_text("")
         if stage.restart:  # named by --restart: from the start, not from where its checkpoint stopped
             paths.pipeline_checkpoint(stage.out, self.root).unlink(missing_ok=True)
+        code = self._attempt(stage, log)
+        if code and kernel_did_not_start(log):  # nothing trained: its notebook never ran a cell
+            self.say(f"[{stage.name}] its notebook's kernel did not start (two kernels took one port); once more")
+            code = self._attempt(stage, log)
+        return code
+
+    def _attempt(self, stage: TrainingStage, log: Path) -> int:
+        """Run ``stage``'s command once, its log appended to ``log``, its progress lines on the console."""
         done = threading.Event()
         began = lambda: self.began.setdefault(stage.name, time.monotonic())  # noqa: E731
-        shower = threading.Thread(target=follow, args=(stage, log, done, self.say, began), daemon=True)
+        shower = threading.Thread(target=follow, args=(stage, log, done, self.say, began, log.stat().st_size),
+                                  daemon=True)
         shower.start()
         try:
             return self.executor.run(self.root, stage.name, stage.cmd, stage.out.relative_to(self.root), self.env,

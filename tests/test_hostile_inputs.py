@@ -214,7 +214,7 @@ def test_a_stage_failing_in_papermill_shows_its_error_line_and_the_log(tmp_path:
     and the log's path, not papermill's and IPython's tracebacks (which the log keeps)."""
     import json
 
-    from avlib.reproduce import child_env, dvc_repro, follow
+    from avlib.runner import child_env, dvc_repro, follow
 
     root = tmp_path / "nb"
     root.mkdir()

@@ -277,3 +277,27 @@ def test_bench_sweep_refuses_to_time_the_committed_profile(capsys: pytest.Captur
     assert main(["bench", "sweep", "--profile", own]) == 2
     err = capsys.readouterr().err
     assert "params.yaml's own profile" in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_trial_whose_kernel_did_not_start_runs_once_more_and_no_more(tmp_path: Path, capsys) -> None:
+    """Two notebooks starting at once may pick one port, and one kernel never starts (Jupyter's ZMQError): nothing
+    was trained, so the runner runs that stage once more. Any other failure, or a second such one, stays failed."""
+    from avlib import config, paths
+    from avlib.estimate import Estimate
+    from avlib.executors import LocalExecutor
+    from avlib.reproduce import Plan, Runner, TrainingStage
+
+    def stage(name: str, message: str) -> TrainingStage:
+        out = tmp_path / "data/runs/suite" / name / "trial0"
+        tries = tmp_path / f"{name}.tries"
+        script = f'echo x >> {tries} && echo "{message}" && exit 1'
+        return TrainingStage(name, [script], out, "suite", name, 0, "out of date", 3, Estimate(None, "no measurement"))
+
+    kernel = stage("kernel", "RuntimeError: Kernel didn't respond in 60 seconds")
+    broken = stage("broken", "ValueError: data/traces/synthetic/road1: no such trace")
+    plan = Plan([kernel, broken], 0, config.load(paths.ROOT / "params.yaml"), 1, "cpu")
+    assert Runner(tmp_path, plan, 1, LocalExecutor(1)).train_all() == ["kernel", "broken"]
+    assert (tmp_path / "kernel.tries").read_text().count("x") == 2  # once more, and no more
+    assert (tmp_path / "broken.tries").read_text().count("x") == 1
+    out = capsys.readouterr().out
+    assert out.count("[kernel] its notebook's kernel did not start") == 1 and "[broken] its notebook's" not in out, out
