@@ -138,6 +138,7 @@ stages:
       - avlib/envs/vista/config.py
       - avlib/columns.py
       - avlib/seeding.py
+      - avlib/video.py
       - avlib/train  # the learners' episode loop and environments, which the baselines share
       - avlib/algos/base.py
       - avlib/algos/buffer.py

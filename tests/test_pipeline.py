@@ -250,7 +250,7 @@ def test_each_stage_declares_every_module_it_runs(repo: tuple[Path, dict[str, st
     # Run from the copy, the interpreter imports the copy's avlib (the working directory comes first on sys.path).
     used = {Path(f).resolve().relative_to(root.resolve()).as_posix() for f in json.loads(stdout.splitlines()[-1])}
     with Repo(str(root)) as dvc_repo:
-        deps = [d.def_path for s in dvc_repo.index.stages if s.addressing == stage for d in s.deps]
+        deps = [d.def_path for s in dvc_repo.index.stages if s.name == stage for d in s.deps]
     assert deps
     missing = sorted(m for m in used if not any(m == d or m.startswith(d.rstrip("/") + "/") for d in deps))
     assert not missing, f"{stage} uses modules it does not depend on: {missing}"
