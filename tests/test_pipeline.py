@@ -439,7 +439,7 @@ def test_a_task_added_through_the_registry_and_params_trains_and_is_analysed(rep
                          "    convergence_bar: 5.0\n    overrides: {}\n",
                          envs="  toy:\n    id: avlib/ToyLane-v0\n    max_episode_steps: 12\n    drift: 0.08\n",
                          experiments="  - {task: toy, suite: toy, algo: ppo, model: cnn, lr: 1.0e-4}\n")
-    assert added.count("toy") == 6
+    assert added.count("toy") == 4  # suite, envs entry, task and suite of the configuration
     registry = (root / "avlib/envs/tasks.py").read_text() + TOY_ENTRY
     edits = {"avlib/envs/toy.py": TOY_MODULE, "avlib/envs/tasks.py": registry, "params.yaml": added}
     with _edited(root, edits, ("data/runs/toy", "data/checkpoints/toy")):
