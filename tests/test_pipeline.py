@@ -442,6 +442,7 @@ def test_a_task_added_through_the_registry_and_params_trains_and_is_analysed(rep
     assert added.count("toy") == 4  # suite, envs entry, task and suite of the configuration
     registry = (root / "avlib/envs/tasks.py").read_text() + TOY_ENTRY
     edits = {"avlib/envs/toy.py": TOY_MODULE, "avlib/envs/tasks.py": registry, "params.yaml": added}
+    env = dict(env, PYTHONPATH=str(root))  # the copy's avlib, with its new task, in every command and kernel
     with _edited(root, edits, ("data/runs/toy", "data/checkpoints/toy")):
         out = _sh([str(BIN / "avlib"), "reproduce", "--jobs", "2", "--only", "toy/*"], root, env, timeout=1200)
         assert "[train@exp0-0]" in out, out[-3000:]
