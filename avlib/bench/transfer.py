@@ -36,7 +36,7 @@ import numpy as np
 from avlib import paths
 from avlib.columns import REAL_SIMULATOR, TRANSFER_FILES
 from avlib.envs import VISTA_OBSTACLE, VISTA_REAL_OBSTACLE
-from avlib.envs.vista_real.compat import available
+from avlib.envs.vista_real import compat
 from avlib.io import write_json, write_text
 from avlib.rollout import checkpoint_file, load_policy, policy_file
 from avlib.seeding import eval_seed
@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--episodes must be >= 1")
     runs = {run_label(r): r for r in args.runs}
     digests = {label: checkpoint(r) for label, r in runs.items()}  # every run is checked before anything runs
-    usable, why = available()
+    usable, why = compat.available()
     if not usable:
         raise ValueError(f"--against vista: the real VISTA is not usable here ({why})")
     torch.set_num_threads(1)  # one core, as the other benchmarks
