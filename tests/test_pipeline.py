@@ -385,6 +385,8 @@ class ToyConfig:
 class ToyLaneEnv(gymnasium.Env):
     """Lane keeping from pixels: the action steers, the reward is the lane term, leaving the lane ends it."""
 
+    metadata = {"render_modes": ["rgb_array"]}
+
     def __init__(self, max_episode_steps: int = 12, drift: float = 0.08, render_mode: str | None = None) -> None:
         self.drift, self.render_mode = drift, render_mode
         self.observation_space = gymnasium.spaces.Box(0, 255, (64, 64, 3), np.uint8)
