@@ -104,6 +104,8 @@ stages:
       - models.min_sigma
       - models.clip_grad
       - models.precision
+      - models.head
+      - models.authors_head
       - envs.${item.exp.task}
       - traces.hard_trace
     outs:  # committed with the source; the checkpoint lives in data/checkpoints (avlib.paths.pipeline_checkpoint)
@@ -268,15 +270,15 @@ stages:
 # trial slot 0 of each configuration of the paper's suites, one line per configuration, from the committed runs, so
 # it draws on a fresh clone.
 plots:
-  - vista_eval_return:
-      title: "vista: evaluation return per episode, trial 0 of each configuration"
+  - vista_text_eval_return:
+      title: "vista_text: evaluation return per episode, trial 0 of each configuration"
       x: episode
       y:
-        data/runs/vista/reinforce-cnn/trial0/episodes.csv: eval_return
-        data/runs/vista/a2c-cnn/trial0/episodes.csv: eval_return
-        data/runs/vista/ppo-cnn/trial0/episodes.csv: eval_return
-        data/runs/vista/a2c-vit/trial0/episodes.csv: eval_return
-        data/runs/vista/ppo-vit/trial0/episodes.csv: eval_return
+        data/runs/vista_text/reinforce-cnn/trial0/episodes.csv: eval_return
+        data/runs/vista_text/a2c-cnn/trial0/episodes.csv: eval_return
+        data/runs/vista_text/ppo-cnn/trial0/episodes.csv: eval_return
+        data/runs/vista_text/a2c-vit/trial0/episodes.csv: eval_return
+        data/runs/vista_text/ppo-vit/trial0/episodes.csv: eval_return
   - vista_well_posed_eval_return:
       title: "vista_well_posed: evaluation return per episode, trial 0 of each configuration"
       x: episode

@@ -24,22 +24,45 @@ profiles:
 # obstacle-task episodes): 100 / 143.6 = 0.696. Runs go to data/runs/<suite>; adding a suite here and its
 # configurations to experiments is all it takes to train and analyse it. The title names it in tables and figures.
 suites:
-  vista:                              # the paper's VISTA rows (Table 1)
+  vista:                              # the paper's VISTA rows (Table 1), as the authors' scripts ran them (README)
     title: VISTA
     episodes: {paper: 250, quick: 6, smoke: 2}
+    convergence_bar: 100.0
+    overrides:                        # the authors' scripts (DRIVE-Sim 19f694e vista_nautilus/, ../README "Readings")
+      env:
+        collision_denominator: buffered   # helper.py my_reward_fn: the overlap over the buffered box's area
+        reward_floor: 0.0                 # helper.py (from 2cff9ca): no step negative
+        start_seed: 47                    # world.set_seed(47) before every reset: one start, the obstacle still varies
+        rotation_limit: heading           # VISTA 2.0.6's default terminal condition, |yaw| > pi/10
+        max_episode_steps: null           # while-not-done loops: no step cap
+      models:
+        head: authors                     # mu = 0.125 tanh, sigma = 0.1 sigmoid + 0.005 (REINFORCE 0.01 sigmoid + 0.005)
+        clip_grad: [vit, vit_authors]     # the A2C ViT script clips at 2.0; grad_clip below decides per algorithm
+      algos:
+        reinforce: {max_transitions: 300, grad_clip: always, max_grad_norm: 100.0}
+        a2c: {value_loss: smooth_l1, vf_coef: 1.0}
+        ppo: {n_steps: 20, episode_end: update, epochs: 10, minibatch_size: 20, gamma: 0.9, gae_lambda: 0.9,
+              ent_coef: 0.01, vf_coef: 1.0, value_loss: smooth_l1, value_target: td, advantages: every_epoch,
+              normalize_advantage: false, grad_clip: never}
+      protocol:
+        rows: authors                     # each row what the authors' result logs hold (A2C: an update and its test)
+        test_episodes: 1                  # a2c/a2c.py num_test in 19f694e
+  vista_text:                         # the paper's VISTA rows under avlib's reading of its text (README), not in Table 1
+    title: VISTA (avlib's reading of the text)
+    episodes: {paper: 250, quick: 6, smoke: 0}
     convergence_bar: 100.0
     overrides: {}
   vista_well_posed:                   # beyond the paper: the CNN rows under the well-posed reward (README), not in Table 1
     title: VISTA (well-posed reward)
     episodes: {paper: 100, quick: 6, smoke: 2}
     convergence_bar: 177.2            # 0.696 x the lane follower's 254.6 under the well-posed reward
-    overrides: {reward: well_posed}
+    overrides: {env: {reward: well_posed}}
   vista_off_policy:                   # beyond the paper (its future work): SAC, TD3, DDPG on the well-posed obstacle task
     title: VISTA off-policy (well-posed reward)
     # A gradient step on a batch of 256 images takes seconds on a CPU: a GPU job, skipped by quick and smoke.
     episodes: {paper: 100, quick: 0, smoke: 0}
     convergence_bar: 177.2            # the well-posed reward's (vista_well_posed)
-    overrides: {reward: well_posed}
+    overrides: {env: {reward: well_posed}}
   vista_overtake:                     # beyond the paper: overtaking a slower lead car (README)
     title: VISTA overtaking
     # A pass needs 20 s of road ahead of a start and ~250 steps: the quick and smoke profiles' 20 s / 10 s traces
@@ -272,11 +295,11 @@ algos:
 # suite, algorithm, network and learning rate (from the paper's Table 1). The DVC stage group `train` is a matrix
 # over this list x protocol.trials; a configuration added here trains with no other edit.
 experiments:
-  - {task: vista, suite: vista, algo: reinforce, model: cnn, lr: 5.0e-5}
-  - {task: vista, suite: vista, algo: a2c, model: cnn, lr: 5.0e-5}
-  - {task: vista, suite: vista, algo: ppo, model: cnn, lr: 5.0e-5}
-  - {task: vista, suite: vista, algo: a2c, model: vit, lr: 5.0e-6}
-  - {task: vista, suite: vista, algo: ppo, model: vit, lr: 5.0e-6}
+  - {task: vista, suite: vista, algo: reinforce, model: cnn_authors, lr: 5.0e-5}
+  - {task: vista, suite: vista, algo: a2c, model: cnn_authors, lr: 5.0e-5}
+  - {task: vista, suite: vista, algo: ppo, model: cnn, lr: 5.0e-5}      # substitute: cnn_authors is a GPU job for PPO
+  - {task: vista, suite: vista, algo: a2c, model: vit, lr: 5.0e-6}      # substitute: vit_authors is a GPU job
+  - {task: vista, suite: vista, algo: ppo, model: vit, lr: 5.0e-6}      # substitute: vit_authors is a GPU job
   - {task: vista, suite: vista_well_posed, algo: reinforce, model: cnn, lr: 5.0e-5}
   - {task: vista, suite: vista_well_posed, algo: a2c, model: cnn, lr: 5.0e-5}
   - {task: vista, suite: vista_well_posed, algo: ppo, model: cnn, lr: 5.0e-5}
@@ -292,6 +315,12 @@ experiments:
   - {task: racecar, suite: racecar, algo: a2c, model: resnet50, lr: 5.0e-5}
   - {task: racecar, suite: racecar_off_policy, algo: sac, model: resnet50, lr: 5.0e-5}
   - {task: racecar, suite: racecar_off_policy, algo: td3, model: resnet50, lr: 5.0e-5}
+  # the paper's VISTA rows under avlib's reading of its text (the Table 1 runs until the authors' protocol replaced them)
+  - {task: vista, suite: vista_text, algo: reinforce, model: cnn, lr: 5.0e-5}
+  - {task: vista, suite: vista_text, algo: a2c, model: cnn, lr: 5.0e-5}
+  - {task: vista, suite: vista_text, algo: ppo, model: cnn, lr: 5.0e-5}
+  - {task: vista, suite: vista_text, algo: a2c, model: vit, lr: 5.0e-6}
+  - {task: vista, suite: vista_text, algo: ppo, model: vit, lr: 5.0e-6}
 
 # The analysis stage: Table 1 and the statistics beyond the paper.
 analysis:

@@ -75,7 +75,7 @@ def baseline_episodes(params: Params, suite: str, baselines: tuple[str, ...] = B
                       env_overrides: dict[str, Any] | None = None,
                       traces: list[str | Path] | None = None) -> list[dict[str, Any]]:
     """Rows of :data:`~avlib.columns.BASELINE_COLUMNS`: each baseline on the evaluation seeds of ``suite``'s task,
-    with its overrides.
+    under the suite's settings (:meth:`~avlib.config.Params.for_suite`).
 
     Args:
         suite: a key of ``params.suites`` with experiments (its task is where they are listed).
@@ -84,9 +84,9 @@ def baseline_episodes(params: Params, suite: str, baselines: tuple[str, ...] = B
     """
     from avlib.train.envs import env_kwargs, make_env, max_episode_steps
 
-    task = params.task_of(suite)
+    task, params = params.task_of(suite), params.for_suite(suite)
     env_id = params.envs[task].id
-    kwargs = {**env_kwargs(task, "cnn", params, traces), **params.suites[suite].overrides, **(env_overrides or {})}
+    kwargs = {**env_kwargs(task, "cnn", params, traces), **(env_overrides or {})}
     reward = kwargs.get("reward", "default")
     env = make_env(env_id, kwargs, max_episode_steps(task, params))
     rows = []

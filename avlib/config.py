@@ -13,6 +13,7 @@ Example:
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -25,7 +26,7 @@ from avlib.analysis.config import AnalysisConfig
 from avlib.envs import tasks
 from avlib.envs.vista.config import TracesConfig
 from avlib.models import NETWORKS, ModelsConfig
-from avlib.schema import ParamsError, bounded, compose_yaml, from_data, quote, read_yaml, to_data
+from avlib.schema import ParamsError, bounded, compose_yaml, from_data, merged, quote, read_yaml, to_data
 
 
 @dataclass
@@ -52,18 +53,40 @@ def _default_profiles() -> dict[str, Profile]:
     }
 
 
+SUITE_WIDE_PROTOCOL = ("trials", "threads")
+"""The ``protocol`` keys one suite cannot change: the DVC matrix's trial slots and the trainer's CPU threads."""
+
+
+@dataclass
+class SuiteOverrides:
+    """Settings merged over the top-level ones for one suite's runs and baselines, each section a partial mapping
+    of its top-level block: ``env`` over the suite's task's ``envs`` entry, ``algos``, ``models`` and ``protocol``
+    over theirs. A suite can thus follow another reading of the paper (the ``vista`` suite: the authors' scripts)
+    while every other suite, and its committed runs, keeps the top-level settings."""
+
+    env: dict[str, Any] = field(default_factory=dict)
+    algos: dict[str, Any] = field(default_factory=dict)
+    models: dict[str, Any] = field(default_factory=dict)
+    protocol: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for key in SUITE_WIDE_PROTOCOL:
+            if key in self.protocol:
+                raise ParamsError(f"protocol.{key}: one value serves every suite; set it in protocol.{key}")
+
+
 @dataclass
 class SuiteConfig:
-    """A set of runs analysed together: one task (the ``envs`` entry its experiments are listed under) with task
-    overrides, an episode budget per profile and a convergence bar. Runs go to ``data/runs/<suite>``, baselines to
-    ``data/baselines/<suite>.csv``."""
+    """A set of runs analysed together: one task (the ``envs`` entry its experiments are listed under) with its own
+    overrides of the settings, an episode budget per profile and a convergence bar. Runs go to
+    ``data/runs/<suite>``, baselines to ``data/baselines/<suite>.csv``."""
 
     episodes: dict[str, int] = bounded({"paper": 250, "quick": 6, "smoke": 2}, 0, 100_000,
                                        doc="training episodes per run, per profile (0: the profile skips the suite)")
     convergence_bar: float = bounded(100.0, None, None, doc="cumulative eval reward that counts as converged (the "
                                      "same fraction of a scripted driver's return as the paper's 100 on VISTA)")
-    overrides: dict[str, Any] = field(default_factory=dict)
-    """Task settings merged over the ``envs`` entry for this suite's runs (e.g. ``{reward: well_posed}``)."""
+    overrides: SuiteOverrides = field(default_factory=SuiteOverrides)
+    """Settings merged over the top-level ones for this suite's runs (e.g. ``{env: {reward: well_posed}}``)."""
     title: str | None = None
     """Display name in tables, figures and the paper README (null: the suite's name in capitals)."""
 
@@ -145,10 +168,7 @@ class Params:
         if self.profile not in self.profiles:
             choices = quote(", ".join(self.profiles))[1:-1]
             raise ParamsError(f"profile: {quote(self.profile)} is not defined; choose one of {choices}")
-        unknown = [name for name in self.models.clip_grad if name not in NETWORKS]
-        if unknown:
-            raise ParamsError(f"models.clip_grad: {quote(unknown[0])} is not a registered network; choose from "
-                              f"{', '.join(NETWORKS)}")
+        _check_clip_grad(self.models, "models")
         for name, prof in self.profiles.items():
             if len(prof.seeds) > len(self.protocol.trials):
                 raise ParamsError(f"profiles.{name}.seeds: {quote(prof.seeds)} has more seeds than protocol.trials "
@@ -184,6 +204,29 @@ class Params:
             seen.add((exp.suite, exp.name))
         for name, compared in self.analysis.comparisons.items():
             self._check_comparison(name, compared)
+        for name in self._suite_tasks:
+            self.for_suite(name)  # every suite's overrides checked when the file is read
+
+    def for_suite(self, suite: str) -> Params:
+        """The parameters ``suite``'s runs and baselines read: these, with the suite's overrides merged into its task's
+        ``envs`` entry, ``algos``, ``models`` and ``protocol`` (``params.yaml: suites.<suite>.overrides``).
+
+        Built on each call from the current top-level values, so a setting changed after loading (``--precision``)
+        reaches every suite."""
+        task = self.task_of(suite)  # a clear error for a suite without experiments
+        over, where = self.suites[suite].overrides, f"suites.{suite}.overrides"
+        view = copy.copy(self)
+        if over.env:
+            view.envs = {**self.envs, task: _task_settings(task, merged(to_data(self.envs[task]), over.env),
+                                                           f"{where}.env")}
+        if over.algos:
+            view.algos = from_data(AlgosConfig, merged(to_data(self.algos), over.algos), f"{where}.algos")
+        if over.models:
+            view.models = from_data(ModelsConfig, merged(to_data(self.models), over.models), f"{where}.models")
+            _check_clip_grad(view.models, f"{where}.models")
+        if over.protocol:
+            view.protocol = from_data(Protocol, merged(to_data(self.protocol), over.protocol), f"{where}.protocol")
+        return view
 
     def _check_comparison(self, name: str, compared: list[str]) -> None:
         """Refuse a comparison whose suites' scores are not on one scale (:attr:`AnalysisConfig.comparisons`)."""
@@ -244,9 +287,9 @@ class Params:
                               "configurations under experiments.<task>")
         return self._suite_tasks[suite]
 
-    def suite_env(self, suite: str) -> tuple[str, dict[str, Any]]:
-        """``(env id, task overrides)`` of ``suite``'s runs."""
-        return self.envs[self.task_of(suite)].id, dict(self.suites[suite].overrides)
+    def suite_env_id(self, suite: str) -> str:
+        """The Gymnasium id of ``suite``'s runs."""
+        return self.for_suite(suite).envs[self.task_of(suite)].id
 
     def assumed_steps(self, suite: str) -> int:
         """Steps per episode the estimates assume for ``suite`` before any of its runs is timed: its task's."""
@@ -269,15 +312,23 @@ class Params:
         return table[name]
 
 
-def _task_settings(name: str, value: Any) -> Any:
-    """``envs.<name>`` as its task's settings class (plain data from a file is validated here)."""
+def _check_clip_grad(models: ModelsConfig, where: str) -> None:
+    unknown = [name for name in models.clip_grad if name not in NETWORKS]
+    if unknown:
+        raise ParamsError(f"{where}.clip_grad: {quote(unknown[0])} is not a registered network; choose from "
+                          f"{', '.join(NETWORKS)}")
+
+
+def _task_settings(name: str, value: Any, where: str | None = None) -> Any:
+    """``envs.<name>`` (or the data at ``where``) as its task's settings class (plain data is validated here)."""
+    where = where or f"envs.{name}"
     if name not in tasks.TASKS:
-        raise ParamsError(f"envs.{name}: not a registered task ({', '.join(tasks.TASKS)}); register it in "
+        raise ParamsError(f"{where}: not a registered task ({', '.join(tasks.TASKS)}); register it in "
                           "avlib.envs.tasks or remove the entry")
     task = tasks.get(name)
-    settings = value if isinstance(value, task.settings) else from_data(task.settings, value, f"envs.{name}")
+    settings = value if isinstance(value, task.settings) else from_data(task.settings, value, where)
     if settings.id not in task.environments:
-        raise ParamsError(f"envs.{name}.id: {quote(settings.id)} is not allowed; choose one of "
+        raise ParamsError(f"{where}.id: {quote(settings.id)} is not allowed; choose one of "
                           f"{', '.join(task.environments)}")
     return settings
 
@@ -360,4 +411,6 @@ def dump(params: Params) -> str:
     data = to_data(params)
     for section, key in DERIVED:
         data[section].pop(key, None)
+    for suite in data["suites"].values():  # a section a suite does not override is left out, as in params.yaml
+        suite["overrides"] = {section: value for section, value in suite["overrides"].items() if value}
     return yaml.safe_dump(data, sort_keys=False)

@@ -210,13 +210,13 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
             current += 1
             continue
         algo, model = cfg.split("-", 1)
-        env_id = params.suite_env(suite)[0]
+        env_id = params.suite_env_id(suite)
         if unused_slot:
             left, reason = 0, ("--restart: " if restarted else "") + "a slot this profile leaves unused (writes skipped.json)"
             est = Estimate(0.0, "nothing to train")
         else:
             left = params.episodes(suite) - (done if has_ckpt else 0)
-            est = estimate(runs_dir, suite, env_id, algo, model, params.models.precision, device,
+            est = estimate(runs_dir, suite, env_id, algo, model, params.for_suite(suite).models.precision, device,
                            params.budget.max_episode_steps, params.assumed_steps(suite))
         cmds = stage.cmd if isinstance(stage.cmd, list) else [stage.cmd]
         planned = TrainingStage(stage.addressing, cmds, out, suite, cfg, trial, reason, max(left, 0), est,

@@ -24,8 +24,11 @@ def test_repository_params_are_valid_and_match_the_paper(data: dict) -> None:
     assert params.episodes("vista") == 250 and params.episodes("racecar") == 500
     assert len(params.budget.seeds) == 4
     table1 = {(e.algo, e.model): e.lr for e in params.suite_experiments("vista")}
-    assert table1 == {("reinforce", "cnn"): 5e-5, ("a2c", "cnn"): 5e-5, ("ppo", "cnn"): 5e-5,
+    assert table1 == {("reinforce", "cnn_authors"): 5e-5, ("a2c", "cnn_authors"): 5e-5, ("ppo", "cnn"): 5e-5,
                       ("a2c", "vit"): 5e-6, ("ppo", "vit"): 5e-6}
+    text = {(e.algo, e.model): e.lr for e in params.suite_experiments("vista_text")}
+    assert text == {("reinforce", "cnn"): 5e-5, ("a2c", "cnn"): 5e-5, ("ppo", "cnn"): 5e-5,
+                    ("a2c", "vit"): 5e-6, ("ppo", "vit"): 5e-6}
     assert params.algos.ppo.clip == 0.2 and params.algos.a2c.num_envs == 3
     assert params.models.vit.patch_size == 16 and params.models.vit.head_hidden == 2048
 
@@ -91,7 +94,7 @@ def test_bad_values_name_the_key(data: dict, path: str, value: object, message: 
     ("edit", "message"),
     [
         (lambda d: d["experiments"][0].update(suite="nope"),
-         "experiments[0].suite: 'nope' is not defined in suites (vista, vista_well_posed, vista_off_policy"),
+         "experiments[0].suite: 'nope' is not defined in suites (vista, vista_text, vista_well_posed, vista_off_policy"),
         (lambda d: d["experiments"][17].update(suite="vista"),
          "experiments[17].suite: 'vista' already has runs on task 'vista'"),
         (lambda d: d["experiments"][0].update(task="nope"),
@@ -130,10 +133,12 @@ def test_a_suite_is_data(data: dict) -> None:
     """A suite added in the file alone has its task, overrides, budget and bar."""
     more = copy.deepcopy(data)
     more["suites"]["vista_near"] = {"episodes": {"paper": 40, "quick": 3, "smoke": 1}, "convergence_bar": 80.0,
-                                    "overrides": {"obstacle_distance_m": [30.0, 35.0]}}
+                                    "overrides": {"env": {"obstacle_distance_m": [30.0, 35.0]}}}
     more["experiments"].append({"task": "vista", "suite": "vista_near", "algo": "ppo", "model": "cnn", "lr": 1e-4})
     params = config.parse(more)
-    assert params.suite_env("vista_near") == ("avlib/VistaLaneObstacle-v0", {"obstacle_distance_m": [30.0, 35.0]})
+    assert params.suite_env_id("vista_near") == "avlib/VistaLaneObstacle-v0"
+    assert params.for_suite("vista_near").envs["vista"].obstacle_distance_m == (30.0, 35.0)
+    assert params.envs["vista"].obstacle_distance_m == (50.0, 60.0)
     assert params.episodes("vista_near") == 40 and params.experiment("vista_near", "ppo-cnn").lr == 1e-4
     from avlib.analysis.config import from_params
 
@@ -154,9 +159,9 @@ def test_experiment_keys_and_trials(data: dict) -> None:
     with pytest.raises(ParamsError, match="suite vista: configuration 'dqn-cnn' is not defined"):
         params.experiment("vista", "dqn-cnn")
     bad = copy.deepcopy(data)
-    bad["experiments"][2]["algo"] = "a2c"
-    with pytest.raises(ParamsError, match=r"experiments\[2\]: configuration 'a2c-cnn' is listed twice in suite "
-                                          "'vista'"):
+    bad["experiments"][7]["algo"] = "a2c"
+    with pytest.raises(ParamsError, match=r"experiments\[7\]: configuration 'a2c-cnn' is listed twice in suite "
+                                          "'vista_well_posed'"):
         config.parse(bad)
     bad["experiments"][1]["algo"] = "dqn"
     with pytest.raises(ParamsError, match=r"experiments\[1\]\.algo: 'dqn' is not registered; choose one of reinforce"):
@@ -191,3 +196,58 @@ def test_an_uncommented_difference_from_the_schema_default_is_found() -> None:
     assert config.undocumented_differences(documented) == []
     nested = text.replace("      failure_penalty: 100.0", "      failure_penalty: 5.0", 1)
     assert config.undocumented_differences(nested) == ["envs.vista.well_posed.failure_penalty"]
+
+
+def test_the_paper_suite_runs_the_authors_protocol_and_no_other_suite_does() -> None:
+    """``suites.vista.overrides`` holds the authors' scripts' values (``../shared/reference/authors.md``); every
+    other suite reads the top-level settings, today's readings."""
+    params = config.load()
+    authors = params.for_suite("vista")
+    env = authors.envs["vista"]
+    assert (env.collision_denominator, env.reward_floor, env.start_seed, env.rotation_limit, env.max_episode_steps) == \
+        ("buffered", 0.0, 47, "heading", None)
+    assert authors.models.head == "authors" and authors.protocol.rows == "authors"
+    ppo = authors.algos.ppo
+    assert (ppo.n_steps, ppo.epochs, ppo.minibatch_size, ppo.gamma, ppo.gae_lambda, ppo.ent_coef, ppo.vf_coef) == \
+        (20, 10, 20, 0.9, 0.9, 0.01, 1.0)
+    assert (ppo.value_loss, ppo.normalize_advantage, ppo.grad_clip, ppo.clip) == ("smooth_l1", False, "never", 0.2)
+    assert (authors.algos.a2c.value_loss, authors.algos.a2c.gamma) == ("smooth_l1", 0.95)
+    assert (authors.algos.reinforce.max_transitions, authors.algos.reinforce.max_grad_norm) == (300, 100.0)
+    for suite in ("vista_text", "vista_well_posed", "vista_overtake", "racecar"):
+        view = params.for_suite(suite)
+        assert view.algos == params.algos and view.models == params.models and view.protocol == params.protocol
+    assert params.for_suite("vista_text").envs == params.envs
+    assert params.envs["vista"].collision_denominator == "car" and params.protocol.rows == "evaluation"
+
+
+def test_suite_overrides_merge_into_their_sections_and_follow_later_edits(data: dict) -> None:
+    more = copy.deepcopy(data)
+    more["suites"]["vista_text"]["overrides"] = {"algos": {"ppo": {"epochs": 3}}, "models": {"cnn": {"gn_groups": 1}}}
+    params = config.parse(more)
+    view = params.for_suite("vista_text")
+    assert view.algos.ppo.epochs == 3 and view.algos.ppo.n_steps == params.algos.ppo.n_steps == 128
+    assert view.models.cnn.gn_groups == 1 and view.models.cnn.head_hidden == params.models.cnn.head_hidden
+    assert params.algos.ppo.epochs == 10  # the top level is untouched
+    params.models.precision = "bf16"  # a setting changed after loading (avlib train --precision) reaches the suite
+    assert params.for_suite("vista_text").models.precision == "bf16"
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"reward": "well_posed"}, "suites.vista_text.overrides.reward: unknown key; allowed keys are env, algos, models, "
+                                   "protocol"),
+        ({"env": {"collision_denominator": "wheel"}}, "suites.vista_text.overrides.env.collision_denominator: 'wheel'"),
+        ({"algos": {"ppo": {"epochs": 0}}}, "suites.vista_text.overrides.algos.ppo.epochs: 0"),
+        ({"algos": {"nope": {}}}, "suites.vista_text.overrides.algos.nope: unknown key"),
+        ({"models": {"clip_grad": ["nope"]}}, "suites.vista_text.overrides.models.clip_grad: 'nope' is not a registered"),
+        ({"protocol": {"trials": [0]}}, "suites.vista_text.overrides.protocol.trials: one value serves every suite"),
+        ({"protocol": {"rows": "episodes"}}, "suites.vista_text.overrides.protocol.rows: 'episodes'"),
+    ],
+)
+def test_bad_suite_overrides_are_one_line(data: dict, overrides: dict, message: str) -> None:
+    bad = copy.deepcopy(data)
+    bad["suites"]["vista_text"]["overrides"] = overrides
+    with pytest.raises(ParamsError) as err:
+        config.parse(bad)
+    assert message in str(err.value) and "\n" not in str(err.value), str(err.value)

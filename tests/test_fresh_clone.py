@@ -70,7 +70,7 @@ def test_dvc_plots_draw_one_line_per_configuration_on_a_fresh_clone(clone: tuple
     shown = json.loads(subprocess.run([str(BIN / "dvc"), "plots", "show", "--json"], cwd=root, env=env,
                                       capture_output=True, text=True, check=True).stdout)
     assert not shown.get("errors"), shown.get("errors")
-    (plot,) = shown["data"]["vista_eval_return"]
+    (plot,) = shown["data"]["vista_text_eval_return"]
     assert {row["filename"].split("/")[0] for row in plot["content"]["data"]["values"]} == \
         {"reinforce-cnn", "a2c-cnn", "ppo-cnn", "a2c-vit", "ppo-vit"}
     ignored = subprocess.run(["git", "check-ignore", "dvc_plots/index.html", "data/analysis/tables/table1.csv",

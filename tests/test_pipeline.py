@@ -347,7 +347,7 @@ def test_a_suite_added_in_params_alone_trains_and_is_analysed(repo: tuple[Path, 
     that train with the suite's overrides and budget, and a row of the analysis. The copy is restored afterwards."""
     root, env = repo
     added = _params_with(root, suites="  vista_near:\n    episodes: {paper: 5, quick: 3, smoke: 3}\n"
-                         "    convergence_bar: 50.0\n    overrides: {obstacle_distance_m: [30.0, 35.0]}\n",
+                         "    convergence_bar: 50.0\n    overrides: {env: {obstacle_distance_m: [30.0, 35.0]}}\n",
                          experiments="  - {task: vista, suite: vista_near, algo: reinforce, model: cnn, lr: 1.0e-4}\n")
     assert added.count("vista_near") == 2
     with _edited(root, {"params.yaml": added}, ("data/runs/vista_near", "data/checkpoints/vista_near")):

@@ -31,6 +31,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     parser.add_argument("--params", default=None, metavar="FILE", help="params file (default: params.yaml)")
     parser.add_argument("--profile", default=None, help="override the params file's profile")
+    parser.add_argument("--suite", default=None,
+                        help="train under this suite's settings of params.yaml (its overrides, budget and learning "
+                             "rates; e.g. vista: the authors' protocol); default: the top-level settings")
     parser.add_argument("--lr", type=float, default=None, help="learning rate (default: params.yaml experiments)")
     parser.add_argument("--env-kwargs", default=None, metavar="JSON",
                         help="extra gymnasium.make arguments as a JSON object, e.g. '{\"height\": 64}'")
@@ -58,8 +61,14 @@ def _run(args: argparse.Namespace) -> int:
     from avlib.train.loop import TrainingInterrupted
     from avlib.train.weights import export_checkpoint
 
-    spec = run_spec(params, args.env, args.algo, args.model, args.seed, episodes=args.episodes, traces=args.trace,
-                    lr=args.lr, env_kwargs=parse_env_kwargs(args.env_kwargs))
+    episodes, lr = args.episodes, args.lr
+    if args.suite is not None:
+        suite, params = args.suite, params.for_suite(args.suite)
+        episodes = episodes or params.episodes(suite)
+        if lr is None:
+            lr = next((exp.lr for exp in params.suite_experiments(suite) if exp.name == f"{args.algo}-{args.model}"), None)
+    spec = run_spec(params, args.env, args.algo, args.model, args.seed, episodes=episodes, traces=args.trace,
+                    lr=lr, env_kwargs=parse_env_kwargs(args.env_kwargs))
     fresh = not Path(args.out).exists()
     try:
         csv_path = train(spec, args.out, device=args.device, resume=args.resume, progress=not args.no_progress)

@@ -45,7 +45,8 @@ def train_trial(params: Params, suite: str, algo: str, model: str, lr: float, tr
     if seed is None:
         write_skipped(params, suite, trial, out)
         return None
-    torch.set_num_threads(params.protocol.threads)
+    protocol = params.for_suite(suite).protocol
+    torch.set_num_threads(protocol.threads)
     experiment = Experiment(params.task_of(suite), suite, algo, model, float(lr))
     ckpt = paths.pipeline_checkpoint(out)
     # VISTA runs train on params.traces.hard_trace of the recorded traces (run_experiment's default).
@@ -57,7 +58,7 @@ def train_trial(params: Params, suite: str, algo: str, model: str, lr: float, tr
         print(f"{exc}. Moved it to {aside}; training {experiment.name} trial {trial} from the start.", flush=True)
         run_experiment(params, suite, experiment, seed, out, device=device, progress="lines", checkpoint_path=ckpt)
     if trial == 0:  # the configuration's evaluation video, and its final policy where small enough to ship
-        record_video(ckpt, out / paths.RUN_VIDEO, seed=params.protocol.eval_seed_offset - 1)
+        record_video(ckpt, out / paths.RUN_VIDEO, seed=protocol.eval_seed_offset - 1)
         export_checkpoint(ckpt, out)
     return out
 

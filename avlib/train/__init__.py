@@ -27,8 +27,9 @@ def run_experiment(params: Params, suite: str, experiment: Experiment, seed: int
                    progress: bool | str = True, checkpoint_path: str | Path | None = None) -> Path:
     """Train one configuration of the protocol (an entry of ``params.experiments``) of ``suite`` for one seed.
 
-    The environment is the suite's task (the ``params.envs`` entry its experiments are listed under) with the
-    suite's overrides and the observation ``experiment.model`` needs; the episode budget is the suite's for the
+    The settings are the suite's (:meth:`~avlib.config.Params.for_suite`: its overrides merged in); the environment
+    is the suite's task (the ``params.envs`` entry its experiments are listed under) with the observation
+    ``experiment.model`` needs; the episode budget is the suite's for the
     active profile unless ``episodes`` is given. Resumes a run already in ``out_dir`` by default, so re-executing a
     notebook continues instead of failing.
 
@@ -42,15 +43,15 @@ def run_experiment(params: Params, suite: str, experiment: Experiment, seed: int
         resume: continue a run already in ``out_dir``.
         traces: VISTA trace folders (default the hard trace).
         episodes: override the profile's budget.
-        env_overrides: ``gymnasium.make`` arguments merged over the defaults and the suite's (e.g. ``trace_paths``).
+        env_overrides: ``gymnasium.make`` arguments merged over the suite's task settings (e.g. ``trace_paths``).
         progress: ``True`` a tqdm bar, ``"lines"`` a plain line per checkpoint, ``False`` nothing.
         checkpoint_path: where the checkpoint lives (default ``out_dir/checkpoint.pt``).
 
     Returns:
         The path of the run's ``episodes.csv``.
     """
-    task = params.task_of(suite)
-    spec = run_spec(params, params.envs[task].id, experiment.algo, experiment.model, seed,
+    task, view = params.task_of(suite), params.for_suite(suite)
+    spec = run_spec(view, view.envs[task].id, experiment.algo, experiment.model, seed,
                     episodes=episodes or params.episodes(suite), traces=traces, lr=experiment.lr,
-                    env_kwargs={**params.suites[suite].overrides, **(env_overrides or {})}, task=task)
+                    env_kwargs=env_overrides, task=task)
     return train(spec, out_dir, device=device, resume=resume, progress=progress, checkpoint_path=checkpoint_path)
