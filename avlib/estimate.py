@@ -84,13 +84,17 @@ def fmt_rate(value: Any) -> str:
 
 
 def estimate(runs_dir: Path, suite: str, env_id: str, algo: str, model: str, precision: str, device: str,
-             max_episode_steps: int | None = None, assumed_steps: int = 200) -> Estimate:
+             max_episode_steps: int | None = None, assumed_steps: int = 200, own_settings: str | None = None) -> Estimate:
     """The best available figure for one configuration (see the module docstring); ``max_episode_steps`` is the
     profile's cap on episode length, which bounds ``assumed_steps`` (environment steps per protocol episode,
-    training and evaluation together, used when no run has been recorded yet)."""
+    training and evaluation together, used when no run has been recorded yet). ``own_settings`` names the blocks a
+    suite overrides among ``algos``, ``models`` and ``protocol``: the benchmark measured the top-level settings,
+    not the suite's, so such a suite's configuration has a figure only from its own runs."""
     recorded = from_runs(runs_dir, suite, f"{algo}-{model}")
     if recorded:
         return recorded
+    if own_settings:
+        return Estimate(None, f"no measurement under the suite's own {own_settings}")
     measured = bench_rate(env_id, algo, model, precision, device)
     if measured and measured[0] > 0:
         rate, where = measured

@@ -216,8 +216,10 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
             est = Estimate(0.0, "nothing to train")
         else:
             left = params.episodes(suite) - (done if has_ckpt else 0)
+            overrides = params.suites[suite].overrides
+            own = ", ".join(k for k in ("algos", "models", "protocol") if getattr(overrides, k)) or None
             est = estimate(runs_dir, suite, env_id, algo, model, params.for_suite(suite).models.precision, device,
-                           params.budget.max_episode_steps, params.assumed_steps(suite))
+                           params.budget.max_episode_steps, params.assumed_steps(suite), own)
         cmds = stage.cmd if isinstance(stage.cmd, list) else [stage.cmd]
         planned = TrainingStage(stage.addressing, cmds, out, suite, cfg, trial, reason, max(left, 0), est,
                                 unused_slot, restarted)

@@ -54,3 +54,23 @@ def test_an_estimate_from_the_benchmark_names_its_source(tmp_path: Path, monkeyp
     guess = estimate(tmp_path / "runs", "vista_off_policy", "avlib/VistaLaneObstacle-v0", "sac", "cnn", "fp32", "cpu")
     assert guess.seconds_per_episode == 200 / 0.25
     assert guess.source == "bench/train_speed.csv 0.25 steps/s x 200 steps/episode"
+
+
+def test_a_suite_with_its_own_algorithm_settings_is_estimated_only_from_its_own_runs(tmp_path: Path, monkeypatch) -> None:
+    """The benchmark measured the top-level settings: a suite overriding algos, models or protocol (the authors'
+    protocol of suite vista) gets no figure from it, and one from a run of its own once there is one."""
+    import json
+
+    import avlib.estimate as est
+
+    table = _table(tmp_path / "train_speed.csv",
+                   ("avlib/VistaLaneObstacle-v0", "a2c", "cnn", "avlib", "fp32", "protocol", "cpu", "80.0"))
+    monkeypatch.setattr(est, "bench_rate", lambda *a: bench_rate(*a, table=table))
+    args = ("avlib/VistaLaneObstacle-v0", "a2c", "cnn", "fp32", "cpu")
+    assert estimate(tmp_path / "runs", "vista_text", *args).seconds_per_episode == 200 / 80.0
+    own = estimate(tmp_path / "runs", "vista", *args, own_settings="algos, protocol")
+    assert own.seconds_per_episode is None and own.source == "no measurement under the suite's own algos, protocol"
+    run = tmp_path / "runs/vista/a2c-cnn/trial0"
+    run.mkdir(parents=True)
+    (run / "run.json").write_text(json.dumps({"episodes_done": 10, "timings": {"wall_s": 110.0}}))
+    assert estimate(tmp_path / "runs", "vista", *args, own_settings="algos, protocol").seconds_per_episode == 11.0

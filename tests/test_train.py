@@ -223,3 +223,19 @@ def test_rollout_from_a_run_folder_replays_the_final_evaluation(tmp_path: Path) 
     # Every third state from the reset on, and the final state always.
     assert len(episode.frames) == -(-episode.steps // 3) + 1
     assert all(f.ndim == 3 and f.shape == episode.frames[0].shape for f in episode.frames)
+
+
+def test_avlib_train_suite_takes_that_suites_settings(tmp_path: Path) -> None:
+    """``avlib train --suite vista`` trains under the paper suite's overrides (the authors' protocol); without it the
+    top-level settings. One PPO run of one row on the tiny image env."""
+    from avlib import cli
+
+    kwargs = json.dumps({"height": 64, "width": 64, "max_steps": 12})
+    for suite, out in ((["--suite", "vista"], tmp_path / "authors"), ([], tmp_path / "top")):
+        assert cli.main(["train", "--env", ENV_ID, "--algo", "ppo", "--model", "cnn", "--seed", "0", "--episodes", "1",
+                         "--out", str(out), "--env-kwargs", kwargs, "--threads", "1", "--no-progress", *suite]) == 0
+    authors, top = (json.loads((tmp_path / name / "run.json").read_text())["spec"] for name in ("authors", "top"))
+    assert (authors["algo_config"]["n_steps"], authors["algo_config"]["value_loss"]) == (20, "smooth_l1")
+    assert (authors["policy_head"]["head"], authors["protocol"]["rows"]) == ("authors", "authors")
+    assert (top["algo_config"]["n_steps"], top["policy_head"]["head"], top["protocol"]["rows"]) == \
+        (128, "softplus", "evaluation")
