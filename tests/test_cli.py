@@ -26,7 +26,7 @@ def test_help_lists_every_subcommand() -> None:
 
 
 @pytest.mark.parametrize("command", [*cli.COMMANDS, "bench env", "bench train", "bench learning", "bench fidelity",
-                                     "params check"])
+                                     "bench ablation", "params check"])
 def test_each_subcommand_has_help(command: str) -> None:
     with pytest.raises(SystemExit) as done:
         cli.main([*command.split(), "--help"])

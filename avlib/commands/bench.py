@@ -17,6 +17,8 @@ BENCHMARKS = {
     "readings": ("avlib.bench.readings", "untrained policy and baselines under each reading of the paper (VISTA task)"),
     "fidelity": ("avlib.bench.fidelity", "PSNR of both synthesis conventions against the true view (or the real VISTA) "
                  "as the offset grows"),
+    "ablation": ("avlib.bench.ablation", "one factor at a time from the authors' protocol back to avlib's earlier reading "
+                 "(VISTA obstacle task): learning curves and a common yardstick"),
     "sweep": ("avlib.bench.sweep_wall", "wall time of a profile's training matrix: serial, parallel and on Ray"),
     "transfer": ("avlib.bench.transfer", "trained policies driven in avlib's env and in the real VISTA on the same seeds "
                  "(sim-to-sim transfer)"),

@@ -1,0 +1,166 @@
+"""``avlib bench ablation``: each setting switches exactly one factor of params.yaml's authors' protocol back, and the
+command trains, resumes and tabulates its runs (tiny scale, on the plane trace)."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+from test_train import _one_thread, tiny_params  # noqa: F401 - the autouse fixture: one torch thread, here too
+from vista_fixtures import frame_cache_dir, write_tiny_trace  # noqa: F401
+
+from avlib import config, paths
+from avlib.bench import ablation
+from avlib.schema import ParamsError, to_data
+from avlib.train import run_spec
+
+SECTIONS = {"env": ("env_kwargs.", "max_episode_steps"), "algos": ("algo_config.",), "models": ("policy_head.",),
+            "protocol": ("protocol.",)}
+"""Where each section of a suite's overrides lands in a run's spec (RunSpec.to_data)."""
+
+
+def _leaves(data: object, prefix: str = "") -> dict[str, object]:
+    if isinstance(data, dict):
+        return {k: v for key, value in data.items() for k, v in _leaves(value, f"{prefix}{key}.").items()}
+    return {prefix.removesuffix("."): data}
+
+
+def _spec(params: config.Params, algo: str, setting: ablation.Setting) -> dict[str, object]:
+    base = ablation.BASE_MODELS[algo]
+    return _leaves(ablation.setting_spec(params, algo, base, setting, 0, 100, ["trace"]).to_data())
+
+
+@pytest.mark.parametrize("algo", ["ppo", "a2c"])
+def test_each_setting_switches_exactly_one_factor_of_params_yaml_back(algo: str) -> None:
+    params = config.load()
+    every = {s.name: s for s in ablation.settings(algo, ablation.BASE_MODELS[algo])}
+    authors = _spec(params, algo, every.pop(ablation.AUTHORS))
+    previous = every.pop(ablation.PREVIOUS)
+
+    def changed(setting: ablation.Setting) -> set[str]:
+        spec = _spec(params, algo, setting)
+        return {k for k in spec.keys() | authors.keys() if spec.get(k) != authors.get(k)}
+
+    factors = {name: changed(s) for name, s in every.items() if not s.note}
+    assert (ablation.NETWORK in factors) == (algo == "a2c")  # PPO's base is avlib's CNN already
+    for name, keys in factors.items():
+        assert keys, f"{name} changes nothing"
+        if name == ablation.NETWORK:
+            assert "model" in keys and all(k.startswith(("model", "env_kwargs.obs")) for k in keys), keys
+            continue
+        factor = next(f for f in ablation.FACTORS if f.name == name)
+        sections = {key.partition(".")[0] for key in factor.paths(algo)}
+        assert all(k.startswith(tuple(p for s in sections for p in SECTIONS[s])) for k in keys), (name, keys)
+    names = list(factors)
+    for i, a in enumerate(names):  # one factor each: no spec value is switched by two settings
+        for b in names[i + 1:]:
+            assert not factors[a] & factors[b], (a, b, factors[a] & factors[b])
+    assert set().union(*factors.values()) == changed(previous)  # together they are the whole gap
+    # Each switched env value is the top-level one, and `previous` is the vista_text suite's run exactly.
+    top = to_data(params.envs["vista"])
+    for key in ablation.FACTORS[0].paths(algo) + ablation.FACTORS[1].paths(algo) + ablation.FACTORS[2].paths(algo):
+        name = key.partition(".")[2]
+        assert _spec(params, algo, every[next(f.name for f in ablation.FACTORS if key in f.paths(algo))])[
+            f"env_kwargs.{name}"] == top[name] != authors[f"env_kwargs.{name}"]
+    text = params.for_suite(ablation.PREVIOUS_SUITE)
+    reading = run_spec(text, text.envs["vista"].id, algo, previous.model, 0, episodes=100, traces=["trace"],
+                       lr=ablation.learning_rate(params, algo, ablation.BASE_MODELS[algo]), task="vista")
+    assert _spec(params, algo, previous) == _leaves(reading.to_data())
+
+
+def _without(params: config.Params, section: str, key: str) -> config.Params:
+    data = config.dump(params)
+    import yaml
+
+    raw = yaml.safe_load(data)
+    raw["suites"]["vista"]["overrides"][section].pop(key)
+    return config.parse(raw)
+
+
+def test_a_factor_params_yaml_no_longer_overrides_or_an_override_no_factor_switches_is_one_line() -> None:
+    params = config.load()
+    ablation.check_factors(params, ["ppo", "a2c", "reinforce"])
+    with pytest.raises(ParamsError, match=r"has no env\.reward_floor, which the ablation's factor 'reward_floor'"):
+        ablation.check_factors(_without(params, "env", "reward_floor"), ["ppo"])
+    params.suites["vista"].overrides.env["road_width"] = 3.5
+    with pytest.raises(ParamsError, match=r"suites\.vista\.overrides\.env\.road_width: no factor") as err:
+        ablation.check_factors(params, ["ppo"])
+    assert "\n" not in str(err.value)
+
+
+def test_the_ablation_checkpoints_are_ignored_by_git() -> None:
+    if not (paths.ROOT / ".git").exists() or shutil.which("git") is None:
+        pytest.skip("not a git checkout")
+    names = ["bench/ablation/a2c/authors/seed0/checkpoint.pt", "bench/ablation/a2c/authors/seed0/train.lock",
+             "bench/ablation/a2c/authors/seed0/episodes.csv"]
+    out = subprocess.run(["git", "check-ignore", "--no-index", *names], cwd=paths.ROOT, capture_output=True, text=True)
+    assert out.stdout.split() == names[:2]
+
+
+def _args(**overrides) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    ablation.add_arguments(parser)
+    args = parser.parse_args([])
+    vars(args).update(overrides)
+    return args
+
+
+def test_the_ablation_trains_each_setting_resumes_and_writes_its_table(frame_cache_dir: Path, tmp_path: Path,  # noqa: F811
+                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    trace = write_tiny_trace(tmp_path / "trace", n=240, speed=12.0)  # 96 m: the obstacle and 5 s of road ahead
+    params_file = tmp_path / "params.yaml"
+    tiny = tiny_params()
+    tiny.profile = "smoke"  # episodes of at most 60 steps, under every setting
+    params_file.write_text(config.dump(tiny))
+    started: list[str] = []
+
+    spawn = subprocess.run
+
+    def in_process(cmd, check=False, **kwargs):  # the child process, run here (it sees the test's frame cache)
+        if "--one" not in cmd:
+            return spawn(cmd, check=check, **kwargs)
+        parser = argparse.ArgumentParser()
+        ablation.add_arguments(parser)
+        child = parser.parse_args(cmd[3:])
+        started.append(child.one)
+        return subprocess.CompletedProcess(cmd, ablation.run(child))
+
+    monkeypatch.setattr(ablation.subprocess, "run", in_process)
+    out = tmp_path / "ablation"
+    # avlib's CNN as A2C's base (the authors' one costs ~2 GFLOPs a step even here): its network factor is left out.
+    args = _args(algo=["a2c"], seeds=[0], rows=2, settings=["authors", "network"], eval_episodes=1, jobs=1,
+                 base_model=["a2c=cnn"], trace=[str(trace)], params=str(params_file), out=out)
+    assert ablation.run(args) == 0
+    assert started == ["a2c:authors:0"]
+    with open(out / "ablation.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [(r["setting"], r["model"], r["rows"]) for r in rows] == [("authors", "cnn", "2"), ("network", "cnn", "")]
+    assert rows[1]["note"].startswith("left out") and rows[1]["yardstick_return"] == ""
+    row = rows[0]
+    assert float(row["yardstick_steps"]) >= 1 and 0.0 <= float(row["yardstick_crash_share"]) <= 1.0
+    assert float(row["s_per_row"]) > 0 and row["pearson_r"] in ("1.0", "-1.0", "")  # two rows: r = +-1 (or flat)
+    folder = out / "a2c" / "authors" / "seed0"
+    stick = json.loads((folder / "yardstick.json").read_text())
+    assert len(stick["episodes"]) == len(stick["zero_own"]) == 1 and stick["rows"] == 2
+    assert stick["zero_own"] == stick["zero_authors"]  # the authors' setting is its own yardstick environment
+    assert float(row["zero_return"]) == stick["zero_own"][0]["return"]
+    spec = json.loads((folder / "run.json").read_text())["spec"]
+    assert spec["protocol"]["rows"] == "authors" and spec["env_kwargs"]["start_seed"] == 47  # params' vista suite
+    text = (out / "ablation.md").read_text()
+    assert "`avlib bench ablation --algo a2c --seeds 0 --rows 2 --settings authors network --base-model a2c=cnn" in text
+    assert (out / "ablation.png").is_file() and (folder / "checkpoint.pt").is_file()
+    # A complete run is skipped; more rows, or a yardstick of other size, train or drive again.
+    assert ablation.is_done(folder, 2, 1) and not ablation.is_done(folder, 3, 1)
+    assert not ablation.is_done(folder, 2, 2)
+
+
+def test_an_unknown_setting_or_base_model_is_one_line() -> None:
+    with pytest.raises(ValueError, match="--settings 'floor' is not a setting; choose from authors, "):
+        ablation.selected("ppo", "cnn", ["floor"])
+    with pytest.raises(ValueError, match="--base-model 'sac=cnn': write ALGO=MODEL"):
+        ablation.base_models(["sac=cnn"])
