@@ -15,9 +15,10 @@ from test_train import _one_thread, tiny_params  # noqa: F401 - the autouse fixt
 from vista_fixtures import frame_cache_dir, write_tiny_trace  # noqa: F401
 
 from avlib import config, paths
+from avlib.algos.base import TrainingDiverged
 from avlib.bench import ablation
 from avlib.schema import ParamsError, to_data
-from avlib.train import run_spec
+from avlib.train import loop, run_spec
 
 SECTIONS = {"env": ("env_kwargs.", "max_episode_steps"), "algos": ("algo_config.",), "models": ("policy_head.",),
             "protocol": ("protocol.",)}
@@ -131,28 +132,41 @@ def test_the_ablation_trains_each_setting_resumes_and_writes_its_table(frame_cac
         return subprocess.CompletedProcess(cmd, ablation.run(child))
 
     monkeypatch.setattr(ablation.subprocess, "run", in_process)
+    episode = loop.Trainer._episode
+
+    def diverging(self):  # seed 1 diverges in its second row
+        if self.spec.seed == 1 and self.episode == 1:
+            raise TrainingDiverged("non-finite loss")
+        return episode(self)
+
+    monkeypatch.setattr(loop.Trainer, "_episode", diverging)
     out = tmp_path / "ablation"
     # avlib's CNN as A2C's base (the authors' one costs ~2 GFLOPs a step even here): its network factor is left out.
-    args = _args(algo=["a2c"], seeds=[0], rows=2, settings=["authors", "network"], eval_episodes=1, jobs=1,
+    args = _args(algo=["a2c"], seeds=[0, 1], rows=2, settings=["authors", "network"], eval_episodes=1, jobs=1,
                  base_model=["a2c=cnn"], trace=[str(trace)], params=str(params_file), out=out)
     assert ablation.run(args) == 0
-    assert started == ["a2c:authors:0"]
+    assert started == ["a2c:authors:0", "a2c:authors:1"]
     with open(out / "ablation.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
-    assert [(r["setting"], r["model"], r["rows"]) for r in rows] == [("authors", "cnn", "2"), ("network", "cnn", "")]
+    # The seeds' common rows: seed 1 diverged after one, a result of the setting that a rerun would only repeat.
+    assert [(r["setting"], r["model"], r["rows"]) for r in rows] == [("authors", "cnn", "1"), ("network", "cnn", "")]
     assert rows[1]["note"].startswith("left out") and rows[1]["yardstick_return"] == ""
     row = rows[0]
+    assert row["note"] == "seed 1 diverged after 1 row" and row["pearson_r"] == ""  # one row: no r
     assert float(row["yardstick_steps"]) >= 1 and 0.0 <= float(row["yardstick_crash_share"]) <= 1.0
-    assert float(row["s_per_row"]) > 0 and row["pearson_r"] in ("1.0", "-1.0", "")  # two rows: r = +-1 (or flat)
-    folder = out / "a2c" / "authors" / "seed0"
+    assert float(row["s_per_row"]) > 0
+    folder, other = out / "a2c" / "authors" / "seed0", out / "a2c" / "authors" / "seed1"
     stick = json.loads((folder / "yardstick.json").read_text())
-    assert len(stick["episodes"]) == len(stick["zero_own"]) == 1 and stick["rows"] == 2
+    assert len(stick["episodes"]) == len(stick["zero_own"]) == 1 and stick["rows"] == 2 and "diverged" not in stick
     assert stick["zero_own"] == stick["zero_authors"]  # the authors' setting is its own yardstick environment
-    assert float(row["zero_return"]) == stick["zero_own"][0]["return"]
+    assert json.loads((other / "yardstick.json").read_text())["diverged"] == "non-finite loss"
+    assert json.loads((other / "run.json").read_text())["status"] == "diverged" and ablation.is_done(other, 2, 1)
+    zero = [json.loads((f / "yardstick.json").read_text())["zero_own"][0]["return"] for f in (folder, other)]
+    assert float(row["zero_return"]) == pytest.approx(sum(zero) / 2)
     spec = json.loads((folder / "run.json").read_text())["spec"]
     assert spec["protocol"]["rows"] == "authors" and spec["env_kwargs"]["start_seed"] == 47  # params' vista suite
     text = (out / "ablation.md").read_text()
-    assert "`avlib bench ablation --algo a2c --seeds 0 --rows 2 --settings authors network --base-model a2c=cnn" in text
+    assert "`avlib bench ablation --algo a2c --seeds 0 1 --rows 2 --settings authors network --base-model a2c=cnn" in text
     assert (out / "ablation.png").is_file() and (folder / "checkpoint.pt").is_file()
     # A complete run is skipped; more rows, or a yardstick of other size, train or drive again.
     assert ablation.is_done(folder, 2, 1) and not ablation.is_done(folder, 3, 1)

@@ -15,10 +15,11 @@ overrides, so the ablation follows ``params.yaml`` (:data:`FACTORS`):
 
 Every (algorithm, setting, seed) run trains ``--rows`` rows (``episodes.csv`` rows: what ``protocol.rows`` says a row
 is) in its own folder ``<out>/<algo>/<setting>/seed<k>/`` (``checkpoint.pt`` beside it, never committed; a complete
-run is skipped, a partial one resumes), ``--jobs`` at a time in child processes with one torch thread each. After
-training, each run's final policy drives its mean action for ``--eval-episodes`` episodes in the authors'
-environment (the yardstick: one reward scale and one meaning of an episode for every setting) and the zero action
-drives the same seeds in the setting's own environment (``yardstick.json``).
+run is skipped, a partial one resumes; a run that diverged is a result, kept with the rows before it), ``--jobs`` at
+a time in child processes with one torch thread each. After training, each run's final policy drives its mean action
+for ``--eval-episodes`` episodes in the authors' environment (the yardstick: one reward scale and one meaning of an
+episode for every setting) and the zero action drives the same seeds in the setting's own environment
+(``yardstick.json``).
 
 Results in ``--out`` (default ``bench/ablation``): ``ablation.csv`` (one row per algorithm and setting, :data:`COLUMNS`),
 ``ablation.md`` (the table and the command) and ``ablation.png``/``.pdf`` (per algorithm, each setting's curve of the
@@ -42,6 +43,7 @@ from avlib import baselines, paths, seeding
 from avlib import io as avio
 from avlib.bench.common import add_params_arguments, child_command, load_params, optional_flags, params_flags
 from avlib.config import Params, SuiteOverrides
+from avlib.rollout import load_policy
 from avlib.schema import ParamsError
 from avlib.train.records import csv_text
 
@@ -242,13 +244,15 @@ def yardstick_seeds(seed: int, rows: int, offset: int, count: int) -> list[int]:
 
 
 def is_done(folder: Path, rows: int, eval_episodes: int) -> bool:
-    """Whether the run in ``folder`` has trained ``rows`` rows and its yardstick was driven at that budget."""
+    """Whether the run in ``folder`` has trained ``rows`` rows (or diverged before: a result too, which a rerun would
+    only repeat) and its yardstick was driven at that budget."""
     meta, stick = folder / "run.json", folder / "yardstick.json"
     if not (meta.is_file() and stick.is_file()):
         return False
     state, done = json.loads(meta.read_text()), json.loads(stick.read_text())
-    return (state.get("status") == "complete" and state.get("episodes_done", 0) >= rows
-            and done.get("rows") == rows and len(done.get("episodes", [])) == eval_episodes)
+    trained = (state.get("status") == "diverged" and "diverged" in done
+               or state.get("status") == "complete" and state.get("episodes_done", 0) >= rows)
+    return trained and done.get("rows") == rows and len(done.get("episodes", [])) == eval_episodes
 
 
 def run(args: argparse.Namespace) -> int:
@@ -295,6 +299,7 @@ def _run_one(args: argparse.Namespace, params: Params, algo: str, base: str, nam
     """Train (or resume) one run, then drive its yardstick; a refused run is one line naming its folder."""
     import torch
 
+    from avlib.algos.base import TrainingDiverged  # torch
     from avlib.train import Trainer
 
     torch.set_num_threads(1)
@@ -303,9 +308,17 @@ def _run_one(args: argparse.Namespace, params: Params, algo: str, base: str, nam
     try:
         spec = setting_spec(params, algo, base, setting, seed, args.rows, args.trace)
         trainer = Trainer(spec, folder, device="cpu", resume=True)
-        trainer.run(progress="lines")
+        diverged = None
+        try:
+            trainer.run(progress="lines")
+            policy = trainer.algo.policy
+        except TrainingDiverged as exc:  # a result of its setting: the yardstick drives the last good policy
+            diverged = str(exc)
+            env, policy, _ = load_policy(folder)
+            env.close()
         authors = setting_spec(params, algo, base, Setting(AUTHORS, "", (), setting.model), seed, args.rows, args.trace)
-        avio.write_json(folder / "yardstick.json", yardstick(trainer.algo.policy, spec, authors, args.eval_episodes))
+        result = yardstick(policy, spec, authors, args.eval_episodes)
+        avio.write_json(folder / "yardstick.json", {**result, **({"diverged": diverged} if diverged else {})})
     except ValueError as exc:
         print(f"avlib bench ablation: {folder}: {exc}")
         return 1
@@ -364,14 +377,18 @@ def summarize(args: argparse.Namespace, models: dict[str, str]) -> list[dict[str
                 walls = [json.loads((f / "run.json").read_text())["timings"]["wall_s"] for f in folders]
                 episodes = [e for s in sticks for e in s["episodes"]]
                 r, p = pearson_trend(curve)
-                row.update(seeds=" ".join(map(str, seeds)), rows=length, pearson_r=r, pearson_p=p,
+                diverged = [f"seed {s} diverged after {len(c)} row{'s' * (len(c) != 1)}"
+                            for s, c, y in zip(seeds, curves, sticks, strict=True) if "diverged" in y]
+                row.update(note="; ".join(diverged), seeds=" ".join(map(str, seeds)), rows=length, pearson_r=r,
+                           pearson_p=p,
                            first10_mean=_mean(curve[:FIRST_ROWS]), last20_mean=_mean(curve[-LAST_ROWS:]),
                            zero_return=_mean([e["return"] for s in sticks for e in s["zero_own"]]),
                            yardstick_return=_mean([e["return"] for e in episodes]),
                            yardstick_crash_share=_mean([float(e["terminal"] == "crash") for e in episodes]),
                            yardstick_steps=_mean([float(e["steps"]) for e in episodes]),
                            yardstick_zero_return=_mean([e["return"] for s in sticks for e in s["zero_authors"]]),
-                           s_per_row=_mean(walls) / args.rows, curve=curve)
+                           s_per_row=_mean([w / max(len(c), 1) for w, c in zip(walls, curves, strict=True)]),
+                           curve=curve)
             table.append(row)
     return table
 
@@ -397,16 +414,17 @@ def _cell(value: Any, digits: int = 1) -> str:
 def markdown(table: list[dict[str, Any]]) -> str:
     """The table as Markdown."""
     head = ["algo", "setting", "switched back", "network", "seeds", "rows", "Pearson r (p)", "first 10 rows",
-            "last 20 rows", "zero action", "yardstick: return", "crash share", "steps", "s per row"]
+            "last 20 rows", "zero action", "yardstick: return", "crash share", "steps", "s per row", "note"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in table:
-        if r["note"]:
-            cells = [r["algo"], r["setting"], r["switched_back"], r["model"], r["note"]] + [""] * (len(head) - 5)
+        if "pearson_r" not in r:  # left out
+            cells = [r["algo"], r["setting"], r["switched_back"], r["model"]] + ["-"] * (len(head) - 5) + [r["note"]]
         else:
             cells = [r["algo"], r["setting"], r["switched_back"], r["model"], r["seeds"], str(r["rows"]),
                      f"{_cell(r['pearson_r'], 3)} ({_cell(r['pearson_p'], 3)})", _cell(r["first10_mean"]),
                      _cell(r["last20_mean"]), _cell(r["zero_return"]), _cell(r["yardstick_return"]),
-                     _cell(r["yardstick_crash_share"], 2), _cell(r["yardstick_steps"], 0), _cell(r["s_per_row"])]
+                     _cell(r["yardstick_crash_share"], 2), _cell(r["yardstick_steps"], 0), _cell(r["s_per_row"]),
+                     r["note"]]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -415,7 +433,7 @@ def write_results(args: argparse.Namespace, table: list[dict[str, Any]]) -> list
     """``ablation.csv``, ``ablation.md`` and the figure (``ablation.png`` and ``.pdf``) in ``--out``."""
     out = Path(args.out)
     avio.write_text(out / "ablation.csv", csv_text(table, COLUMNS))
-    zero = {r["algo"]: r["yardstick_zero_return"] for r in table if r["setting"] == AUTHORS and not r["note"]}
+    zero = {r["algo"]: r["yardstick_zero_return"] for r in table if r["setting"] == AUTHORS and "pearson_r" in r}
     text = [
         "# One factor at a time: from the authors' protocol back to avlib's earlier reading", "",
         f"`{command(args)}`", "",
