@@ -173,6 +173,15 @@ def test_the_ablation_trains_each_setting_resumes_and_writes_its_table(frame_cac
     assert not ablation.is_done(folder, 2, 2)
 
 
+def test_a_missing_trace_is_one_line_before_any_run_starts(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(ablation.subprocess, "run", lambda *a, **k: pytest.fail("a run started"))
+    args = _args(algo=["ppo"], seeds=[0], rows=2, settings=["authors"], trace=[str(tmp_path / "nowhere")],
+                 out=tmp_path / "out")
+    with pytest.raises(FileNotFoundError, match="--trace .*nowhere: no such trace folder"):
+        ablation.run(args)
+    assert not (tmp_path / "out").exists()
+
+
 def test_an_unknown_setting_or_base_model_is_one_line() -> None:
     with pytest.raises(ValueError, match="--settings 'floor' is not a setting; choose from authors, "):
         ablation.selected("ppo", "cnn", ["floor"])

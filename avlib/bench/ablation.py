@@ -45,6 +45,7 @@ from avlib.bench.common import add_params_arguments, child_command, load_params,
 from avlib.config import Params, SuiteOverrides
 from avlib.rollout import load_policy
 from avlib.schema import ParamsError
+from avlib.train.envs import missing_traces
 from avlib.train.records import csv_text
 
 AUTHORS_SUITE = "vista"
@@ -249,7 +250,10 @@ def is_done(folder: Path, rows: int, eval_episodes: int) -> bool:
     meta, stick = folder / "run.json", folder / "yardstick.json"
     if not (meta.is_file() and stick.is_file()):
         return False
-    state, done = json.loads(meta.read_text()), json.loads(stick.read_text())
+    try:
+        state, done = json.loads(meta.read_text()), json.loads(stick.read_text())
+    except (OSError, ValueError):  # damaged: the run resumes and rewrites both
+        return False
     trained = (state.get("status") == "diverged" and "diverged" in done
                or state.get("status") == "complete" and state.get("episodes_done", 0) >= rows)
     return trained and done.get("rows") == rows and len(done.get("episodes", [])) == eval_episodes
@@ -271,7 +275,11 @@ def run(args: argparse.Namespace) -> int:
         for setting in selected(algo, models[algo], args.settings):
             for seed in dict.fromkeys(args.seeds):
                 if not setting.note:
-                    setting_spec(params, algo, models[algo], setting, seed, args.rows, args.trace)  # bad settings: here
+                    spec = setting_spec(params, algo, models[algo], setting, seed, args.rows, args.trace)  # bad: here
+                    missing = missing_traces(spec.env_kwargs)
+                    if missing:
+                        raise FileNotFoundError(f"--trace {missing[0]}: no such trace folder; record it (avlib traces "
+                                                "synth) or pass another --trace")
                     jobs.append((algo, setting.name, seed))
     todo = [job for job in jobs if not is_done(run_folder(args.out, *job), args.rows, args.eval_episodes)]
     with ThreadPoolExecutor(args.jobs) as pool:
@@ -322,6 +330,9 @@ def _run_one(args: argparse.Namespace, params: Params, algo: str, base: str, nam
     except ValueError as exc:
         print(f"avlib bench ablation: {folder}: {exc}")
         return 1
+    except KeyboardInterrupt as exc:  # Ctrl-C: the checkpoint holds the last row; a rerun resumes
+        print(f"avlib bench ablation: {folder}: {exc or 'interrupted'}")
+        return 130
     return 0
 
 
