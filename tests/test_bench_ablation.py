@@ -117,6 +117,7 @@ def test_the_ablation_trains_each_setting_resumes_and_writes_its_table(frame_cac
     params_file = tmp_path / "params.yaml"
     tiny = tiny_params()
     tiny.profile = "smoke"  # episodes of at most 60 steps, under every setting
+    tiny.algos.a2c.num_envs = 1
     params_file.write_text(config.dump(tiny))
     started: list[str] = []
 
