@@ -16,7 +16,7 @@ from vista_fixtures import frame_cache_dir, write_tiny_trace  # noqa: F401
 
 from avlib import config, paths
 from avlib.algos.base import TrainingDiverged
-from avlib.bench import ablation
+from avlib.bench import ablation, ablation_settings
 from avlib.schema import ParamsError, to_data
 from avlib.train import loop, run_spec
 
@@ -31,30 +31,30 @@ def _leaves(data: object, prefix: str = "") -> dict[str, object]:
     return {prefix.removesuffix("."): data}
 
 
-def _spec(params: config.Params, algo: str, setting: ablation.Setting) -> dict[str, object]:
-    base = ablation.BASE_MODELS[algo]
-    return _leaves(ablation.setting_spec(params, algo, base, setting, 0, 100, ["trace"]).to_data())
+def _spec(params: config.Params, algo: str, setting: ablation_settings.Setting) -> dict[str, object]:
+    base = ablation_settings.BASE_MODELS[algo]
+    return _leaves(ablation_settings.setting_spec(params, algo, base, setting, 0, 100, ["trace"]).to_data())
 
 
 @pytest.mark.parametrize("algo", ["ppo", "a2c"])
 def test_each_setting_switches_exactly_one_factor_of_params_yaml_back(algo: str) -> None:
     params = config.load()
-    every = {s.name: s for s in ablation.settings(algo, ablation.BASE_MODELS[algo])}
-    authors = _spec(params, algo, every.pop(ablation.AUTHORS))
-    previous = every.pop(ablation.PREVIOUS)
+    every = {s.name: s for s in ablation_settings.settings(algo, ablation_settings.BASE_MODELS[algo])}
+    authors = _spec(params, algo, every.pop(ablation_settings.AUTHORS))
+    previous = every.pop(ablation_settings.PREVIOUS)
 
-    def changed(setting: ablation.Setting) -> set[str]:
+    def changed(setting: ablation_settings.Setting) -> set[str]:
         spec = _spec(params, algo, setting)
         return {k for k in spec.keys() | authors.keys() if spec.get(k) != authors.get(k)}
 
     factors = {name: changed(s) for name, s in every.items() if not s.note}
-    assert (ablation.NETWORK in factors) == (algo == "a2c")  # PPO's base is avlib's CNN already
+    assert (ablation_settings.NETWORK in factors) == (algo == "a2c")  # PPO's base is avlib's CNN already
     for name, keys in factors.items():
         assert keys, f"{name} changes nothing"
-        if name == ablation.NETWORK:
+        if name == ablation_settings.NETWORK:
             assert "model" in keys and all(k.startswith(("model", "env_kwargs.obs")) for k in keys), keys
             continue
-        factor = next(f for f in ablation.FACTORS if f.name == name)
+        factor = next(f for f in ablation_settings.FACTORS if f.name == name)
         sections = {key.partition(".")[0] for key in factor.paths(algo)}
         assert all(k.startswith(tuple(p for s in sections for p in SECTIONS[s])) for k in keys), (name, keys)
     names = list(factors)
@@ -64,13 +64,14 @@ def test_each_setting_switches_exactly_one_factor_of_params_yaml_back(algo: str)
     assert set().union(*factors.values()) == changed(previous)  # together they are the whole gap
     # Each switched env value is the top-level one, and `previous` is the vista_text suite's run exactly.
     top = to_data(params.envs["vista"])
-    for key in ablation.FACTORS[0].paths(algo) + ablation.FACTORS[1].paths(algo) + ablation.FACTORS[2].paths(algo):
-        name = key.partition(".")[2]
-        assert _spec(params, algo, every[next(f.name for f in ablation.FACTORS if key in f.paths(algo))])[
-            f"env_kwargs.{name}"] == top[name] != authors[f"env_kwargs.{name}"]
-    text = params.for_suite(ablation.PREVIOUS_SUITE)
-    reading = run_spec(text, text.envs["vista"].id, algo, previous.model, 0, episodes=100, traces=["trace"],
-                       lr=ablation.learning_rate(params, algo, ablation.BASE_MODELS[algo]), task="vista")
+    for factor in ablation_settings.FACTORS:
+        spec = _spec(params, algo, every[factor.name])
+        for key in (k.partition(".")[2] for k in factor.paths(algo) if k.startswith("env.")):
+            assert spec[f"env_kwargs.{key}"] == top[key] != authors[f"env_kwargs.{key}"], (factor.name, key)
+    text = params.for_suite(ablation_settings.PREVIOUS_SUITE)
+    lr = ablation_settings.learning_rate(params, algo, ablation_settings.BASE_MODELS[algo])
+    reading = run_spec(text, text.envs["vista"].id, algo, previous.model, 0, episodes=100, traces=["trace"], lr=lr,
+                       task="vista")
     assert _spec(params, algo, previous) == _leaves(reading.to_data())
 
 
@@ -85,12 +86,12 @@ def _without(params: config.Params, section: str, key: str) -> config.Params:
 
 def test_a_factor_params_yaml_no_longer_overrides_or_an_override_no_factor_switches_is_one_line() -> None:
     params = config.load()
-    ablation.check_factors(params, ["ppo", "a2c", "reinforce"])
+    ablation_settings.check_factors(params, ["ppo", "a2c", "reinforce"])
     with pytest.raises(ParamsError, match=r"has no env\.reward_floor, which the ablation's factor 'reward_floor'"):
-        ablation.check_factors(_without(params, "env", "reward_floor"), ["ppo"])
+        ablation_settings.check_factors(_without(params, "env", "reward_floor"), ["ppo"])
     params.suites["vista"].overrides.env["road_width"] = 3.5
     with pytest.raises(ParamsError, match=r"suites\.vista\.overrides\.env\.road_width: no factor") as err:
-        ablation.check_factors(params, ["ppo"])
+        ablation_settings.check_factors(params, ["ppo"])
     assert "\n" not in str(err.value)
 
 
@@ -185,6 +186,6 @@ def test_a_missing_trace_is_one_line_before_any_run_starts(tmp_path: Path, monke
 
 def test_an_unknown_setting_or_base_model_is_one_line() -> None:
     with pytest.raises(ValueError, match="--settings 'floor' is not a setting; choose from authors, "):
-        ablation.selected("ppo", "cnn", ["floor"])
+        ablation_settings.selected("ppo", "cnn", ["floor"])
     with pytest.raises(ValueError, match="--base-model 'sac=cnn': write ALGO=MODEL"):
-        ablation.base_models(["sac=cnn"])
+        ablation_settings.base_models(["sac=cnn"])
