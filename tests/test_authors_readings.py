@@ -274,7 +274,7 @@ def test_the_readings_bench_drives_the_authors_environment(trace: Path, tmp_path
     kept = ("zero", "avoider", "untrained, authors' head (sigma 0.055")  # the CNN's forward passes are the cost
     monkeypatch.setattr(readings, "_policies", lambda *a: [p for p in every(*a) if p[0].startswith(kept)])
     settings = readings.selected_settings(["authors"])
-    assert list(settings.values()) == [readings.AUTHORS]
+    assert list(settings.values()) == [None]  # the env overrides of params.yaml: suites.vista
     rows, episodes = readings.measure([str(trace)], 1, [], settings)
     policies = {r["policy"] for r in rows}
     assert {"zero", "avoider"} < policies and any("authors' head" in p for p in policies)

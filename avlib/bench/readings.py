@@ -1,7 +1,7 @@
 """``avlib bench readings``: what each reading of the paper does before any learning happens.
 
 For every setting (a reading of the paper where it is silent or ambiguous, as ``params.yaml: envs.vista``
-overrides; one of them is the authors' scripts' environment, :data:`AUTHORS`) it drives, on the same evaluation
+overrides; one of them is the authors' scripts' environment, :data:`AUTHORS_SUITE`'s) it drives, on the same evaluation
 seeds: an untrained policy (the network at its initialization, at ``models.init_sigma`` and at the alternative
 sigma, and with the authors' head, sampling its Gaussian as training does: the on-policy start and the off-policy
 ``warmup: policy``), uniform actions over the box (``warmup: uniform``, SB3's), the zero action, the scripted lane
@@ -24,11 +24,10 @@ from avlib import baselines, config
 from avlib.io import write_text
 from avlib.models import ModelsConfig, create_policy
 
-AUTHORS: dict[str, Any] = {"collision_denominator": "buffered", "reward_floor": 0.0, "start_seed": 47,
-                           "rotation_limit": "heading", "max_episode_steps": None}
-"""The environment of the authors' scripts (DRIVE-Sim 19f694e ``vista_nautilus/``): eq. 5's overlap over the buffered
-box, each step floored at 0, one fixed start (``world.set_seed(47)`` before every reset), VISTA's heading bound and
-no step cap."""
+AUTHORS_SUITE = "vista"
+"""The suite whose environment overrides are the authors' scripts' environment (DRIVE-Sim 19f694e ``vista_nautilus/``;
+``params.yaml: suites.vista.overrides.env``): eq. 5's overlap over the buffered box, each step floored at 0, one fixed
+start (``world.set_seed(47)`` before every reset), VISTA's heading bound and no step cap."""
 
 SETTINGS: dict[str, dict[str, Any]] = {
     "params.yaml (paper reward, steering-wheel limit, controller box)": {},
@@ -36,9 +35,10 @@ SETTINGS: dict[str, dict[str, Any]] = {
     "heading limit (VISTA's lane task)": {"rotation_limit": "heading"},
     "well-posed reward": {"reward": "well_posed"},
     "exact synthesis": {"synthesis": "exact"},
-    "authors' scripts (buffered denominator, floor 0, fixed start, heading limit, no cap)": AUTHORS,
+    "authors' scripts (buffered denominator, floor 0, fixed start, heading limit, no cap)": None,
 }
-"""The readings compared: name -> overrides of ``params.yaml: envs.vista``."""
+"""The readings compared: name -> overrides of ``params.yaml: envs.vista`` (``None``: those of the suite
+:data:`AUTHORS_SUITE`, read from ``params.yaml``)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -154,7 +154,7 @@ def _policies(env: Any, env_id: str, sigmas: list[float]) -> list[tuple[str, Any
 
 
 def measure(traces: list[str], episodes: int, sigmas: list[float],
-            settings: dict[str, dict[str, Any]] | None = None) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+            settings: dict[str, dict[str, Any] | None] | None = None) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """``(summary, episodes)``: one summary row per (setting, policy) (median steps, mean return and discounted
     return, terminal shares) and one row per episode (seed, return, discounted return, steps, terminal cause).
 
@@ -170,6 +170,8 @@ def measure(traces: list[str], episodes: int, sigmas: list[float],
     seeds = [10_000 + i for i in range(episodes)]
     rows, per_episode = [], []
     for setting, overrides in (SETTINGS if settings is None else settings).items():
+        if overrides is None:
+            overrides = params.suites[AUTHORS_SUITE].overrides.env
         env = make_env(env_id, {**env_kwargs("vista", "cnn", params, traces), **overrides}, None)
         try:
             for name, policy in _policies(env, env_id, sigmas):
