@@ -297,9 +297,9 @@ algos:
 experiments:
   - {task: vista, suite: vista, algo: reinforce, model: cnn_authors, lr: 5.0e-5}
   - {task: vista, suite: vista, algo: a2c, model: cnn_authors, lr: 5.0e-5}
-  - {task: vista, suite: vista, algo: ppo, model: cnn, lr: 5.0e-5}      # substitute: cnn_authors is a GPU job for PPO
-  - {task: vista, suite: vista, algo: a2c, model: vit, lr: 5.0e-6}      # substitute: vit_authors is a GPU job
-  - {task: vista, suite: vista, algo: ppo, model: vit, lr: 5.0e-6}      # substitute: vit_authors is a GPU job
+  - {task: vista, suite: vista, algo: ppo, model: cnn, lr: 5.0e-5, substitute_for: cnn_authors}      # substitute: cnn_authors is a GPU job for PPO
+  - {task: vista, suite: vista, algo: a2c, model: vit, lr: 5.0e-6, substitute_for: vit_authors}      # substitute: vit_authors is a GPU job
+  - {task: vista, suite: vista, algo: ppo, model: vit, lr: 5.0e-6, substitute_for: vit_authors}      # substitute: vit_authors is a GPU job
   - {task: vista, suite: vista_well_posed, algo: reinforce, model: cnn, lr: 5.0e-5}
   - {task: vista, suite: vista_well_posed, algo: a2c, model: cnn, lr: 5.0e-5}
   - {task: vista, suite: vista_well_posed, algo: ppo, model: cnn, lr: 5.0e-5}
@@ -326,6 +326,7 @@ experiments:
 analysis:
   last_k: 20                          # final performance: mean eval return over the last 20 episodes of a run
   rolling_window: 20
+  paper_rolling_window: 10            # the paper's VISTA figures (2, 1 left): the authors' 10-row trailing mean
   # Incomplete runs (fewer rows than run.json's episodes, or status diverged/running): `common` analyses all
   # runs of the configuration on their common episodes (a diverged run still counts: no survivorship bias);
   # `exclude` drops them. Table 1's basis column says which was done.

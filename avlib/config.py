@@ -104,9 +104,15 @@ class Experiment:
     model: str
     """A registered network (:data:`avlib.models.NETWORKS`)."""
     lr: float = bounded(5e-5, 0.0, 1.0, lo_open=True, doc="Adam learning rate")
+    substitute_for: str | None = None
+    """The registered network ``model`` stands in for (e.g. ``cnn_authors``, where the authors' network is a GPU
+    job): every table and figure then labels the configuration a substitute. ``None``: it runs its own network."""
 
     def __post_init__(self) -> None:
-        for key, value, registry in (("algo", self.algo, ALGORITHMS), ("model", self.model, NETWORKS)):
+        for key, value, registry in (("algo", self.algo, ALGORITHMS), ("model", self.model, NETWORKS),
+                                     ("substitute_for", self.substitute_for, NETWORKS)):
+            if value is None and key == "substitute_for":
+                continue
             if value not in registry:
                 raise ParamsError(f"{key}: {quote(value)} is not registered; choose one of {', '.join(registry)}")
 
@@ -185,6 +191,10 @@ class Params:
         self.envs = {**_default_envs(), **{name: _task_settings(name, value) for name, value in self.envs.items()}}
         self.analysis.convergence_bar = {name: suite.convergence_bar for name, suite in self.suites.items()}
         self.analysis.suite_titles = {name: suite.title for name, suite in self.suites.items() if suite.title}
+        self.analysis.substitutes = {}
+        for exp in self.experiments:
+            if exp.substitute_for:
+                self.analysis.substitutes.setdefault(exp.suite, {})[exp.name] = exp.substitute_for
         self._suite_tasks: dict[str, str] = {}
         seen: set[tuple[str, str]] = set()
         for k, exp in enumerate(self.experiments):
@@ -333,15 +343,19 @@ def _task_settings(name: str, value: Any, where: str | None = None) -> Any:
     return settings
 
 
-DERIVED = (("analysis", "convergence_bar"), ("analysis", "suite_titles"))
-"""The schema keys a params file never holds: the analysis takes each suite's bar and title from ``suites``."""
+DERIVED = (("analysis", "convergence_bar"), ("analysis", "suite_titles"), ("analysis", "substitutes"))
+"""The schema keys a params file never holds: the analysis takes each suite's bar and title from ``suites``, and
+the substitutes from ``experiments``."""
+DERIVED_FROM = {"substitutes": "set substitute_for on the configuration's entry in experiments"}
+"""Where a params file sets what a :data:`DERIVED` key holds (other keys: in ``suites.<suite>``)."""
 
 
 def parse(data: object, source: str = "params.yaml") -> Params:
     """Validate plain data (a parsed YAML document) into :class:`Params`; errors name ``source``."""
     for section, key in DERIVED:
         if isinstance(data, dict) and isinstance(data.get(section), dict) and key in data[section]:
-            raise ParamsError(f"{source}: {section}.{key}: set each suite's value in suites.<suite> instead")
+            where = DERIVED_FROM.get(key, "set each suite's value in suites.<suite>")
+            raise ParamsError(f"{source}: {section}.{key}: {where} instead")
     try:
         return from_data(Params, data)
     except ParamsError as exc:

@@ -17,7 +17,7 @@ from pathlib import Path
 import pandas as pd
 
 from avlib.io import atomic_open
-from avlib.names import config_color, config_title, suite_title, suites_title
+from avlib.names import config_color, config_parts, config_title, substitute_text, suite_title, suites_title
 from avlib.spread import SPREAD_TEXT
 
 COMPARISON_PREFIX = "compare_"
@@ -35,14 +35,20 @@ class FigureSpec:
     name: str
     suite: str
     configs: tuple[str, ...]
+    """The configurations drawn; in :data:`FIGURES`, the paper's rows, which the analysis resolves to the suite's
+    configurations of the same algorithm and paper network (``a2c-cnn`` -> ``a2c-cnn_authors``)."""
     title: str
     paper_ref: str
+    paper_window: bool = False
+    """Drawn with the paper's rolling window (``analysis.paper_rolling_window``, the authors' 10 rows) instead of
+    ``analysis.rolling_window``."""
 
 
 FIGURES = (
     FigureSpec("figure2", "vista", ("ppo-cnn", "a2c-cnn", "reinforce-cnn"),
-               "PPO, A2C and REINFORCE with the CNN in VISTA", "Figure 2"),
-    FigureSpec("figure1_left", "vista", ("ppo-vit", "a2c-vit"), "PPO and A2C with AC-ViT in VISTA", "Figure 1 (left)"),
+               "PPO, A2C and REINFORCE with the CNN in VISTA", "Figure 2", paper_window=True),
+    FigureSpec("figure1_left", "vista", ("ppo-vit", "a2c-vit"), "PPO and A2C with AC-ViT in VISTA", "Figure 1 (left)",
+               paper_window=True),
     FigureSpec("figure3", "racecar", ("a2c-resnet50",), "A2C with ResNet50 in Racecar", "Figure 3"),
 )
 """The paper's learning-curve figures."""
@@ -61,18 +67,14 @@ class FigureResult:
     """Legend labels of the horizontal reference lines: the baselines', then the convergence bar's."""
 
 
-def _label(config: str) -> str:
-    return config_title(config)
-
-
-def _draw(ax, c: pd.DataFrame, config: str, color: str, spread: str) -> None:
+def _draw(ax, c: pd.DataFrame, label: str, color: str, spread: str) -> None:
     x = c["episode"].to_numpy()
     mean = c["mean"].to_numpy()
     lo, hi = (c["min"], c["max"]) if spread == "minmax" else (c["mean"] - c["std"], c["mean"] + c["std"])
     ax.fill_between(x, lo.to_numpy(), hi.to_numpy(), color=color, alpha=0.15, linewidth=0)
     ax.plot(x, mean, color=color, alpha=0.45, linewidth=0.8)
     trials = int(c["n_seeds"].max())
-    ax.plot(x, c["rolling"].to_numpy(), color=color, linewidth=2.2, label=f"{_label(config)} ({trials} trials)")
+    ax.plot(x, c["rolling"].to_numpy(), color=color, linewidth=2.2, label=f"{label} ({trials} trials)")
 
 
 def _draw_baselines(ax, baselines: pd.DataFrame | None, suite: str) -> dict[str, float]:
@@ -88,7 +90,8 @@ def _draw_baselines(ax, baselines: pd.DataFrame | None, suite: str) -> dict[str,
 
 
 def plot_learning_curves(curve: pd.DataFrame, spec: FigureSpec, out_dir: str | Path, *, window: int, bar: float,
-                         spread: str = "minmax", baselines: pd.DataFrame | None = None) -> FigureResult:
+                         spread: str = "minmax", baselines: pd.DataFrame | None = None,
+                         substitutes: Mapping[str, str] | None = None, window_text: str = "episodes") -> FigureResult:
     """Draw one learning-curve figure and save it as ``<out_dir>/<spec.name>.png`` and ``.pdf``.
 
     Args:
@@ -100,12 +103,16 @@ def plot_learning_curves(curve: pd.DataFrame, spec: FigureSpec, out_dir: str | P
         spread: ``minmax`` or ``std`` band.
         baselines: the baselines table (``suite, baseline, return_mean``, :mod:`avlib.analysis.baselines`);
             those of the figure's suite are drawn as reference lines.
+        substitutes: the network each substitute configuration stands in for: its legend entry and the caption
+            say so.
+        window_text: what the window counts, after its number in the caption (``episodes``; ``rows, the authors'``).
     """
     from matplotlib.figure import Figure
 
     if spread not in SPREAD_TEXT:
         raise ValueError(f"spread: {spread!r} is not allowed; choose one of {', '.join(SPREAD_TEXT)}")
     result = FigureResult(spec)
+    substitutes = substitutes or {}
     fig = Figure(figsize=(7.0, 4.2), layout="constrained")
     ax = fig.add_subplot()
     for config in spec.configs:
@@ -113,7 +120,7 @@ def plot_learning_curves(curve: pd.DataFrame, spec: FigureSpec, out_dir: str | P
         if c.empty:
             result.missing.append(config)
             continue
-        _draw(ax, c, config, config_color(config), spread)
+        _draw(ax, c, config_title(config, substitutes.get(config)), config_color(config), spread)
         result.plotted.append(config)
     levels = _draw_baselines(ax, baselines, spec.suite)
     if not result.plotted:
@@ -128,11 +135,16 @@ def plot_learning_curves(curve: pd.DataFrame, spec: FigureSpec, out_dir: str | P
     ax.set_title(f"{spec.paper_ref}: {spec.title}", fontsize=11)
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
-    caption = f"bold: rolling mean ({window} episodes) of the trial mean; thin: trial mean; band: {SPREAD_TEXT[spread]}"
-    if result.missing:
-        caption += f"\nnot run (skipped): {', '.join(result.missing)}"
+    caption = (f"bold: trailing rolling mean ({window} {window_text}) of the trial mean; thin: trial mean; "
+               f"band: {SPREAD_TEXT[spread]}")
+    shown = [c for c in result.plotted if substitutes.get(c)]
+    extra = [f"substitutes: {'; '.join(f'{c}: {substitute_text(config_parts(c)[1], substitutes[c])}' for c in shown)}"
+             ] if shown else []
+    extra += [f"not run (skipped): {', '.join(result.missing)}"] if result.missing else []
+    caption = "\n".join([caption, *extra])
     fig.text(0.01, 0.005, caption, fontsize=7, color="0.3", va="bottom")
-    fig.get_layout_engine().set(rect=(0, 0.05 if result.missing else 0.03, 1, 0.95 if result.missing else 0.97))
+    bottom = 0.03 + 0.02 * len(extra)
+    fig.get_layout_engine().set(rect=(0, bottom, 1, 1 - bottom))
     result.files = save_figure(fig, Path(out_dir) / spec.name)
     return result
 

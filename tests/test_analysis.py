@@ -24,7 +24,9 @@ from avlib.analysis.pipeline import analyze
 
 SMALL = {("vista", "ppo-cnn"): (5e-5, 100.0, 150.0), ("vista", "a2c-cnn"): (5e-5, 40.0, 160.0),
          ("vista", "reinforce-cnn"): (5e-5, 20.0, 40.0), ("racecar", "a2c-resnet50"): (5e-5, 10.0, 25.0)}
-FAST, _ = from_params(avlib_config.load(), bootstrap_reps=300)  # the shipped suites' bars and titles, few resamples
+FAST = replace(from_params(avlib_config.load(), bootstrap_reps=300)[0], substitutes={})
+"""The shipped suites' bars and titles, few resamples; the synthetic runs stand for the paper's rows themselves (no
+substitutes: their labels are tested on their own)."""
 
 
 @pytest.fixture(scope="module")
@@ -260,7 +262,8 @@ def test_table1_is_pearson_of_the_trial_mean(analysis) -> None:
         assert row.pearson_r == pytest.approx(ref.statistic, abs=1e-12) and row.p_value == pytest.approx(ref.pvalue)
         assert row.trials == 3 and row.episodes == 40 and row.lr == 5e-5
     md = (out / "tables" / "table1.md").read_text()
-    assert md.startswith("| Suite | Algorithm | NN | LR | PC | p-value |") and "| VISTA | PPO | CNN | 5e-5 |" in md
+    assert md.startswith("| Suite | Algorithm | NN | LR | PC | PC CI low | PC CI high | p-value |")
+    assert "| VISTA | PPO | CNN | 5e-5 |" in md
     tex = (out / "tables" / "table1.tex").read_text()
     assert r"\begin{tabular}" in tex and r"\toprule" in tex and "REINFORCE & CNN & 5e-5" in tex
 
@@ -322,10 +325,12 @@ def test_settings_from_params_and_flags() -> None:
     params.analysis.rolling_window = 7
     cfg, lrs = from_params(params, last_k=5, convergence_bar={"racecar": 30.0})
     assert (cfg.rolling_window, cfg.last_k) == (7, 5)
-    assert cfg.convergence_bar == {"vista": 100.0, "racecar": 30.0, "vista_well_posed": 177.2, "vista_off_policy": 177.2,
+    assert cfg.convergence_bar == {"vista": 100.0, "vista_text": 100.0, "racecar": 30.0, "vista_well_posed": 177.2, "vista_off_policy": 177.2,
                                    "vista_overtake": 115.3, "vista_overtake_off_policy": 115.3,
                                    "racecar_off_policy": 39.4}
     assert lrs[("vista", "ppo-vit")] == 5e-6 and lrs[("racecar", "a2c-resnet50")] == 5e-5
+    assert cfg.substitutes == {"vista": {"ppo-cnn": "cnn_authors", "a2c-vit": "vit_authors", "ppo-vit": "vit_authors"}}
+    assert cfg.paper_rolling_window == 10
     with pytest.raises(ValueError, match="last_k"):
         from_params(None, last_k=0)
 

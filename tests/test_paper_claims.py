@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import pandas as pd
@@ -16,7 +17,9 @@ from avlib.analysis.paper import build_paper
 from avlib.analysis.pipeline import analyze
 from avlib.analysis.stats import Interval
 
-FAST, _ = from_params(avlib_config.load(), bootstrap_reps=300)  # the shipped suites' bars and titles, few resamples
+FAST = replace(from_params(avlib_config.load(), bootstrap_reps=300)[0], substitutes={})
+"""The shipped suites' bars and titles, few resamples; the synthetic runs stand for the paper's rows themselves (no
+substitutes: their labels are tested on their own)."""
 SEEDS = (0, 1, 2, 3)
 HIGH, LOW = (5e-5, 140.0, 150.0), (5e-5, 20.0, 30.0)
 """(learning rate, start, end) of a configuration that clearly scores high, and of one that clearly scores low."""
@@ -115,8 +118,10 @@ def test_table1_shows_the_papers_numbers_in_their_rows(paper_like: Path) -> None
     assert {"pearson_r", "p_value", "trials", "episodes", "basis"} <= set(table.columns)
     md = (paper_like / "out" / "tables" / "table1.md").read_text()
     assert "| PC (paper) | p-value (paper) |" in md
-    assert "| VISTA | PPO | AC-ViT | 5e-6 |" in md and "| 0.387 | 2.468e-10 | 4 | 30 | 4 complete |" in md
-    assert "| Racecar | A2C | ResNet50 | 5e-5 |" in md and "| — | — | 4 | 30 | 4 complete |" in md
+    row = next(line for line in md.splitlines() if line.startswith("| VISTA | PPO | AC-ViT | 5e-6 |"))
+    inside = table.loc[("vista", "ppo-vit"), "paper_in_ci"]
+    assert f"| 0.387 | 2.468e-10 | {inside} | 4 | 30 | 4 complete |" in row and inside in ("inside", "outside")
+    assert "| Racecar | A2C | ResNet50 | 5e-5 |" in md and "| — | — | — | 4 | 30 | 4 complete |" in md
     assert "REINFORCE & CNN & 5e-5" in (tex := (paper_like / "out" / "tables" / "table1.tex").read_text())
     assert "-0.111 & 0.0788" in tex
 

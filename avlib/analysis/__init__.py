@@ -6,7 +6,8 @@
 - :mod:`avlib.analysis.stats`, :mod:`avlib.analysis.trend`: pure statistics (Pearson, IQM, stratified
   bootstrap, probability of improvement, Mann-Kendall with Hamed-Rao, convergence).
 - :mod:`avlib.analysis.summary`, :mod:`avlib.analysis.tables`: per-configuration tables and their renderings.
-- :mod:`avlib.analysis.published`: the paper's Table 1 numbers and claims, as data.
+- :mod:`avlib.analysis.published`: the paper's Table 1 numbers and claims, as data, keyed by paper network.
+- :mod:`avlib.analysis.substitutes`: the network each substitute configuration stands in for, in every table.
 - :mod:`avlib.analysis.claims`: each claim of the paper checked against the runs (the verdict rule).
 - :mod:`avlib.analysis.config`: :class:`~avlib.analysis.config.AnalysisConfig`, the schema of ``params.yaml``'s
   ``analysis`` block (read by every stage: this package's ``__init__`` imports nothing).

@@ -4,8 +4,11 @@ Each part of a claim is decided by one interval and one reference level: the pro
 P(X > Y) with its bootstrap CI against 0.5 when two configurations are compared, or the final-performance
 IQM with its CI against the suite's convergence bar. :func:`verdict` is the only place the rule is applied
 and :data:`RULE_TEXT` the only place it is put into words; :func:`combine` turns the parts' verdicts into
-the claim's. The numbers come from the analysis tables (``improvement``, ``final_iqm``, ``table1``,
-``convergence``), so the claims table repeats them with the budget (trials x episodes) behind each side.
+the claim's. A part names the paper's rows (``ppo-cnn``); each is resolved to the suite's configuration of that
+algorithm and paper network (:func:`avlib.analysis.published.resolve_config`: the name itself, else e.g.
+``a2c-cnn_authors``), and a substitute is named as one. The numbers come from the analysis tables (``improvement``,
+``final_iqm``, ``table1``, ``convergence``), so the claims table repeats them with the budget (trials x episodes)
+behind each side.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from collections.abc import Sequence
 
 import pandas as pd
 
-from avlib.analysis.published import PAPER_CLAIMS, Claim, Part
+from avlib.analysis.published import PAPER_CLAIMS, Claim, Part, resolve_config
 from avlib.analysis.stats import Interval
 from avlib.analysis.summary import KEYS, TRAINED
 from avlib.names import config_title
@@ -47,7 +50,7 @@ RULE_TEXT = (
 """The verdict rule, as the paper README states it."""
 
 SIDE_COLUMNS = {
-    "table1": {"trials": "trials", "episodes": "episodes", "basis": "basis"},
+    "table1": {"trials": "trials", "episodes": "episodes", "basis": "basis", "substitute_for": "substitute_for"},
     "final_iqm": {"iqm": "iqm", "ci_low": "iqm_low", "ci_high": "iqm_high", "runs": "runs", "k": "k"},
     "convergence": {"episode": "converged_at", "runs_converged": "runs_converged", "bar": "bar"},
 }
@@ -112,17 +115,33 @@ def _side(table: pd.DataFrame, prefix: str, suite: str, config: str | None) -> d
     return {f"{prefix}{col}": row[col] if present else math.nan for col in table.columns}
 
 
+def resolved(part: Part, table: pd.DataFrame) -> Part:
+    """``part`` with its configurations resolved to those of its suite in ``table`` (:func:`sides`) that run the
+    paper rows it names (:func:`avlib.analysis.published.resolve_config`); a name none runs is kept."""
+    present = [config for suite, config in table.index if suite == part.suite]
+    def find(config: str | None) -> str | None:
+        return None if config is None else resolve_config(config, present) or config
+    return Part(part.suite, find(part.config), find(part.than), part.above)
+
+
+def _title(side: dict, prefix: str, config: str) -> str:
+    """A side's configuration by the paper's name, marked when it is a substitute."""
+    substitute = side[f"{prefix}substitute_for"]
+    return config_title(config, substitute if isinstance(substitute, str) and substitute else None)
+
+
 def _part_row(part: Part, tabs: dict[str, pd.DataFrame], table: pd.DataFrame) -> dict:
     """The claims-table row of one part: its interval, reference and verdict, and both sides (``table``: :func:`sides`)."""
+    part = resolved(part, table)
     missing = [f"{part.suite}/{c}" for c in (part.config, part.than) if c is not None and (part.suite, c) not in table.index]
     x, y = _side(table, "x_", part.suite, part.config), _side(table, "y_", part.suite, part.than)
     side = "above" if part.above else "below"
     if part.than is None:  # final performance against the suite's convergence bar
-        text, statistic, reference = f"{config_title(part.config)} {side} the convergence bar", "final IQM", x["x_bar"]
+        text, statistic, reference = f"{_title(x, 'x_', part.config)} {side} the convergence bar", "final IQM", x["x_bar"]
         interval = None if missing else Interval(x["x_iqm"], x["x_iqm_low"], x["x_iqm_high"])
         runs = x["x_runs"]
     else:  # two configurations
-        text = f"{config_title(part.config)} {side} {config_title(part.than)}"
+        text = f"{_title(x, 'x_', part.config)} {side} {_title(y, 'y_', part.than)}"
         statistic, reference = "P(X > Y)", IMPROVEMENT_REFERENCE
         interval = None if missing else improvement(tabs["improvement"], part.suite, part.config, part.than)
         runs = min(x["x_runs"], y["y_runs"])

@@ -23,6 +23,8 @@ class AnalysisConfig:
 
     last_k: int = bounded(20, 1, 100000, doc="final performance = mean eval return over the last K episodes of a run")
     rolling_window: int = bounded(20, 1, 10000, doc="window of the trailing rolling mean (figures, convergence)")
+    paper_rolling_window: int = bounded(10, 1, 10000, doc="window of the trailing rolling mean of the paper's VISTA "
+                                        "figures (Figures 2 and 1 left): the authors' 10 rows")
     convergence_bar: dict[str, float] = bounded({}, None, None,
                                                 doc="cumulative eval reward that counts as converged, per suite")
     """Convergence bar per suite (runs folder name); a ``default`` key, if given, serves every other suite. A
@@ -66,6 +68,10 @@ class AnalysisConfig:
     suite_titles: dict[str, str] = field(default_factory=dict)
     """Display name per suite. Like :attr:`convergence_bar`, :class:`avlib.config.Params` fills it from
     ``suites.<suite>.title``; a params file never sets it here."""
+    substitutes: dict[str, dict[str, str]] = field(default_factory=dict)
+    """Per suite, the configurations that run one of avlib's networks in place of another, and the network each
+    stands in for (``{"vista": {"ppo-cnn": "cnn_authors"}}``): every table and figure labels them.
+    :class:`avlib.config.Params` fills it from ``experiments[*].substitute_for``; a params file never sets it here."""
 
     def __post_init__(self) -> None:
         for name, suites in self.comparisons.items():
@@ -76,6 +82,10 @@ class AnalysisConfig:
         """The convergence bar of ``suite`` (see :func:`suite_bar`)."""
         return suite_bar(self.convergence_bar, suite)
 
+    def substitute_of(self, suite: str, config: str) -> str | None:
+        """The network ``config`` of ``suite`` stands in for, or ``None`` (see :func:`substitute_of`)."""
+        return substitute_of(self.substitutes, self.comparisons, suite, config)
+
     def titles(self) -> dict[str, str]:
         """Display names of the suites and of the comparisons (``A vs B``), by name."""
         return titles_of(self.suite_titles, self.comparisons)
@@ -84,6 +94,16 @@ class AnalysisConfig:
 def titles_of(suite_titles: Mapping[str, str], comparisons: Mapping[str, list[str]]) -> dict[str, str]:
     """Display names of suites (their ``title``) and of comparisons (their suites' titles joined by ``vs``)."""
     return {**suite_titles, **{name: suites_title(suites, suite_titles) for name, suites in comparisons.items()}}
+
+
+def substitute_of(substitutes: Mapping[str, Mapping[str, str]], comparisons: Mapping[str, list[str]], suite: str,
+                  config: str) -> str | None:
+    """The network ``config`` of ``suite`` stands in for (:attr:`AnalysisConfig.substitutes`), or ``None``; for a
+    comparison (its name as the suite), that of the first of its suites with a configuration of that name."""
+    for name in comparisons.get(suite, [suite]):
+        if config in substitutes.get(name, {}):
+            return substitutes[name][config]
+    return None
 
 
 def suite_bar(bars: Mapping[str, float], suite: str) -> float:

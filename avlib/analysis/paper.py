@@ -16,13 +16,13 @@ import pandas as pd
 
 from avlib import paths
 from avlib.analysis.baselines import read_table
-from avlib.analysis.config import titles_of
-from avlib.analysis.figures import draw_paper_figures
+from avlib.analysis.config import substitute_of, titles_of
+from avlib.analysis.figures import draw_from_settings
 from avlib.analysis.pipeline import read_curves
 from avlib.analysis.readme import render
 from avlib.analysis.tables import fmt_budget, fmt_ci, fmt_converged, fmt_num, fmt_p
 from avlib.io import atomic_open, write_text
-from avlib.names import suite_title
+from avlib.names import config_label, suite_title
 from avlib.video import VIDEO_SUFFIXES, write_video
 
 __all__ = ["VIDEO_SUFFIXES", "build_paper", "readme_text", "write_video"]
@@ -66,11 +66,11 @@ def build_paper(analysis_dir: str | Path, paper_dir: str | Path, analysis_stage:
         for name in table["files"]:
             _copy(analysis_dir / "tables" / name, paper_dir / "tables" / name)
     settings = manifest["settings"]
-    figs = draw_paper_figures(read_curves(analysis_dir), paper_dir / "figures", window=settings["rolling_window"],
-                              bars=settings["convergence_bar"], spread=settings["spread"],
-                              baselines=read_table(analysis_dir), comparisons=settings.get("comparisons", {}),
-                              suite_titles=settings.get("suite_titles", {}))
-    figures = [{"name": f.spec.name, "paper_ref": f.spec.paper_ref, "title": f.spec.title, "plotted": f.plotted,
+    figs = draw_from_settings(read_curves(analysis_dir), paper_dir / "figures", settings, read_table(analysis_dir))
+    def shown(suite: str, config: str) -> str:
+        return config_label(config, substitute_of(settings["substitutes"], settings["comparisons"], suite, config))
+    figures = [{"name": f.spec.name, "paper_ref": f.spec.paper_ref, "title": f.spec.title,
+                "plotted": [shown(f.spec.suite, c) for c in f.plotted],
                 "missing": f.missing, "references": f.references,
                 "files": [p.relative_to(paper_dir).as_posix() for p in f.files]} for f in figs]
     readme = paper_dir / "README.md"
@@ -91,12 +91,18 @@ def _headline(analysis_dir: Path, confidence: float, titles: dict[str, str]) -> 
         key = (row["suite"], row["config"])
         q, c = iqm.loc[key], conv.loc[key]
         lines.append(f"- {suite_title(row['suite'], titles)} {row['algorithm']}-{row['network']}: "
-                     f"PC {fmt_num(row['pearson_r'])} (p {fmt_p(row['p_value'])}; paper: PC {fmt_num(row['paper_pc'])}, "
-                     f"p {fmt_p(row['paper_p_value'])}; {fmt_budget(row['trials'], row['episodes'], row['basis'])}); "
+                     f"PC {fmt_num(row['pearson_r'])} ({fmt_ci(row['pc_ci_low'], row['pc_ci_high'], confidence, 3)}, "
+                     f"p {fmt_p(row['p_value'])}; paper: PC {fmt_num(row['paper_pc'])}, p {fmt_p(row['paper_p_value'])}"
+                     f"{_inside(row['paper_in_ci'])}; {fmt_budget(row['trials'], row['episodes'], row['basis'])}); "
                      f"final IQM {fmt_num(q['iqm'], 1)} ({fmt_ci(q['ci_low'], q['ci_high'], confidence)}, "
                      f"{int(q['runs'])} runs, last {int(q['k'])} episodes); converged: {fmt_converged(c['episode'])} "
                      f"({int(c['runs_converged'])} of {int(c['runs'])} runs on their own; bar {c['bar']:g})")
     return lines + _baseline_headline(analysis_dir, confidence)
+
+
+def _inside(where: object) -> str:
+    """``, inside the CI`` / ``, outside the CI`` for Table 1's ``paper_in_ci``; empty where it is not given."""
+    return f", {where} the CI" if isinstance(where, str) and where else ""
 
 
 def _baseline_headline(analysis_dir: Path, confidence: float) -> list[str]:

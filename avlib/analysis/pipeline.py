@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from avlib.analysis import baselines, basis, claims, comparisons, load, summary, tables
+from avlib.analysis import baselines, basis, claims, comparisons, load, substitutes, summary, tables
 from avlib.analysis.config import AnalysisConfig
-from avlib.analysis.figures import draw_paper_figures
+from avlib.analysis.figures import draw_from_settings
 from avlib.folders import make_temporary, swap_in
 from avlib.io import OutputError, atomic_open, output_error, write_json, write_text
 from avlib.schema import ParamsError
@@ -94,7 +94,7 @@ def compute(runs: pd.DataFrame, cfg: AnalysisConfig, run_basis: pd.DataFrame,
     curve = summary.curves(runs, cfg.rolling_window)
     final = summary.ordered(summary.final_scores(runs, cfg.last_k))
     out = {
-        "table1": summary.table1(runs, curve, run_basis),
+        "table1": summary.table1(runs, curve, run_basis, cfg),
         "final_iqm": _final_iqm(final, cfg, baseline_episodes),
         "improvement": pd.concat([summary.improvement_table(final, cfg), comparisons.improvement_rows(final, cfg)],
                                  ignore_index=True),
@@ -102,7 +102,8 @@ def compute(runs: pd.DataFrame, cfg: AnalysisConfig, run_basis: pd.DataFrame,
         "convergence": summary.convergence_table(runs, curve, cfg),
         "driving": summary.driving_table(runs, final),
     }
-    out = {name: df if name == "improvement" else summary.ordered(df) for name, df in out.items()}
+    out = {name: substitutes.annotate(df if name == "improvement" else summary.ordered(df), cfg)
+           for name, df in out.items()}
     out["claims"] = claims.claims_table(out)
     if baseline_episodes is not None:
         out["baselines"] = baselines.baselines_table(baseline_episodes, cfg)
@@ -168,7 +169,7 @@ def write_tables(tabs: dict[str, pd.DataFrame], out: Path, titles: Mapping[str, 
     files: dict[str, list[str]] = {}
     for name, df in tabs.items():
         _write_csv(df, out / f"{name}.csv")
-        write_text(out / f"{name}.md", tables.markdown(df, _columns(name, df), titles))
+        write_text(out / f"{name}.md", tables.markdown(substitutes.labelled(df), _columns(name, df), titles))
         files[name] = [f"{name}.csv", f"{name}.md"]
     write_text(out / "table1.tex", tables.table1_latex(tabs["table1"], titles))
     files["table1"].append("table1.tex")
@@ -261,9 +262,8 @@ def _write_outputs(result: Analysis, cfg: AnalysisConfig, out: Path, figures: bo
     _write_csv(result.final, out / "tables" / "final_scores.csv")
     curve_files = write_curves(result.curves, out)
     write_json(out / "metrics.json", result.metrics)
-    result.figures = draw_paper_figures(result.curves, out / "figures", window=cfg.rolling_window,
-                                        bars=cfg.convergence_bar, spread=cfg.spread, baselines=tabs.get("baselines"),
-                                        comparisons=cfg.comparisons, suite_titles=cfg.suite_titles) if figures else []
+    result.figures = draw_from_settings(result.curves, out / "figures", asdict(cfg), tabs.get("baselines")) \
+        if figures else []
     missing = sorted({c for f in result.figures for c in f.missing})
     result.notes += [f"figures: no runs for {', '.join(missing)} (skipped)"] if missing else []
     manifest = {

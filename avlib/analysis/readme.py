@@ -8,6 +8,7 @@ import pandas as pd
 
 from avlib.analysis.claims import NOT_RUN, RULE_TEXT
 from avlib.analysis.config import bars_text, titles_of
+from avlib.analysis.published import OTHER_READINGS, TABLE1_SUITE
 from avlib.analysis.tables import fmt_budget, fmt_ci, fmt_converged, fmt_count, fmt_num
 from avlib.analysis.transfer import pooled_transfer
 from avlib.names import config_title, suite_title
@@ -34,6 +35,34 @@ READING_BASELINES = (
     "in the figures, never in Table 1, the improvement table or the trend tests.")
 
 
+TABLE1_CI_TEXT = (
+    "The CI on PC is a percentile bootstrap over trials: the trials are drawn with replacement as many times as "
+    "there are, their curves averaged per row and r recomputed, as the authors computed it (row index against the "
+    "raw mean over the trials); \"Paper's PC in CI\" says whether the paper's value lies inside it. With 4 trials "
+    "there are only 35 distinct resamples, so the interval is coarse.")
+
+
+def _suites_with_runs(manifest: dict) -> set[str]:
+    """The suites the analysed runs belong to (``tables/manifest.json``'s ``configs``: ``<suite>/<config>``)."""
+    return {entry.partition("/")[0] for entry in manifest.get("configs", [])}
+
+
+def table1_status(manifest: dict, titles: dict[str, str]) -> list[str]:
+    """What Table 1 is here: the rows of :data:`TABLE1_SUITE` (or, plainly, that it has no runs yet), and what each
+    suite of another reading (:data:`OTHER_READINGS`) holds."""
+    ran = _suites_with_runs(manifest)
+    name = f"{suite_title(TABLE1_SUITE, titles)} (`{TABLE1_SUITE}`)"
+    lines = [f"Table 1 of the paper is the rows of suite {name}: the paper's experiment as the authors' scripts ran "
+             f"it (`params.yaml: suites.{TABLE1_SUITE}.overrides`)." if TABLE1_SUITE in ran else
+             f"The suite {name}, Table 1 under the authors' protocol, has no runs yet: Table 1 is not reproduced "
+             "here yet, its figures are empty and the claims on it are not run."]
+    for suite, text in OTHER_READINGS.items():
+        shown = ("; its rows below show the paper's numbers for comparison only" if suite in ran else
+                 " (none of its runs were analysed here)")
+        lines.append(f"Suite {suite_title(suite, titles)} (`{suite}`) holds {text}{shown}.")
+    return lines
+
+
 def _made_by(name: str, stage: str, files: list[str]) -> str:
     listed = ", ".join(f"[`tables/{f}`](tables/{f})" for f in files) if files else f"`{name}`"
     return f"Made by stage `{stage}` (`avlib analyze`); files: {listed}."
@@ -48,7 +77,9 @@ def _claim_side(part: pd.Series, prefix: str, confidence: float) -> str:
     """One side of a claim's part: final IQM with CI, the budget behind it, and its convergence."""
     side = {col.removeprefix(prefix): value for col, value in part.items() if col.startswith(prefix)}
     config = part["x"] if prefix == "x_" else part["y"]
-    return (f"{config_title(config)}: final IQM {fmt_num(side['iqm'], 1)} "
+    substitute = side.get("substitute_for")
+    title = config_title(config, substitute if isinstance(substitute, str) and substitute else None)
+    return (f"{title}: final IQM {fmt_num(side['iqm'], 1)} "
             f"({fmt_ci(side['iqm_low'], side['iqm_high'], confidence)}; "
             f"{fmt_budget(side['trials'], side['episodes'], side['basis'])}; last {fmt_count(side['k'])} episodes of "
             f"{fmt_count(side['runs'])} runs), converged {fmt_converged(side['converged_at'])} "
@@ -180,11 +211,13 @@ def render(analysis_dir: Path, manifest: dict, figures: list[dict], videos: list
         f"`dvc repro {paper_stage}`; do not edit by hand.", "",
         f"Runs analysed: {manifest['runs']}. Final performance = mean evaluation return over the last "
         f"{settings['last_k']} episodes of each run (fewer when runs are shorter); rolling window "
-        f"{settings['rolling_window']} episodes; convergence bar per suite: {bars_text(settings['convergence_bar'], titles)}; "
+        f"{settings['rolling_window']} episodes ({settings['paper_rolling_window']} rows, the authors' window, in the "
+        f"paper's VISTA figures: Figures 2 and 1 left); "
+        f"convergence bar per suite: {bars_text(settings['convergence_bar'], titles)}; "
         f"incomplete runs (`analysis.incomplete: {settings['incomplete']}`): {INCOMPLETE_TEXT[settings['incomplete']]}; "
         f"{settings['bootstrap_reps']} bootstrap resamples (seed {settings['bootstrap_seed']}), "
         f"{settings['confidence']:.0%} intervals; figure band: {SPREAD_TEXT.get(settings['spread'], settings['spread'])}.", "",
-        "## Key numbers", "", *headline, "",
+        "## Key numbers", "", *table1_status(manifest, titles), "", *headline, "",
     ]
     claims = next((t for t in manifest["tables"] if t["name"] == "claims"), None)
     if claims:
@@ -198,7 +231,7 @@ def render(analysis_dir: Path, manifest: dict, figures: list[dict], videos: list
             f"{table['title'][0].upper()}{table['title'][1:]} (beyond the paper)"
         lines += _section(title, analysis_dir, table["name"], analysis_stage, table["files"])
         if table["name"] == "table1":
-            lines += [READING_TABLE1, ""]
+            lines += [*table1_status(manifest, titles), "", TABLE1_CI_TEXT, "", READING_TABLE1, ""]
         if table["name"] == "baselines":
             lines += [READING_BASELINES, ""]
     lines += _transfer(transfer_dir, analysis_dir, settings["confidence"])

@@ -1,6 +1,8 @@
 """Statistics on learning curves and final scores, as pure functions of numpy arrays.
 
-- :func:`pearson_trend` is the paper's Table 1 statistic (scipy's ``pearsonr`` of episode vs reward).
+- :func:`pearson_trend` is the paper's Table 1 statistic (scipy's ``pearsonr`` of episode vs reward), and
+  :func:`pearson_trend_ci` its percentile bootstrap CI over trials (the trials resampled, the mean curve and r
+  recomputed).
 - :func:`iqm`, :func:`stratified_bootstrap_ci` and :func:`probability_of_improvement` follow the
   protocol of Agarwal et al. (NeurIPS 2021, "rliable"): aggregate the middle 50% of runs, and resample
   runs *within* each task so every task keeps its number of runs.
@@ -44,6 +46,58 @@ def pearson_trend(y: np.ndarray, x: np.ndarray | None = None) -> tuple[float, fl
     points give scipy's answer, r = +-1 with p = 1.
     """
     return _trend(sps.pearsonr, y, x, 2)
+
+
+def pearson_trend_many(y: np.ndarray, x: np.ndarray | None = None) -> np.ndarray:
+    """:func:`pearson_trend`'s r for each row of a 2-D ``y`` (curves against the same ``x``, default 0..n-1), in one
+    vectorized scipy call; NaN for a constant row (scipy's ConstantInputWarning is not shown)."""
+    import warnings
+
+    y = np.asarray(y, float)
+    x = np.arange(y.shape[-1], dtype=float) if x is None else np.asarray(x, float)
+    if y.shape[-1] < 2 or np.ptp(x) == 0:
+        return np.full(y.shape[:-1], math.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sps.ConstantInputWarning)
+        return np.asarray(sps.pearsonr(x, y, axis=-1).statistic, float)
+
+
+def pearson_trend_ci(curves: np.ndarray, x: np.ndarray | None = None, reps: int = 5000, confidence: float = 0.95,
+                     seed: int = 0) -> Interval:
+    """Table 1's Pearson r of the trial-mean curve, with a percentile bootstrap CI over trials.
+
+    Each resample draws as many trials as there are, with replacement, averages their curves per row and
+    recomputes r against ``x``, exactly as :func:`pearson_trend` is computed on the mean of all trials (the
+    authors' statistic: row index vs the raw mean over the runs). Resamples whose mean curve is constant (e.g.
+    one flat trial drawn every time) give no r and are left out of the percentiles.
+
+    Args:
+        curves: ``(trials, rows)``, one curve per trial on the same rows.
+        x: the rows' positions (default 0..rows-1).
+        reps, confidence, seed: as for :func:`stratified_bootstrap_ci`.
+
+    Returns:
+        r of the mean curve and the interval's bounds (NaN where r is undefined on every resample).
+    """
+    curves = np.asarray(curves, float)
+    if curves.ndim != 2 or curves.shape[0] == 0:
+        raise ValueError(f"pearson_trend_ci: curves must be (trials, rows), got shape {curves.shape}")
+    value, _ = pearson_trend(curves.mean(axis=0), x)
+    rng = np.random.default_rng(seed)
+    (drawn,) = _resample(rng, [curves], reps)  # (reps, trials, rows)
+    boot = pearson_trend_many(drawn.mean(axis=1), x)
+    return Interval(value, *_percentiles(boot, confidence))
+
+
+def _percentiles(boot: np.ndarray, confidence: float) -> tuple[float, float]:
+    """The percentile interval of bootstrap values at ``confidence`` (NaN values left out; NaN if all are)."""
+    boot = np.asarray(boot, float)
+    boot = boot[~np.isnan(boot)]
+    if not len(boot):
+        return math.nan, math.nan
+    tail = (1.0 - confidence) / 2 * 100
+    low, high = np.percentile(boot, [tail, 100 - tail])
+    return float(low), float(high)
 
 
 def spearman_trend(y: np.ndarray, x: np.ndarray | None = None) -> tuple[float, float]:
@@ -112,9 +166,7 @@ def stratified_bootstrap_ci(scores: np.ndarray | Sequence[np.ndarray],
     pooled = np.concatenate(_resample(rng, tasks, reps), axis=1)
     boot = np.asarray(statistic(pooled), float)
     value = float(np.asarray(statistic(np.concatenate(tasks)[None, :])).ravel()[0])
-    tail = (1.0 - confidence) / 2 * 100
-    low, high = np.percentile(boot, [tail, 100 - tail])
-    return Interval(value, float(low), float(high))
+    return Interval(value, *_percentiles(boot, confidence))
 
 
 def _poi(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -140,6 +192,4 @@ def probability_of_improvement(x: np.ndarray | Sequence[np.ndarray], y: np.ndarr
     rng = np.random.default_rng(seed)
     bx, by = _resample(rng, xs, reps), _resample(rng, ys, reps)
     boot = np.mean([_poi(a, b) for a, b in zip(bx, by, strict=True)], axis=0)
-    tail = (1.0 - confidence) / 2 * 100
-    low, high = np.percentile(boot, [tail, 100 - tail])
-    return Interval(value, float(low), float(high))
+    return Interval(value, *_percentiles(boot, confidence))

@@ -14,12 +14,13 @@ import pandas as pd
 
 from avlib.analysis import stats, trend
 from avlib.analysis.config import AnalysisConfig
-from avlib.analysis.published import paper_table1
-from avlib.names import algorithm_title, network_title
+from avlib.analysis.published import paper_table1, same_paper_row
+from avlib.names import algorithm_title, network_label
 
 CONFIG_ORDER = ("reinforce-cnn", "a2c-cnn", "a2c-vit", "ppo-cnn", "ppo-vit", "a2c-resnet50")
-"""Paper order (Table 1 rows, then Figure 3); other configurations follow alphabetically."""
-SUITE_ORDER = ("vista", "racecar", "vista_well_posed")
+"""Paper order (Table 1 rows, then Figure 3); a configuration of the same algorithm and paper network (``a2c-cnn_authors``)
+takes its row's place, right after the row's own name; other configurations follow alphabetically."""
+SUITE_ORDER = ("vista", "vista_text", "racecar", "vista_well_posed")
 COLLISION_CAUSES = ("crash", "collision")
 SUCCESS_CAUSES = ("passed",)
 """Terminal causes that end an episode in success (the overtaking task's completed pass)."""
@@ -34,9 +35,18 @@ def rank(values: pd.Series, order: tuple[str, ...]) -> pd.Series:
     return values.map(lambda v: (pos.get(v, len(order)), v))
 
 
+def config_rank(config: str) -> tuple[int, int, str]:
+    """Sort key of a configuration: its paper row's place in :data:`CONFIG_ORDER` (by name, else by algorithm and
+    paper network), the row's own name first, then the name."""
+    if config in CONFIG_ORDER:
+        return CONFIG_ORDER.index(config), 0, config
+    row = next((i for i, name in enumerate(CONFIG_ORDER) if same_paper_row(name, config)), len(CONFIG_ORDER))
+    return row, 1, config
+
+
 def ordered(df: pd.DataFrame) -> pd.DataFrame:
     """Rows sorted by suite then configuration in the paper's order."""
-    return df.sort_values(KEYS, key=lambda s: rank(s, SUITE_ORDER if s.name == "suite" else CONFIG_ORDER),
+    return df.sort_values(KEYS, key=lambda s: rank(s, SUITE_ORDER) if s.name == "suite" else s.map(config_rank),
                           kind="stable").reset_index(drop=True)
 
 
@@ -58,26 +68,53 @@ def _groups(df: pd.DataFrame):
     return df.groupby(KEYS, sort=False)
 
 
-def table1(runs: pd.DataFrame, curve: pd.DataFrame, basis: pd.DataFrame) -> pd.DataFrame:
-    """The paper's Table 1: Pearson r between episode and trial-averaged eval reward, and its p-value.
+INSIDE, OUTSIDE = "inside", "outside"
+"""Where the paper's PC lies relative to avlib's bootstrap CI on PC (Table 1's ``paper_in_ci``; empty: no paper
+value, or no CI)."""
+
+
+def paper_in_ci(paper_pc: float, low: float, high: float) -> str:
+    """:data:`INSIDE` when ``low <= paper_pc <= high``, :data:`OUTSIDE` when not, ``""`` when any is NaN."""
+    if any(np.isnan(v) for v in (paper_pc, low, high)):
+        return ""
+    return INSIDE if low <= paper_pc <= high else OUTSIDE
+
+
+def trial_curves(runs: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """One configuration's analysed episodes as ``(trials, rows)`` eval returns, and the rows' episode numbers;
+    the rows every trial has (all of them after :func:`avlib.analysis.basis.analysed_runs`)."""
+    wide = runs.pivot_table(index="seed", columns="episode", values="eval_return", aggfunc="mean").dropna(axis=1)
+    return wide.to_numpy(float), wide.columns.to_numpy(float)
+
+
+def table1(runs: pd.DataFrame, curve: pd.DataFrame, basis: pd.DataFrame, cfg: AnalysisConfig) -> pd.DataFrame:
+    """The paper's Table 1: Pearson r between episode and trial-averaged eval reward, its p-value, and its
+    percentile bootstrap CI over trials (:func:`avlib.analysis.stats.pearson_trend_ci`).
 
     ``runs`` and ``curve`` are the analysed episodes (:func:`avlib.analysis.basis.analysed_runs`); each row
     also says how many trials and episodes it rests on and, from ``basis``, how incomplete runs were treated.
     ``paper_pc`` and ``paper_p_value`` are the paper's own numbers for the row
-    (:data:`avlib.analysis.published.PAPER_TABLE1`; NaN where the paper gives none).
+    (:data:`avlib.analysis.published.PAPER_TABLE1`; NaN where the paper gives none) and ``paper_in_ci`` whether
+    the paper's PC lies inside the CI. ``substitute_for`` names the network a substitute stands in for
+    (``cfg.substitutes``; empty otherwise), and ``network`` says so.
     """
     texts = basis.set_index(KEYS)["basis"]
     rows = []
     for (suite, config), c in _groups(curve):
         r = runs[(runs.suite == suite) & (runs.config == config)]
         pc, p = stats.pearson_trend(c["mean"].to_numpy(), c["episode"].to_numpy())
+        ci = stats.pearson_trend_ci(*trial_curves(r), reps=cfg.bootstrap_reps, confidence=cfg.confidence,
+                                    seed=cfg.bootstrap_seed)
         lrs = r["lr"].dropna().unique()
         algo, model = r.algo.iloc[0], r.model.iloc[0]
         paper_pc, paper_p = paper_table1(suite, algo, model)
+        substitute = cfg.substitute_of(suite, config)
         rows.append({"suite": suite, "config": config, "algorithm": algorithm_title(algo),
-                     "network": network_title(model), "lr": lrs[0] if len(lrs) == 1 else np.nan,
-                     "pearson_r": pc, "p_value": p, "paper_pc": paper_pc, "paper_p_value": paper_p,
-                     "trials": r.seed.nunique(), "episodes": len(c), "basis": texts[(suite, config)]})
+                     "network": network_label(model, substitute), "lr": lrs[0] if len(lrs) == 1 else np.nan,
+                     "pearson_r": pc, "p_value": p, "pc_ci_low": ci.low, "pc_ci_high": ci.high,
+                     "paper_pc": paper_pc, "paper_p_value": paper_p, "paper_in_ci": paper_in_ci(paper_pc, ci.low, ci.high),
+                     "trials": r.seed.nunique(), "episodes": len(c), "basis": texts[(suite, config)],
+                     "substitute_for": substitute or ""})
     return pd.DataFrame(rows)
 
 

@@ -63,16 +63,20 @@ TABLE1_COLUMNS: list[Column] = [
     ("network", "NN", _text),
     ("lr", "LR", fmt_lr),
     ("pearson_r", "PC", fmt_num),
+    ("pc_ci_low", "PC CI low", fmt_num),
+    ("pc_ci_high", "PC CI high", fmt_num),
     ("p_value", "p-value", fmt_p),
     ("paper_pc", "PC (paper)", fmt_num),
     ("paper_p_value", "p-value (paper)", fmt_p),
+    ("paper_in_ci", "Paper's PC in CI", lambda v: str(v) if isinstance(v, str) and v else "—"),
     ("trials", "Trials", _text),
     ("episodes", "Episodes", _text),
     ("basis", "Basis", _text),
 ]
-"""Table 1 of the paper (algorithm, network, learning rate, Pearson r, p-value), the paper's own PC and p-value
-beside avlib's, plus suite, budget (trials x episodes analysed) and basis (how incomplete runs were treated,
-:func:`avlib.analysis.basis.basis_text`)."""
+"""Table 1 of the paper (algorithm, network, learning rate, Pearson r, p-value), with avlib's bootstrap CI on PC, the
+paper's own PC and p-value beside avlib's and whether the paper's PC lies inside that CI, plus suite, budget (trials x
+episodes analysed) and basis (how incomplete runs were treated, :func:`avlib.analysis.basis.basis_text`). The network
+of a substitute says what it stands in for."""
 
 
 def fmt_ci(low: object, high: object, confidence: float, digits: int = 1) -> str:
@@ -134,7 +138,8 @@ def latex(df: pd.DataFrame, columns: Sequence[Column], caption: str, label: str,
 
 
 TABLE1_CAPTION = ("Algorithms, networks and learning rates of the benchmark, with the Pearson correlation (PC) "
-                  "between episode number and the evaluation reward averaged over the trials, and its p-value.")
+                  "between episode number and the evaluation reward averaged over the trials, its percentile "
+                  "bootstrap CI over trials and its p-value, beside the paper's PC and p-value.")
 
 
 def table1_latex(df: pd.DataFrame, titles: Mapping[str, str] | None = None) -> str:

@@ -88,12 +88,21 @@ class NetworkEntry:
     """Its name in tables and figures."""
     observation: str = "cnn"
     """The observation kind a trace-driven task renders for it (:data:`avlib.envs.vista.regions.OBSERVATIONS`)."""
+    paper_network: str | None = None
+    """The paper's network it stands for, by the paper's name (``CNN``, ``AC-ViT``, ``ResNet50``): the key of its
+    rows in the paper's Table 1 and claims (:mod:`avlib.analysis.published`); ``None`` for a network the paper
+    did not use."""
+    origin: str = "avlib"
+    """Whose design it is: ``avlib`` (avlib's reading of the paper's text) or ``authors`` (the authors' scripts)."""
 
 
-NETWORKS = {"cnn": NetworkEntry(_cnn, CNNConfig, "CNN"), "vit": NetworkEntry(_vit, ViTConfig, "AC-ViT", observation="vit"),
-            "resnet50": NetworkEntry(_resnet50, ResNetConfig, "ResNet50"),
-            "cnn_authors": NetworkEntry(_cnn_authors, CNNAuthorsConfig, "CNN (authors')"),
-            "vit_authors": NetworkEntry(_vit_authors, ViTAuthorsConfig, "AC-ViT (authors')", observation="crop_resized")}
+NETWORKS = {"cnn": NetworkEntry(_cnn, CNNConfig, "CNN", paper_network="CNN"),
+            "vit": NetworkEntry(_vit, ViTConfig, "AC-ViT", observation="vit", paper_network="AC-ViT"),
+            "resnet50": NetworkEntry(_resnet50, ResNetConfig, "ResNet50", paper_network="ResNet50"),
+            "cnn_authors": NetworkEntry(_cnn_authors, CNNAuthorsConfig, "CNN (authors')", paper_network="CNN",
+                                        origin="authors"),
+            "vit_authors": NetworkEntry(_vit_authors, ViTAuthorsConfig, "AC-ViT (authors')", observation="crop_resized",
+                                        paper_network="AC-ViT", origin="authors")}
 """The registry: name -> :class:`NetworkEntry`. A new network is its encoder module, its settings class (in
 :mod:`avlib.models.config`), its entry here and its section under ``params.yaml: models``."""
 
