@@ -65,6 +65,10 @@ class FigureResult:
     """Configurations of the spec with no runs: skipped, and named on the figure."""
     references: list[str] = field(default_factory=list)
     """Legend labels of the horizontal reference lines: the baselines', then the convergence bar's."""
+    labels: list[str] = field(default_factory=list)
+    """The names of the plotted configurations in the legend (a substitute says what it stands in for)."""
+    caption: str = ""
+    """The caption under the axes."""
 
 
 def _draw(ax, c: pd.DataFrame, label: str, color: str, spread: str) -> None:
@@ -120,7 +124,8 @@ def plot_learning_curves(curve: pd.DataFrame, spec: FigureSpec, out_dir: str | P
         if c.empty:
             result.missing.append(config)
             continue
-        _draw(ax, c, config_title(config, substitutes.get(config)), config_color(config), spread)
+        result.labels.append(config_title(config, substitutes.get(config)))
+        _draw(ax, c, result.labels[-1], config_color(config), spread)
         result.plotted.append(config)
     levels = _draw_baselines(ax, baselines, spec.suite)
     if not result.plotted:
@@ -141,8 +146,8 @@ def plot_learning_curves(curve: pd.DataFrame, spec: FigureSpec, out_dir: str | P
     extra = [f"substitutes: {'; '.join(f'{c}: {substitute_text(config_parts(c)[1], substitutes[c])}' for c in shown)}"
              ] if shown else []
     extra += [f"not run (skipped): {', '.join(result.missing)}"] if result.missing else []
-    caption = "\n".join([caption, *extra])
-    fig.text(0.01, 0.005, caption, fontsize=7, color="0.3", va="bottom")
+    result.caption = "\n".join([caption, *extra])
+    fig.text(0.01, 0.005, result.caption, fontsize=7, color="0.3", va="bottom")
     bottom = 0.03 + 0.02 * len(extra)
     fig.get_layout_engine().set(rect=(0, bottom, 1, 1 - bottom))
     result.files = save_figure(fig, Path(out_dir) / spec.name)

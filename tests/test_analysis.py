@@ -329,7 +329,8 @@ def test_settings_from_params_and_flags() -> None:
                                    "vista_overtake": 115.3, "vista_overtake_off_policy": 115.3,
                                    "racecar_off_policy": 39.4}
     assert lrs[("vista", "ppo-vit")] == 5e-6 and lrs[("racecar", "a2c-resnet50")] == 5e-5
-    assert cfg.substitutes == {"vista": {"ppo-cnn": "cnn_authors", "a2c-vit": "vit_authors", "ppo-vit": "vit_authors"}}
+    assert cfg.substitutes == {"vista": {"ppo-cnn": "cnn_authors", "a2c-vit": "vit_authors",
+                                         "ppo-vit": "vit_authors"}}
     assert cfg.paper_rolling_window == 10
     with pytest.raises(ValueError, match="last_k"):
         from_params(None, last_k=0)

@@ -45,12 +45,13 @@ RULE_TEXT = (
     f"{NOT_RUN} if any part is, else inconclusive if any part is, and {SUPPORTED} only when every part is. "
     "The final IQMs, the budget (trials x episodes analysed, and how incomplete runs were treated) and the "
     "convergence of each side are given beside each part; a part whose sides were analysed on different "
-    "numbers of episodes (runs still training) says so, since their final performance then comes from "
-    "different stages of training.")
+    "numbers of episodes says so: with runs still training, their final performance then comes from "
+    "different stages of training; with complete runs, the sides log different numbers of rows.")
 """The verdict rule, as the paper README states it."""
 
 SIDE_COLUMNS = {
-    "table1": {"trials": "trials", "episodes": "episodes", "basis": "basis", "substitute_for": "substitute_for"},
+    "table1": {"trials": "trials", "episodes": "episodes", "basis": "basis", "incomplete": "incomplete",
+               "substitute_for": "substitute_for"},
     "final_iqm": {"iqm": "iqm", "ci_low": "iqm_low", "ci_high": "iqm_high", "runs": "runs", "k": "k"},
     "convergence": {"episode": "converged_at", "runs_converged": "runs_converged", "bar": "bar"},
 }
@@ -147,8 +148,11 @@ def _part_row(part: Part, tabs: dict[str, pd.DataFrame], table: pd.DataFrame) ->
         runs = min(x["x_runs"], y["y_runs"])
     note = f"no runs of {', '.join(missing)}" if missing else ("not run on the same tasks" if interval is None else "")
     if not note and part.than is not None and x["x_episodes"] != y["y_episodes"]:
-        note = (f"the sides were analysed on different numbers of episodes ({int(x['x_episodes'])} and "
-                f"{int(y['y_episodes'])}), so their final performance comes from different stages of training")
+        counts = f"({int(x['x_episodes'])} and {int(y['y_episodes'])})"
+        note = (f"the sides were analysed on different numbers of episodes {counts}, so their final performance "
+                "comes from different stages of training" if x["x_incomplete"] or y["y_incomplete"] else
+                f"every run of both sides is complete, in different numbers of rows {counts} (e.g. the authors' "
+                "PPO logs no row for its first episode)")
     value, low, high = (interval.value, interval.low, interval.high) if interval else (math.nan,) * 3
     return {"part": text, "suite": part.suite, "x": part.config, "y": part.than, "statistic": statistic, "value": value,
             "ci_low": low, "ci_high": high, "reference": reference,

@@ -39,7 +39,9 @@ TABLE1_CI_TEXT = (
     "The CI on PC is a percentile bootstrap over trials: the trials are drawn with replacement as many times as "
     "there are, their curves averaged per row and r recomputed, as the authors computed it (row index against the "
     "raw mean over the trials); \"Paper's PC in CI\" says whether the paper's value lies inside it. With 4 trials "
-    "there are only 35 distinct resamples, so the interval is coarse.")
+    "there are only 35 distinct resamples, so the interval is coarse; and a resample averages fewer distinct trials "
+    "than all of them, so its mean curve is noisier and its r nearer 0: the interval leans toward 0, and the r of "
+    "all trials can sit at its edge.")
 
 
 def _suites_with_runs(manifest: dict) -> set[str]:

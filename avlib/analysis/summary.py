@@ -96,9 +96,10 @@ def table1(runs: pd.DataFrame, curve: pd.DataFrame, basis: pd.DataFrame, cfg: An
     ``paper_pc`` and ``paper_p_value`` are the paper's own numbers for the row
     (:data:`avlib.analysis.published.PAPER_TABLE1`; NaN where the paper gives none) and ``paper_in_ci`` whether
     the paper's PC lies inside the CI. ``substitute_for`` names the network a substitute stands in for
-    (``cfg.substitutes``; empty otherwise), and ``network`` says so.
+    (``cfg.substitutes``; empty otherwise), and ``network`` says so; ``incomplete`` counts the incomplete runs
+    analysed.
     """
-    texts = basis.set_index(KEYS)["basis"]
+    bases = basis.set_index(KEYS)
     rows = []
     for (suite, config), c in _groups(curve):
         r = runs[(runs.suite == suite) & (runs.config == config)]
@@ -113,8 +114,8 @@ def table1(runs: pd.DataFrame, curve: pd.DataFrame, basis: pd.DataFrame, cfg: An
                      "network": network_label(model, substitute), "lr": lrs[0] if len(lrs) == 1 else np.nan,
                      "pearson_r": pc, "p_value": p, "pc_ci_low": ci.low, "pc_ci_high": ci.high,
                      "paper_pc": paper_pc, "paper_p_value": paper_p, "paper_in_ci": paper_in_ci(paper_pc, ci.low, ci.high),
-                     "trials": r.seed.nunique(), "episodes": len(c), "basis": texts[(suite, config)],
-                     "substitute_for": substitute or ""})
+                     "trials": r.seed.nunique(), "episodes": len(c), "basis": bases.loc[(suite, config), "basis"],
+                     "incomplete": int(bases.loc[(suite, config), "incomplete"]), "substitute_for": substitute or ""})
     return pd.DataFrame(rows)
 
 
