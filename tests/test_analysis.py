@@ -325,8 +325,8 @@ def test_settings_from_params_and_flags() -> None:
     params.analysis.rolling_window = 7
     cfg, lrs = from_params(params, last_k=5, convergence_bar={"racecar": 30.0})
     assert (cfg.rolling_window, cfg.last_k) == (7, 5)
-    assert cfg.convergence_bar == {"vista": 100.0, "vista_text": 100.0, "racecar": 30.0, "vista_well_posed": 177.2, "vista_off_policy": 177.2,
-                                   "vista_overtake": 115.3, "vista_overtake_off_policy": 115.3,
+    assert cfg.convergence_bar == {"vista": 100.0, "vista_text": 100.0, "racecar": 30.0, "vista_well_posed": 177.2,
+                                   "vista_off_policy": 177.2, "vista_overtake": 115.3, "vista_overtake_off_policy": 115.3,
                                    "racecar_off_policy": 39.4}
     assert lrs[("vista", "ppo-vit")] == 5e-6 and lrs[("racecar", "a2c-resnet50")] == 5e-5
     assert cfg.substitutes == {"vista": {"ppo-cnn": "cnn_authors", "a2c-vit": "vit_authors",
