@@ -6,6 +6,7 @@ import argparse
 
 from avlib import config
 from avlib.analysis.config import from_params
+from avlib.names import config_label
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -60,7 +61,8 @@ def _run(args: argparse.Namespace) -> int:
     print(f"analyzed {result.runs.groupby(['suite', 'config', 'seed']).ngroups} runs of {len(t1)} configurations "
           f"-> {args.out}")
     for _, row in t1.iterrows():
-        print(f"  {row['suite']}/{row['config']}: PC {row['pearson_r']:.3f} (p {row['p_value']:.3g}), "
+        print(f"  {row['suite']}/{config_label(row['config'], row['substitute_for'] or None)}: PC {row['pearson_r']:.3f} "
+              f"(CI {row['pc_ci_low']:.3f} to {row['pc_ci_high']:.3f}, p {row['p_value']:.3g}), "
               f"{row['trials']} trials x {row['episodes']} episodes ({row['basis']})")
     for note in result.notes:
         print(f"  note: {note}")
