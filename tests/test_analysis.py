@@ -343,7 +343,9 @@ def test_analyze_command(runs_root: Path, tmp_path: Path, capsys: pytest.Capture
     command.register(parser)
     args = parser.parse_args([str(runs_root), "--out", str(tmp_path), "--reps", "200", "--no-figures"])
     assert args.func(args) == 0
-    assert "vista/ppo-cnn: PC" in capsys.readouterr().out and (tmp_path / "tables" / "table1.tex").exists()
+    out = capsys.readouterr().out  # the shipped params.yaml: vista's ppo-cnn stands in for the authors' CNN
+    assert "vista/ppo-cnn (substitute for cnn_authors): PC" in out and "vista/a2c-cnn: PC" in out and " (CI " in out
+    assert (tmp_path / "tables" / "table1.tex").exists()
     args = parser.parse_args([str(tmp_path / "nothing"), "--out", str(tmp_path)])
     with pytest.raises(FileNotFoundError, match="runs folder does not exist"):
         args.func(args)
