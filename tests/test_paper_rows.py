@@ -139,7 +139,7 @@ def test_the_paper_readme_says_what_table1_is_and_shows_the_ci(authors_runs: Pat
     text = (authors_runs / "paper" / "README.md").read_text()
     assert "Table 1 of the paper is the rows of suite VISTA (`vista`)" in text and "has no runs yet" not in text
     assert "Suite VISTA (avlib's reading of the text) (`vista_text`) holds the same experiment under avlib's previous" \
-           " reading" in text and "(none of its runs were analysed here)" in text
+           " reading" in text and "None of its runs were analysed here." in text
     table = pd.read_csv(authors_runs / "out" / "tables" / "table1.csv").set_index("config")
     row = table.loc["a2c-cnn_authors"]
     assert (f"VISTA A2C-CNN (authors'): PC {row.pearson_r:.3f} (95% CI {row.pc_ci_low:.3f} to {row.pc_ci_high:.3f}, p "

@@ -59,9 +59,9 @@ def table1_status(manifest: dict, titles: dict[str, str]) -> list[str]:
              f"The suite {name}, Table 1 under the authors' protocol, has no runs yet: Table 1 is not reproduced "
              "here yet, its figures are empty and the claims on it are not run."]
     for suite, text in OTHER_READINGS.items():
-        shown = ("; its rows below show the paper's numbers for comparison only" if suite in ran else
-                 " (none of its runs were analysed here)")
-        lines.append(f"Suite {suite_title(suite, titles)} (`{suite}`) holds {text}{shown}.")
+        shown = ("; its rows below show the paper's numbers for comparison only." if suite in ran else
+                 ". None of its runs were analysed here.")
+        lines += ["", f"Suite {suite_title(suite, titles)} (`{suite}`) holds {text}{shown}"]
     return lines
 
 
