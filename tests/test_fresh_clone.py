@@ -25,7 +25,7 @@ def test_the_plan_on_a_fresh_clone_needs_no_traces_and_keeps_the_committed_runs(
     lines = out.splitlines()
     header = lines[0]
     assert header.startswith("profile paper: ") and "this machine: " in header, out[:2000]
-    assert "vista/ppo-cnn trial0: 250 episodes" not in out  # a committed run never shows as a stage to train
+    assert "vista_text/ppo-cnn trial0: 250 episodes" not in out  # a committed run never shows as a stage to train
     assert "racecar/a2c-resnet50 trial0: committed run (18 episodes, interrupted), out of date; kept (no checkpoint " \
            "here; `--restart` to train it again)" in out, out
     assert any(line.startswith("training: ") for line in lines), out[-3000:]
