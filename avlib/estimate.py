@@ -88,17 +88,16 @@ def estimate(runs_dir: Path, suite: str, env_id: str, algo: str, model: str, pre
     """The best available figure for one configuration (see the module docstring); ``max_episode_steps`` is the
     profile's cap on episode length, which bounds ``assumed_steps`` (environment steps per protocol episode,
     training and evaluation together, used when no run has been recorded yet). ``own_settings`` names the blocks a
-    suite overrides among ``algos``, ``models`` and ``protocol``: the benchmark measured the top-level settings,
-    not the suite's, so such a suite's configuration has a figure only from its own runs."""
+    suite overrides among ``algos``, ``models`` and ``protocol``: the benchmark measured the top-level settings, not
+    the suite's, so until the suite has runs of its own the figure says it is only the top level's rate."""
     recorded = from_runs(runs_dir, suite, f"{algo}-{model}")
     if recorded:
         return recorded
-    if own_settings:
-        return Estimate(None, f"no measurement under the suite's own {own_settings}")
     measured = bench_rate(env_id, algo, model, precision, device)
     if measured and measured[0] > 0:
         rate, where = measured
         steps = min(assumed_steps, 2 * max_episode_steps) if max_episode_steps else assumed_steps
         on = "" if where == env_id else f" on {where}"
-        return Estimate(steps / rate, f"bench/train_speed.csv {fmt_rate(rate)} steps/s{on} x {steps} steps/episode")
+        of = f" of the top-level settings, not the suite's own {own_settings}" if own_settings else ""
+        return Estimate(steps / rate, f"bench/train_speed.csv {fmt_rate(rate)} steps/s{on}{of} x {steps} steps/episode")
     return Estimate(None, "no measurement")

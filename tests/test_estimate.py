@@ -56,9 +56,9 @@ def test_an_estimate_from_the_benchmark_names_its_source(tmp_path: Path, monkeyp
     assert guess.source == "bench/train_speed.csv 0.25 steps/s x 200 steps/episode"
 
 
-def test_a_suite_with_its_own_algorithm_settings_is_estimated_only_from_its_own_runs(tmp_path: Path, monkeypatch) -> None:
+def test_a_suite_with_its_own_algorithm_settings_says_its_figure_is_the_top_levels(tmp_path: Path, monkeypatch) -> None:
     """The benchmark measured the top-level settings: a suite overriding algos, models or protocol (the authors'
-    protocol of suite vista) gets no figure from it, and one from a run of its own once there is one."""
+    protocol of suite vista) gets that rate named as such, and its own runs' figure once it has some."""
     import json
 
     import avlib.estimate as est
@@ -69,7 +69,9 @@ def test_a_suite_with_its_own_algorithm_settings_is_estimated_only_from_its_own_
     args = ("avlib/VistaLaneObstacle-v0", "a2c", "cnn", "fp32", "cpu")
     assert estimate(tmp_path / "runs", "vista_text", *args).seconds_per_episode == 200 / 80.0
     own = estimate(tmp_path / "runs", "vista", *args, own_settings="algos, protocol")
-    assert own.seconds_per_episode is None and own.source == "no measurement under the suite's own algos, protocol"
+    assert own.seconds_per_episode == 200 / 80.0
+    assert own.source == ("bench/train_speed.csv 80.0 steps/s of the top-level settings, not the suite's own algos, "
+                          "protocol x 200 steps/episode")
     run = tmp_path / "runs/vista/a2c-cnn/trial0"
     run.mkdir(parents=True)
     (run / "run.json").write_text(json.dumps({"episodes_done": 10, "timings": {"wall_s": 110.0}}))

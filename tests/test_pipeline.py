@@ -45,7 +45,8 @@ def test_table1_matches_the_run_csvs(repo: tuple[Path, dict[str, str]]) -> None:
     root, _ = repo
     table = pd.read_csv(root / "data/analysis/tables/table1.csv")
     configs = {suite: set(rows["config"]) for suite, rows in table.groupby("suite")}
-    assert configs == {"vista": {"reinforce-cnn", "a2c-cnn", "ppo-cnn", "a2c-vit", "ppo-vit"}, "racecar": {"a2c-resnet50"},
+    assert configs == {"vista": {"reinforce-cnn_authors", "a2c-cnn_authors", "ppo-cnn", "a2c-vit", "ppo-vit"},
+                       "racecar": {"a2c-resnet50"},
                        "vista_well_posed": {"reinforce-cnn", "a2c-cnn", "ppo-cnn"}}
     for row in table.itertuples():
         curve = _trial_mean(root, row.suite, row.config)
@@ -64,7 +65,8 @@ def test_figures_videos_and_readme_exist(repo: tuple[Path, dict[str, str]]) -> N
             path = root / "paper/figures" / f"{name}.{ext}"
             assert path.stat().st_size > 1000, path
     videos = {p.stem for p in (root / "paper/videos").glob("*.mp4")}
-    assert videos == {"vista-reinforce-cnn", "vista-a2c-cnn", "vista-ppo-cnn", "vista-a2c-vit", "vista-ppo-vit",
+    assert videos == {"vista-reinforce-cnn_authors", "vista-a2c-cnn_authors", "vista-ppo-cnn", "vista-a2c-vit",
+                      "vista-ppo-vit",
                       "racecar-a2c-resnet50", "vista_well_posed-reinforce-cnn", "vista_well_posed-a2c-cnn",
                       "vista_well_posed-ppo-cnn"}, videos
     readme = (root / "paper/README.md").read_text()
@@ -90,9 +92,10 @@ def _stages_changed_by(root: Path, env: dict[str, str], file: str, old: str, new
         path.write_text(original)
 
 
-TRAINING = {f"train@exp{i}-{k}" for i in range(20) for k in range(4)}
-"""Task vista: exp0-10 (Table 1, well-posed, off-policy); vista_overtake: exp11-16 (skipped by smoke: 0 episodes);
-racecar: exp17-19 (exp18, exp19: off-policy, skipped)."""
+TRAINING = {f"train@exp{i}-{k}" for i in range(25) for k in range(4)}
+"""Task vista: exp0-10 (Table 1 under the authors' protocol, well-posed, off-policy); vista_overtake: exp11-16
+(skipped by smoke: 0 episodes); racecar: exp17-19 (exp18, exp19: off-policy, skipped); vista: exp20-24 (vista_text,
+skipped by smoke)."""
 
 
 def test_the_runner_trained_in_parallel_and_recorded_every_stage(repo: tuple[Path, dict[str, str]]) -> None:
@@ -114,7 +117,7 @@ def test_the_runner_trained_in_parallel_and_recorded_every_stage(repo: tuple[Pat
 def test_each_stage_depends_on_what_it_reads_and_nothing_else(repo: tuple[Path, dict[str, str]]) -> None:
     root, env = repo
     changed = _stages_changed_by(root, env, "params.yaml", "  reinforce:\n    gamma: 0.95", "  reinforce:\n    gamma: 0.9")
-    assert changed == {f"train@exp{i}-{k}" for i in (0, 5) for k in range(4)}
+    assert changed == {f"train@exp{i}-{k}" for i in (0, 5, 20) for k in range(4)}
     # A setting every network reads (the compute precision) invalidates every training stage, and nothing upstream.
     assert _stages_changed_by(root, env, "params.yaml", "  precision: fp32", "  precision: bf16") == TRAINING
     # Another profile's budget, and the analysis code, leave every training stage up to date (the baselines and the
@@ -137,7 +140,7 @@ def test_each_stage_depends_on_what_it_reads_and_nothing_else(repo: tuple[Path, 
         avi.unlink()
         avi.write_bytes(original)
     # Editing the PPO update invalidates exactly the PPO stages.
-    ppo = {f"train@exp{i}-{k}" for i in (2, 4, 7, 12, 14) for k in range(4)}
+    ppo = {f"train@exp{i}-{k}" for i in (2, 4, 7, 12, 14, 22, 24) for k in range(4)}
     assert _stages_changed_by(root, env, "avlib/algos/ppo.py", '"""', '"""Edited. ') == ppo
 
 
@@ -265,13 +268,13 @@ def test_a_killed_training_stage_resumes_to_the_uninterrupted_csv(repo: tuple[Pa
     uninterrupted run; a checkpoint from other settings is never resumed (the stage starts over and says why).
     Runs last: it changes the copy's parameters (restored afterwards)."""
     root, env = repo
-    stage, run = "train@exp0-0", "vista/reinforce-cnn/trial0"
+    stage, run = "train@exp5-0", "vista_well_posed/reinforce-cnn/trial0"
     ckpt = root / "data/checkpoints" / run / "checkpoint.pt"
     params = root / "params.yaml"
     original = params.read_text()
-    longer = original.replace("{paper: 250, quick: 6, smoke: 2}", "{paper: 250, quick: 6, smoke: 6}").replace(
+    longer = original.replace("{paper: 100, quick: 6, smoke: 2}", "{paper: 100, quick: 6, smoke: 6}", 1).replace(
         "  checkpoint_every: 10\n", "  checkpoint_every: 2\n")
-    assert longer.count("smoke: 6}") == 1  # the vista suite's smoke budget
+    assert longer.count("smoke: 6}") == 1  # the vista_well_posed suite's smoke budget
     params.write_text(longer)
     repro = [str(BIN / "dvc"), "repro", "--single-item", stage]
     try:

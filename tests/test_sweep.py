@@ -31,7 +31,7 @@ from avlib.cli import main
 from avlib.reproduce import selected
 
 TIMING = ["wall_s", "train_s", "eval_s"]
-RETRAINED = ("reinforce-cnn", "a2c-cnn", "ppo-cnn")  # the Ray sweep's trials: train@exp0-*, exp1-*, exp2-*
+RETRAINED = ("reinforce-cnn", "a2c-cnn", "ppo-cnn")  # the Ray sweep's trials, of vista_well_posed: train@exp5-*, exp6-*, exp7-*
 
 
 @pytest.mark.parametrize(("pattern", "picked"), [
@@ -193,7 +193,7 @@ def test_a_ray_sweep_survives_a_killed_node_and_equals_the_local_run(
     address, temp, auth = ray_cluster
     root = tmp_path / "sweep"
     shutil.copytree(smoke, root, symlinks=True, ignore=shutil.ignore_patterns("reference-runs"))
-    retrained = [f"vista/{config}/trial{seed}" for config in RETRAINED for seed in (0, 1)]
+    retrained = [f"vista_well_posed/{config}/trial{seed}" for config in RETRAINED for seed in (0, 1)]
     for run in retrained:
         shutil.rmtree(root / "data/runs" / run)
         shutil.rmtree(root / "data/checkpoints" / run, ignore_errors=True)
@@ -204,7 +204,7 @@ def test_a_ray_sweep_survives_a_killed_node_and_equals_the_local_run(
 
     # Ctrl-C on a local sweep: it stops every trial and says how to go on; the Ray sweep below resumes it.
     local = subprocess.Popen([str(BIN / "avlib"), "sweep", "--backend", "local", "--jobs", "2", "--only",
-                              "vista/ppo-cnn"], cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              "vista_well_posed/ppo-cnn"], cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                              text=True, preexec_fn=_ctrl_c_reaches_it)
     seen = ""
     for line in local.stdout:  # type: ignore[union-attr]
@@ -218,7 +218,7 @@ def test_a_ray_sweep_survives_a_killed_node_and_equals_the_local_run(
     assert "stopped; the checkpoints are kept" in seen, seen[-3000:]
 
     # A trial that fails by itself (its checkpoint's folder is a file) is reported once, and the others go on.
-    blocker = root / "data/checkpoints/vista/reinforce-cnn/trial0"
+    blocker = root / "data/checkpoints/vista_well_posed/reinforce-cnn/trial0"
     blocker.parent.mkdir(parents=True, exist_ok=True)
     blocker.write_text("not a folder")
 
@@ -243,14 +243,14 @@ def test_a_ray_sweep_survives_a_killed_node_and_equals_the_local_run(
     assert killed, "no trial ran on the worker node before the sweep ended:\n" + out[-3000:]
     assert sweep.returncode == 1, out[-5000:]
     assert "Ray tasks on 2 node(s)" in out, out[:3000]
-    assert re.findall(r"\[(\S+)\] FAILED", out) == ["train@exp0-0"], out[-5000:]
+    assert re.findall(r"\[(\S+)\] FAILED", out) == ["train@exp5-0"], out[-5000:]
     submitted = re.findall(r"\[(\S+)\] submitted:", out)
-    assert sorted(submitted) == [f"train@exp{i}-{k}" for i in range(3) for k in range(2)], out[:3000]
+    assert sorted(submitted) == [f"train@exp{i}-{k}" for i in range(5, 8) for k in range(2)], out[:3000]
     assert out.count("] finished in ") == len(submitted) - 1, out[-5000:]  # all the others
     # With the cause fixed, the same command trains only the failed trial (on the head node: the other is gone).
     blocker.unlink()
     out = sh([str(BIN / "avlib"), "sweep", "--backend", "ray", "--address", address], root, env, timeout=900)
-    assert "training 1 stages" in out and "[train@exp0-0] finished" in out, out[-3000:]
+    assert "training 1 stages" in out and "[train@exp5-0] finished" in out, out[-3000:]
 
     # The trial that was running on the killed node started again, on the other node (the Ray sweep's console
     # lines: a stage's log starts afresh with each sweep, and the killed one may be the blocked trial, rerun above).

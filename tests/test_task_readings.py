@@ -170,7 +170,7 @@ def test_only_the_ac_vit_clips_gradients_by_default() -> None:
     params = config.load()
     assert params.models.clip_grad == ["vit"]
     clips = {(e.algo, e.model): run_spec(params, VISTA_OBSTACLE, e.algo, e.model, 0, episodes=1).clip_grad
-             for e in params.suite_experiments("vista")}
+             for e in params.suite_experiments("vista_text")}  # the top level's (the paper suite overrides models)
     assert clips == {("reinforce", "cnn"): False, ("a2c", "cnn"): False, ("ppo", "cnn"): False,
                      ("a2c", "vit"): True, ("ppo", "vit"): True}
 
