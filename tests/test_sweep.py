@@ -31,7 +31,7 @@ from avlib.cli import main
 from avlib.reproduce import selected
 
 TIMING = ["wall_s", "train_s", "eval_s"]
-RETRAINED = ("reinforce-cnn", "a2c-cnn", "ppo-cnn")  # the Ray sweep's trials, of vista_well_posed: train@exp5-*, exp6-*, exp7-*
+RETRAINED = ("reinforce-cnn", "a2c-cnn", "ppo-cnn")  # vista_well_posed: train@exp5-*, exp6-*, exp7-*
 
 
 @pytest.mark.parametrize(("pattern", "picked"), [
