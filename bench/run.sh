@@ -25,7 +25,7 @@ avlib bench fidelity "$TRACE" --frames 6 --out bench
 # Each at both precisions (bf16 helps only on CPUs with bfloat16 units, e.g. AMX).
 for precision in fp32 bf16; do
   avlib bench train --env avlib/VistaLaneObstacle-v0 --trace "$TRACE" --algo ppo --model cnn --steps 256 --impl both --repeat 3 --threads 1 --precision "$precision" --out bench
-  for pair in reinforce:cnn a2c:cnn ppo:cnn a2c:vit ppo:vit; do
+  for pair in reinforce:cnn a2c:cnn ppo:cnn a2c:vit ppo:vit reinforce:cnn_authors a2c:cnn_authors; do
     avlib bench train --env avlib/VistaLaneObstacle-v0 --trace "$TRACE" --algo "${pair%:*}" --model "${pair#*:}" --steps 256 --schedule protocol --threads 1 --precision "$precision" --out bench
   done
   avlib bench train --env avlib/RacecarLane-v0 --algo a2c --model resnet50 --steps 192 --schedule protocol --threads 1 --precision "$precision" --out bench
