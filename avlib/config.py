@@ -109,10 +109,10 @@ class Experiment:
     job): every table and figure then labels the configuration a substitute. ``None``: it runs its own network."""
 
     def __post_init__(self) -> None:
-        for key, value, registry in (("algo", self.algo, ALGORITHMS), ("model", self.model, NETWORKS),
-                                     ("substitute_for", self.substitute_for, NETWORKS)):
-            if value is None and key == "substitute_for":
-                continue
+        named = [("algo", self.algo, ALGORITHMS), ("model", self.model, NETWORKS)]
+        if self.substitute_for is not None:
+            named.append(("substitute_for", self.substitute_for, NETWORKS))
+        for key, value, registry in named:
             if value not in registry:
                 raise ParamsError(f"{key}: {quote(value)} is not registered; choose one of {', '.join(registry)}")
 

@@ -236,6 +236,20 @@ def test_suite_overrides_merge_into_their_sections_and_follow_later_edits(data: 
     assert params.for_suite("vista_text").models.precision == "bf16"
 
 
+def test_a_runs_learning_rate_is_its_suites_configurations(data: dict) -> None:
+    from avlib.train.spec import experiment_lr
+
+    more = copy.deepcopy(data)
+    for exp in more["experiments"]:
+        if exp["suite"] == "vista_text" and (exp["algo"], exp["model"]) == ("ppo", "cnn"):
+            exp["lr"] = 3.0e-4  # the same pair in another suite of the same task, listed after the vista suite's
+    params = config.parse(more)
+    assert experiment_lr(params, "vista", "ppo", "cnn", suite="vista_text") == 3.0e-4
+    assert experiment_lr(params, "vista", "ppo", "cnn", suite="vista") == 5.0e-5
+    assert experiment_lr(params, "vista", "ppo", "cnn") == 5.0e-5  # no suite named: the task's first entry
+    assert experiment_lr(params, "racecar", "ppo", "cnn") == 5.0e-5  # no entry of the task: any task's
+
+
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [

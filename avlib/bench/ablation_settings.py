@@ -158,10 +158,7 @@ def learning_rate(params: Params, algo: str, base: str) -> float:
     ``experiments`` list's for the pair (:func:`avlib.train.spec.experiment_lr`)."""
     from avlib.train.spec import experiment_lr
 
-    for exp in params.suite_experiments(AUTHORS_SUITE):
-        if (exp.algo, exp.model) == (algo, base):
-            return exp.lr
-    return experiment_lr(params, params.task_of(AUTHORS_SUITE), algo, base)
+    return experiment_lr(params, params.task_of(AUTHORS_SUITE), algo, base, suite=AUTHORS_SUITE)
 
 
 def setting_spec(params: Params, algo: str, base: str, setting: Setting, seed: int, rows: int,

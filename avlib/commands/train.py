@@ -61,14 +61,12 @@ def _run(args: argparse.Namespace) -> int:
     from avlib.train.loop import TrainingInterrupted
     from avlib.train.weights import export_checkpoint
 
-    episodes, lr = args.episodes, args.lr
+    episodes = args.episodes
     if args.suite is not None:
-        suite, params = args.suite, params.for_suite(args.suite)
-        episodes = episodes or params.episodes(suite)
-        if lr is None:
-            lr = next((exp.lr for exp in params.suite_experiments(suite) if exp.name == f"{args.algo}-{args.model}"), None)
+        params = params.for_suite(args.suite)
+        episodes = episodes or params.episodes(args.suite)
     spec = run_spec(params, args.env, args.algo, args.model, args.seed, episodes=episodes, traces=args.trace,
-                    lr=lr, env_kwargs=parse_env_kwargs(args.env_kwargs))
+                    lr=args.lr, env_kwargs=parse_env_kwargs(args.env_kwargs), suite=args.suite)
     fresh = not Path(args.out).exists()
     try:
         csv_path = train(spec, args.out, device=args.device, resume=args.resume, progress=not args.no_progress)

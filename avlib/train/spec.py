@@ -113,10 +113,12 @@ class RunSpec(RunIdentity):
                    deterministic=stored.deterministic)
 
 
-def experiment_lr(params: Params, task: str | None, algo: str, model: str) -> float:
-    """Learning rate of (algo, model) from ``params.experiments``: the task's first, then any task's."""
+def experiment_lr(params: Params, task: str | None, algo: str, model: str, suite: str | None = None) -> float:
+    """Learning rate of (algo, model) from ``params.experiments``: the suite's first (when one is named), then the
+    task's, then any task's."""
 
-    ordered = sorted(params.experiments, key=lambda exp: exp.task != task)  # stable: the task's own first
+    # stable sort: the suite's own entries first, then the task's, each in file order
+    ordered = sorted(params.experiments, key=lambda exp: (suite is not None and exp.suite != suite, exp.task != task))
     for exp in ordered:
         if (exp.algo, exp.model) == (algo, model):
             return exp.lr
@@ -125,7 +127,8 @@ def experiment_lr(params: Params, task: str | None, algo: str, model: str) -> fl
 
 def run_spec(params: Params, env_id: str, algo: str, model: str, seed: int, episodes: int | None = None,
              traces: list[str | Path] | None = None, lr: float | None = None,
-             env_kwargs: dict[str, Any] | None = None, task: str | None = None) -> RunSpec:
+             env_kwargs: dict[str, Any] | None = None, task: str | None = None,
+             suite: str | None = None) -> RunSpec:
     """Resolve a run from parameters; explicit arguments override what ``params`` says.
 
     Args:
@@ -135,10 +138,12 @@ def run_spec(params: Params, env_id: str, algo: str, model: str, seed: int, epis
         seed: the run's seed.
         episodes: training episodes; default the budget of the suite named after the task.
         traces: VISTA trace folders (default the hard trace).
-        lr: learning rate; default from ``params.experiments``.
+        lr: learning rate; default from ``params.experiments`` (:func:`experiment_lr`, ``suite``'s entry first).
         env_kwargs: extra ``gymnasium.make`` arguments, merged over the task's settings and the model's observation.
         task: the registered task whose settings the run takes; default the task that lists ``env_id`` (none for
             an id no task lists).
+        suite: the suite whose configuration's learning rate is the default (``params`` should then be
+            ``params.for_suite(suite)``).
 
     Raises:
         ValueError: ``task`` is not registered or does not list ``env_id``; no budget for the run.
@@ -159,6 +164,6 @@ def run_spec(params: Params, env_id: str, algo: str, model: str, seed: int, epis
         episodes = params.episodes(task)
     kwargs = portable_env_kwargs({**task_env_kwargs(task, model, params, traces), **(env_kwargs or {})})
     return RunSpec(env_id=env_id, algo=algo, model=model, seed=seed, episodes=episodes,
-                   lr=lr if lr is not None else experiment_lr(params, task, algo, model), task=task, env_kwargs=kwargs,
+                   lr=lr if lr is not None else experiment_lr(params, task, algo, model, suite), task=task, env_kwargs=kwargs,
                    max_episode_steps=max_episode_steps(task, params), algos=params.algos, models=params.models,
                    protocol=params.protocol)
