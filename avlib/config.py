@@ -214,8 +214,8 @@ class Params:
             seen.add((exp.suite, exp.name))
         for name, compared in self.analysis.comparisons.items():
             self._check_comparison(name, compared)
-        for name in self._suite_tasks:
-            self.for_suite(name)  # every suite's overrides checked when the file is read
+        # every suite's overrides are checked when the file is read; the analysis learns what its rows log
+        self.analysis.row_logs = {name: self.for_suite(name).protocol.rows for name in self._suite_tasks}
 
     def for_suite(self, suite: str) -> Params:
         """The parameters ``suite``'s runs and baselines read: these, with the suite's overrides merged into its task's
@@ -343,10 +343,12 @@ def _task_settings(name: str, value: Any, where: str | None = None) -> Any:
     return settings
 
 
-DERIVED = (("analysis", "convergence_bar"), ("analysis", "suite_titles"), ("analysis", "substitutes"))
-"""The schema keys a params file never holds: the analysis takes each suite's bar and title from ``suites``, and
-the substitutes from ``experiments``."""
-DERIVED_FROM = {"substitutes": "set substitute_for on the configuration's entry in experiments"}
+DERIVED = (("analysis", "convergence_bar"), ("analysis", "suite_titles"), ("analysis", "substitutes"),
+           ("analysis", "row_logs"))
+"""The schema keys a params file never holds: the analysis takes each suite's bar and title from ``suites``, the
+substitutes from ``experiments`` and what each suite's rows log from its ``protocol.rows``."""
+DERIVED_FROM = {"substitutes": "set substitute_for on the configuration's entry in experiments",
+                "row_logs": "set protocol.rows (or suites.<suite>.overrides.protocol.rows)"}
 """Where a params file sets what a :data:`DERIVED` key holds (other keys: in ``suites.<suite>``)."""
 
 

@@ -26,6 +26,10 @@ BASELINE_STYLES = {"zero": {"color": "0.55", "linestyle": ":"}, "scripted": {"co
                    "avoider": {"color": "#9467bd", "linestyle": (0, (5, 2, 1, 2, 1, 2))}}
 """Line style of each baseline's reference line; another baseline gets :data:`OTHER_BASELINE_STYLE`."""
 OTHER_BASELINE_STYLE = {"color": "#8c564b", "linestyle": (0, (3, 1, 1, 1, 1, 1))}
+AXIS_LABELS = {"evaluation": ("Episode", "Cumulative evaluation reward"),
+               "authors": ("Row of the authors' log (A2C: one update)", "Return the authors logged")}
+"""The (x, y) axis labels for each ``protocol.rows`` (what a row of ``episodes.csv`` holds, :class:`avlib.config.
+Protocol`)."""
 
 
 @dataclass(frozen=True)
@@ -69,6 +73,8 @@ class FigureResult:
     """The names of the plotted configurations in the legend (a substitute says what it stands in for)."""
     caption: str = ""
     """The caption under the axes."""
+    axis_labels: tuple[str, str] = ("", "")
+    """The x and y axis labels (:data:`AXIS_LABELS`)."""
 
 
 def _draw(ax, c: pd.DataFrame, label: str, color: str, spread: str) -> None:
@@ -95,7 +101,8 @@ def _draw_baselines(ax, baselines: pd.DataFrame | None, suite: str) -> dict[str,
 
 def plot_learning_curves(curve: pd.DataFrame, spec: FigureSpec, out_dir: str | Path, *, window: int, bar: float,
                          spread: str = "minmax", baselines: pd.DataFrame | None = None,
-                         substitutes: Mapping[str, str] | None = None, window_text: str = "episodes") -> FigureResult:
+                         substitutes: Mapping[str, str] | None = None, window_text: str = "episodes",
+                         rows: str = "evaluation") -> FigureResult:
     """Draw one learning-curve figure and save it as ``<out_dir>/<spec.name>.png`` and ``.pdf``.
 
     Args:
@@ -110,11 +117,14 @@ def plot_learning_curves(curve: pd.DataFrame, spec: FigureSpec, out_dir: str | P
         substitutes: the network each substitute configuration stands in for: its legend entry and the caption
             say so.
         window_text: what the window counts, after its number in the caption (``episodes``; ``rows, the authors'``).
+        rows: what a row of the runs logs (``protocol.rows``): the axes' labels (:data:`AXIS_LABELS`).
     """
     from matplotlib.figure import Figure
 
     if spread not in SPREAD_TEXT:
         raise ValueError(f"spread: {spread!r} is not allowed; choose one of {', '.join(SPREAD_TEXT)}")
+    if rows not in AXIS_LABELS:
+        raise ValueError(f"rows: {rows!r} is not allowed; choose one of {', '.join(AXIS_LABELS)}")
     result = FigureResult(spec)
     substitutes = substitutes or {}
     fig = Figure(figsize=(7.0, 4.2), layout="constrained")
@@ -135,8 +145,9 @@ def plot_learning_curves(curve: pd.DataFrame, spec: FigureSpec, out_dir: str | P
     bar_label = f"convergence bar ({bar:g})"
     ax.axhline(bar, color="0.35", linestyle="--", linewidth=1.0, label=bar_label)
     result.references = [*levels, bar_label]
-    ax.set_xlabel("Episode")
-    ax.set_ylabel("Cumulative evaluation reward")
+    result.axis_labels = AXIS_LABELS[rows]
+    ax.set_xlabel(result.axis_labels[0])
+    ax.set_ylabel(result.axis_labels[1])
     ax.set_title(f"{spec.paper_ref}: {spec.title}", fontsize=11)
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left", fontsize=8, framealpha=0.9)

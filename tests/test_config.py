@@ -236,6 +236,16 @@ def test_suite_overrides_merge_into_their_sections_and_follow_later_edits(data: 
     assert params.for_suite("vista_text").models.precision == "bf16"
 
 
+def test_the_analysis_learns_what_each_suites_rows_log(data: dict) -> None:
+    params = config.parse(data)
+    assert params.analysis.row_logs["vista"] == "authors"
+    assert {rows for suite, rows in params.analysis.row_logs.items() if suite != "vista"} == {"evaluation"}
+    more = copy.deepcopy(data)
+    more["analysis"]["row_logs"] = {"vista": "evaluation"}
+    with pytest.raises(ParamsError, match=r"analysis.row_logs: set protocol.rows \(or suites"):
+        config.parse(more)
+
+
 def test_a_runs_learning_rate_is_its_suites_configurations(data: dict) -> None:
     from avlib.train.spec import experiment_lr
 

@@ -159,8 +159,10 @@ def test_the_papers_vista_figures_use_the_authors_window_and_label_substitutes(t
     curve = pd.DataFrame(rows)
     results = {f.spec.name: f for f in figures.draw_paper_figures(
         curve, tmp_path, window=20, paper_window=10, bars={"vista": 100.0, "racecar": 39.4},
-        substitutes={"vista": {"ppo-cnn": "cnn_authors"}})}
+        substitutes={"vista": {"ppo-cnn": "cnn_authors"}}, row_logs={"vista": "authors", "racecar": "evaluation"})}
     fig2 = results["figure2"]
+    assert fig2.axis_labels == ("Row of the authors' log (A2C: one update)", "Return the authors logged")
+    assert results["figure3"].axis_labels == ("Episode", "Cumulative evaluation reward")
     assert fig2.plotted == ["ppo-cnn", "a2c-cnn_authors", "reinforce-cnn_authors"] and not fig2.missing
     assert fig2.labels[0] == "PPO-CNN (avlib's CNN in place of the authors')" and fig2.labels[1] == "A2C-CNN (authors')"
     assert "rolling mean (10 rows, the authors' window)" in fig2.caption

@@ -72,6 +72,10 @@ class AnalysisConfig:
     """Per suite, the configurations that run one of avlib's networks in place of another, and the network each
     stands in for (``{"vista": {"ppo-cnn": "cnn_authors"}}``): every table and figure labels them.
     :class:`avlib.config.Params` fills it from ``experiments[*].substitute_for``; a params file never sets it here."""
+    row_logs: dict[str, str] = field(default_factory=dict)
+    """Per suite, what a row of its runs' ``episodes.csv`` logs (``protocol.rows`` under the suite's overrides:
+    ``evaluation`` or ``authors``), for the figures' axes; a suite missing here logs ``evaluation``.
+    :class:`avlib.config.Params` fills it; a params file never sets it here."""
 
     def __post_init__(self) -> None:
         for name, suites in self.comparisons.items():

@@ -44,7 +44,8 @@ def draw_paper_figures(curve: pd.DataFrame, out_dir: str | Path, *, window: int,
                        spread: str = "minmax", baselines: pd.DataFrame | None = None,
                        comparisons: Mapping[str, Sequence[str]] | None = None,
                        suite_titles: Mapping[str, str] | None = None, paper_window: int | None = None,
-                       substitutes: Mapping[str, Mapping[str, str]] | None = None) -> list[plots.FigureResult]:
+                       substitutes: Mapping[str, Mapping[str, str]] | None = None,
+                       row_logs: Mapping[str, str] | None = None) -> list[plots.FigureResult]:
     """All of :data:`avlib.plots.FIGURES`, then one figure per other suite, then one per comparison; figures whose
     configurations are all missing are still written (with a note).
 
@@ -62,10 +63,14 @@ def draw_paper_figures(curve: pd.DataFrame, out_dir: str | Path, *, window: int,
             ``None``: ``window``).
         substitutes: per suite, the network each substitute configuration stands in for
             (``analysis.substitutes``).
+        row_logs: per suite, what its runs' rows log (``analysis.row_logs``; a comparison: its first suite's;
+            missing: ``evaluation``), for the axes.
     """
     comparisons = comparisons or {}
     suite_titles = suite_titles or {}
     substitutes = substitutes or {}
+    row_logs = dict(row_logs or {})
+    row_logs |= {name: row_logs.get(suites[0], "evaluation") for name, suites in comparisons.items()}
     compared = plots.comparison_figures(curve, comparisons, suite_titles)
     drawn = {spec.suite: comparisons[spec.suite] for spec in compared}
     specs = [*(resolved_spec(spec, curve) for spec in plots.FIGURES),
@@ -82,7 +87,7 @@ def draw_paper_figures(curve: pd.DataFrame, out_dir: str | Path, *, window: int,
         results.append(plots.plot_learning_curves(
             paper_curve if paper else curve, spec, out_dir, window=paper_window if paper else window,
             bar=suite_bar(bars, spec.suite), spread=spread, baselines=baselines, substitutes=marked,
-            window_text=PAPER_WINDOW_TEXT if paper else "episodes"))
+            window_text=PAPER_WINDOW_TEXT if paper else "episodes", rows=row_logs.get(spec.suite, "evaluation")))
     return results
 
 
@@ -93,4 +98,4 @@ def draw_from_settings(curve: pd.DataFrame, out_dir: str | Path, settings: Mappi
     return draw_paper_figures(curve, out_dir, window=settings["rolling_window"], bars=settings["convergence_bar"],
                               spread=settings["spread"], baselines=baselines, comparisons=settings["comparisons"],
                               suite_titles=settings["suite_titles"], paper_window=settings["paper_rolling_window"],
-                              substitutes=settings["substitutes"])
+                              substitutes=settings["substitutes"], row_logs=settings["row_logs"])
