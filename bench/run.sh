@@ -61,9 +61,9 @@ avlib bench readings --trace "$TRACE" --episodes 20 --setting authors --name aut
 avlib bench schedule --trace "$TRACE" --episodes 40 --out bench
 
 # The gap explained: the authors' protocol (suite vista) with one factor at a time switched back to the top-level
-# readings, and all of them (bench/ablation/ablation.*; PPO with avlib's CNN, A2C with the authors'). 38 runs of 100
-# rows; a 5-row run took ~29 s a row for PPO-CNN and for A2C-CNN (authors') on a loaded 2-core machine (load 7-8),
-# so on the order of 30 core-hours (~15 h with --jobs 2), more as episodes lengthen. Resumable: rerun to continue.
+# readings, and all of them (bench/ablation/ablation.*; avlib's CNN, and A2C's network setting with the authors').
+# 38 runs of 100 rows; a 5-row run took ~29 s a row for PPO-CNN and for A2C-CNN (authors') on a loaded 2-core
+# machine (load 7-8). Resumable: rerun to continue.
 avlib bench ablation --trace "$TRACE" --algo ppo a2c --seeds 0 1 --rows 100 --jobs 2 --out bench/ablation
 
 # Learning checks on the paper's tasks with the current defaults, against the baselines (bench/learning/).

@@ -48,7 +48,7 @@ def test_each_setting_switches_exactly_one_factor_of_params_yaml_back(algo: str)
         return {k for k in spec.keys() | authors.keys() if spec.get(k) != authors.get(k)}
 
     factors = {name: changed(s) for name, s in every.items() if not s.note}
-    assert (ablation_settings.NETWORK in factors) == (algo == "a2c")  # PPO's base is avlib's CNN already
+    assert (ablation_settings.NETWORK in factors) == (algo == "a2c")  # PPO with the authors' CNN is a GPU job
     for name, keys in factors.items():
         assert keys, f"{name} changes nothing"
         if name == ablation_settings.NETWORK:
@@ -61,7 +61,10 @@ def test_each_setting_switches_exactly_one_factor_of_params_yaml_back(algo: str)
     for i, a in enumerate(names):  # one factor each: no spec value is switched by two settings
         for b in names[i + 1:]:
             assert not factors[a] & factors[b], (a, b, factors[a] & factors[b])
-    assert set().union(*factors.values()) == changed(previous)  # together they are the whole gap
+    # Together the factors are the whole gap; the network setting trains the authors' CNN, previous keeps the base's.
+    assert previous.model == authors["model"] == "cnn"
+    assert set().union(*(keys for name, keys in factors.items() if name != ablation_settings.NETWORK)) == \
+        changed(previous)
     # Each switched env value is the top-level one, and `previous` is the vista_text suite's run exactly.
     top = to_data(params.envs["vista"])
     for factor in ablation_settings.FACTORS:
@@ -73,6 +76,21 @@ def test_each_setting_switches_exactly_one_factor_of_params_yaml_back(algo: str)
     reading = run_spec(text, text.envs["vista"].id, algo, previous.model, 0, episodes=100, traces=["trace"], lr=lr,
                        task="vista")
     assert _spec(params, algo, previous) == _leaves(reading.to_data())
+
+
+def test_the_network_setting_swaps_the_authors_network_and_avlibs_unless_it_is_a_gpu_job() -> None:
+    def network(algo: str, base: str) -> tuple[str, str]:
+        setting = ablation_settings.network_setting(algo, base)
+        return setting.model, setting.note
+
+    assert network("a2c", "cnn") == ("cnn_authors", "")  # the default base: the authors' CNN is the other network
+    assert network("a2c", "cnn_authors") == ("cnn", "")
+    assert network("ppo", "cnn_authors") == ("cnn", "")
+    model, note = network("ppo", "cnn")
+    assert model == "cnn_authors" and note.startswith("left out: PPO with the authors' CNN is a GPU job")
+    model, note = network("a2c", "resnet50")
+    assert model == "resnet50" and note.startswith("left out: resnet50 is neither")
+    assert all(ablation_settings.BASE_MODELS[algo] == "cnn" for algo in ablation_settings.ALGOS)
 
 
 def _without(params: config.Params, section: str, key: str) -> config.Params:
@@ -143,16 +161,17 @@ def test_the_ablation_trains_each_setting_resumes_and_writes_its_table(frame_cac
 
     monkeypatch.setattr(loop.Trainer, "_episode", diverging)
     out = tmp_path / "ablation"
-    # avlib's CNN as A2C's base (the authors' one costs ~2 GFLOPs a step even here): its network factor is left out.
+    # avlib's (tiny) AC-ViT as A2C's base: its network setting, the authors' AC-ViT, is a GPU job and left out.
     args = _args(algo=["a2c"], seeds=[0, 1], rows=2, settings=["authors", "network"], eval_episodes=1, jobs=1,
-                 base_model=["a2c=cnn"], trace=[str(trace)], params=str(params_file), out=out)
+                 base_model=["a2c=vit"], trace=[str(trace)], params=str(params_file), out=out)
     assert ablation.run(args) == 0
     assert started == ["a2c:authors:0", "a2c:authors:1"]
     with open(out / "ablation.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     # The seeds' common rows: seed 1 diverged after one, a result of the setting that a rerun would only repeat.
-    assert [(r["setting"], r["model"], r["rows"]) for r in rows] == [("authors", "cnn", "1"), ("network", "cnn", "")]
-    assert rows[1]["note"].startswith("left out") and rows[1]["yardstick_return"] == ""
+    assert [(r["setting"], r["model"], r["rows"]) for r in rows] == [("authors", "vit", "1"),
+                                                                     ("network", "vit_authors", "")]
+    assert rows[1]["note"] == "left out: A2C with the authors' AC-ViT is a GPU job" and rows[1]["yardstick_return"] == ""
     row = rows[0]
     assert row["note"] == "seed 1 diverged after 1 row" and row["pearson_r"] == ""  # one row: no r
     assert float(row["yardstick_steps"]) >= 1 and 0.0 <= float(row["yardstick_crash_share"]) <= 1.0
@@ -168,7 +187,7 @@ def test_the_ablation_trains_each_setting_resumes_and_writes_its_table(frame_cac
     spec = json.loads((folder / "run.json").read_text())["spec"]
     assert spec["protocol"]["rows"] == "authors" and spec["env_kwargs"]["start_seed"] == 47  # params' vista suite
     text = (out / "ablation.md").read_text()
-    assert "`avlib bench ablation --algo a2c --seeds 0 1 --rows 2 --settings authors network --base-model a2c=cnn" in text
+    assert "`avlib bench ablation --algo a2c --seeds 0 1 --rows 2 --settings authors network --base-model a2c=vit" in text
     assert (out / "ablation.png").is_file() and (folder / "checkpoint.pt").is_file()
     # A complete run is skipped; more rows, or a yardstick of other size, train or drive again.
     assert ablation.is_done(folder, 2, 1) and not ablation.is_done(folder, 3, 1)

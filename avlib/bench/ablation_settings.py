@@ -9,8 +9,9 @@ scripts, ``params.yaml: suites.vista.overrides``). Each other setting switches o
   (``env.rotation_limit`` and ``env.max_episode_steps`` together), ``head`` (``models.head``), ``logging``
   (``protocol.rows`` and ``protocol.test_episodes``), ``algorithm`` (``algos.<algo>``, and ``models.clip_grad``,
   which networks clip their gradients);
-- ``network``: the authors' network (``cnn_authors``) against avlib's (``cnn``); left out where the base network
-  of the algorithm is already avlib's (:data:`BASE_MODELS`: PPO's, as the authors' CNN is a GPU job for PPO);
+- ``network``: the other one of the authors' network and avlib's counterpart (:data:`AVLIB_NETWORKS`): from the
+  default base, avlib's CNN (:data:`BASE_MODELS`), the authors' CNN; left out where that is a GPU job
+  (:data:`GPU_JOBS`: PPO with the authors' CNN);
 - ``previous``: every factor switched back (the ``vista_text`` suite's readings, avlib's network).
 """
 
@@ -58,10 +59,17 @@ FACTORS = (
 """The factors switched back one at a time, in the table's order."""
 AVLIB_NETWORKS = {"cnn_authors": "cnn", "vit_authors": "vit"}
 """The authors' networks and avlib's counterpart of each (the ``network`` factor)."""
-BASE_MODELS = {"ppo": "cnn", "a2c": "cnn_authors", "reinforce": "cnn_authors"}
-"""The base network per algorithm (``--base-model``): PPO with the authors' CNN is a GPU job (one 20-step chunk of 10
-epochs takes about a minute of convolutions on a CPU core), so its base is avlib's CNN and its network factor is
-left out."""
+AUTHORS_NETWORKS = {avlib: authors for authors, avlib in AVLIB_NETWORKS.items()}
+"""avlib's networks and the authors' network each stands in for."""
+BASE_MODELS = {"ppo": "cnn", "a2c": "cnn", "reinforce": "cnn"}
+"""The base network per algorithm (``--base-model``): avlib's CNN, on which a run of 100 rows takes minutes (A2C) to
+tens of minutes (PPO) of one CPU core, where the authors' CNN (~2.3 GFLOPs a forward pass, ~23x avlib's) makes every
+setting a job of hours; the ``network`` setting trains the authors' CNN instead."""
+GPU_JOBS = {("ppo", "cnn_authors"): "PPO with the authors' CNN is a GPU job (one 20-step chunk of 10 epochs takes "
+                                    "about a minute of convolutions on a CPU core)",
+            ("ppo", "vit_authors"): "PPO with the authors' AC-ViT is a GPU job",
+            ("a2c", "vit_authors"): "A2C with the authors' AC-ViT is a GPU job"}
+"""(algorithm, network) pairs the ablation leaves out on a CPU, and why."""
 ALGOS = tuple(BASE_MODELS)
 
 
@@ -93,12 +101,25 @@ def settings(algo: str, base: str) -> list[Setting]:
     """The ablation's settings for ``algo`` with the base network ``base``, in the table's order."""
     avlib_net = AVLIB_NETWORKS.get(base, base)
     every = tuple(key for factor in FACTORS for key in factor.paths(algo))
-    network = (Setting(NETWORK, f"avlib's network ({avlib_net})", (), avlib_net) if base in AVLIB_NETWORKS else
-               Setting(NETWORK, "avlib's network", (), base, note=f"left out: the base network {base} is already "
-                       "avlib's (--base-model)"))
+    network = network_setting(algo, base)
     return [Setting(AUTHORS, "none: the authors' protocol", (), base),
             *(Setting(f.name, f.title, f.paths(algo), base) for f in FACTORS), network,
             Setting(PREVIOUS, f"every factor (the {PREVIOUS_SUITE} suite's readings, {avlib_net})", every, avlib_net)]
+
+
+def network_setting(algo: str, base: str) -> Setting:
+    """The ``network`` setting: ``base`` swapped for its counterpart among the authors' and avlib's networks, or left
+    out (with a note) where there is none or the pair is a GPU job."""
+    if base in AVLIB_NETWORKS:
+        other, title = AVLIB_NETWORKS[base], f"avlib's network ({AVLIB_NETWORKS[base]})"
+    elif base in AUTHORS_NETWORKS:
+        other, title = AUTHORS_NETWORKS[base], f"the authors' network ({AUTHORS_NETWORKS[base]})"
+    else:
+        return Setting(NETWORK, "the other network", (), base,
+                       note=f"left out: {base} is neither one of the authors' networks nor avlib's counterpart of one")
+    if (algo, other) in GPU_JOBS:
+        return Setting(NETWORK, title, (), other, note=f"left out: {GPU_JOBS[(algo, other)]}")
+    return Setting(NETWORK, title, (), other)
 
 
 def selected(algo: str, base: str, names: list[str] | None) -> list[Setting]:

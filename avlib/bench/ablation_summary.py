@@ -16,7 +16,15 @@ from typing import Any
 
 from avlib import io as avio
 from avlib import paths
-from avlib.bench.ablation_settings import AUTHORS, AUTHORS_SUITE, PREVIOUS, PREVIOUS_SUITE, selected
+from avlib.bench.ablation_settings import (
+    AUTHORS,
+    AUTHORS_SUITE,
+    NETWORK,
+    PREVIOUS,
+    PREVIOUS_SUITE,
+    base_models,
+    selected,
+)
 from avlib.bench.common import optional_flags, params_flags
 from avlib.train.records import csv_text
 
@@ -129,7 +137,10 @@ def write_results(args: argparse.Namespace, table: list[dict[str, Any]]) -> list
         f"Base (`{AUTHORS}`): the `{AUTHORS_SUITE}` suite's settings (the authors' scripts, params.yaml "
         f"`suites.{AUTHORS_SUITE}.overrides`). Each setting switches one factor back to the top-level value (the "
         f"`{PREVIOUS_SUITE}` suite's); `{PREVIOUS}` switches every factor back. The learning rate is the base "
-        "configuration's in every setting. A row is what the setting's `protocol.rows` makes it (authors: PPO the "
+        "configuration's in every setting. Base networks: "
+        + ", ".join(f"{algo} `{model}`" for algo, model in base_models(args.base_model).items() if algo in args.algo)
+        + f"; `{NETWORK}` trains the other of the authors' network and avlib's counterpart (left out where that is a "
+        "GPU job). A row is what the setting's `protocol.rows` makes it (authors: PPO the "
         "training episode's return under sampled actions, A2C an update of 10 vector steps and its sampled test "
         "episode; evaluation: one mean-action evaluation episode per training episode), so rows differ in meaning "
         "and in reward scale between settings; the yardstick compares them on one scale: each final policy's "
