@@ -270,6 +270,11 @@ stages:
 # trial slot 0 of each configuration of the paper's suites, one line per configuration, from the committed runs, so
 # it draws on a fresh clone.
 plots:
+  - vista_eval_return:
+      title: "vista (the authors' protocol): the logged return per row (A2C: per update), trial 0 of each configuration run so far"
+      x: episode
+      y:
+        data/runs/vista/a2c-cnn_authors/trial0/episodes.csv: eval_return
   - vista_text_eval_return:
       title: "vista_text: evaluation return per episode, trial 0 of each configuration"
       x: episode
