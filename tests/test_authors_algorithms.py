@@ -369,10 +369,26 @@ def test_the_authors_vit_sees_the_70x310_crop_resized_to_144x144(plane_trace: Pa
         assert np.array_equal(resized.step(*step)[0], cv2.resize(crop.step(*step)[0], (144, 144)))
 
 
-def test_an_a2c_run_of_update_rows_resumes_from_its_checkpoint(tmp_path: Path) -> None:
+def test_an_a2c_run_of_update_rows_resumes_mid_episode_as_if_never_stopped(tmp_path: Path) -> None:
+    """The workers' episodes run on across rows (12-step episodes, 5 steps a row): a resume at row 2 replays the
+    actions they were sent and goes on with the same rows, workers' episodes and losses as a run never stopped."""
     params = authors_rows(tiny_params())
-    out = tmp_path / "run"
-    train(spec_for("a2c", "cnn", episodes=2, params=params), out, device="cpu", progress=False)
-    train(spec_for("a2c", "cnn", episodes=3, params=params), out, device="cpu", resume=True, progress=False)
-    rows = read_rows(out / "episodes.csv")
-    assert [r["updates"] for r in rows] == ["1", "2", "3"] and rows[2]["env_steps"] == "45"
+    whole, split = tmp_path / "whole", tmp_path / "split"
+    train(spec_for("a2c", "cnn", episodes=5, params=params), whole, device="cpu", progress=False)
+    train(spec_for("a2c", "cnn", episodes=2, params=params), split, device="cpu", progress=False)
+    train(spec_for("a2c", "cnn", episodes=5, params=params), split, device="cpu", resume=True, progress=False)
+    rows = read_rows(split / "episodes.csv")
+    assert [r["updates"] for r in rows] == ["1", "2", "3", "4", "5"] and rows[4]["env_steps"] == "75"
+    assert [r["train_episodes"] for r in rows] == ["0", "0", "3", "0", "3"]  # 12-step episodes end across rows
+    assert rows == read_rows(whole / "episodes.csv")
+
+
+def test_a_checkpoints_stream_must_fit_its_workers() -> None:
+    from avlib.train.collect import _StreamLog
+
+    state = _StreamLog(4, [np.zeros((3, 1), np.float32)] * 2).state_dict()
+    assert len(_StreamLog.from_state(state, 3, (1,)).actions) == 2
+    with pytest.raises(ValueError, match=r"its stream's actions \(2, 3, 1\) do not fit 2 workers of action shape"):
+        _StreamLog.from_state(state, 2, (1,))
+    with pytest.raises(ValueError, match="its stream lacks origin or actions"):
+        _StreamLog.from_state({"origin": state["origin"]}, 3, (1,))

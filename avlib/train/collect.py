@@ -54,14 +54,28 @@ class RolloutCollector:
         self.buffer = RolloutBuffer()
         self._stream: tuple[np.ndarray, _Running] | None = None
         """Where :meth:`run_update` left the workers (their observations and running episodes)."""
+        self._stream_log: _StreamLog | None = None
+        """How :meth:`run_update`'s workers got where they are: the update their stream began at and every action
+        they were sent since, which a resume replays (the checkpoint's ``stream``)."""
 
     def state_dict(self) -> dict[str, dict[str, torch.Tensor]]:
-        """The checkpoint's share: the rollout carried into the next protocol episode (empty when none is)."""
-        return {"rollout": self.buffer.state_dict()}
+        """The checkpoint's share: the rollout carried into the next protocol episode (empty when none is) and, for
+        rows of updates, the workers' stream (:meth:`run_update`)."""
+        state = {"rollout": self.buffer.state_dict()}
+        if self._stream_log is not None:
+            state["stream"] = self._stream_log.state_dict()
+        return state
 
     def load_state_dict(self, state: dict[str, object]) -> None:
-        """Restore what :meth:`state_dict` returned (a checkpoint without a rollout carries none)."""
+        """Restore what :meth:`state_dict` returned (a checkpoint without a rollout carries none).
+
+        Raises:
+            ValueError: the checkpoint's ``stream`` does not fit these workers (one line).
+        """
         self.buffer.load_state_dict(state.get("rollout", {}), self.device)
+        if "stream" in state:
+            self._stream_log = _StreamLog.from_state(state["stream"], self.envs.num_envs,
+                                                     self.envs.single_action_space.shape)
 
     def snapshot(self) -> dict[str, dict[str, torch.Tensor]]:
         """The state at this episode boundary, safe from the collection that goes on (a copy: rollouts are small)."""
@@ -105,33 +119,42 @@ class RolloutCollector:
     def run_update(self, index: int) -> EpisodeStats:
         """``n_steps`` vector steps, then one update (``protocol.rows: authors`` for an algorithm whose rows are
         updates: A2C). The workers' episodes run on across calls, each worker reset as its episode ends; the first
-        call (and the first after a resume, which cannot restore a simulator mid-episode) resets them all with the
-        training seeds of ``index``."""
+        call resets them all with the training seeds of ``index``. After a resume the first call rebuilds the
+        workers' mid-episode state by replaying, from that reset, every action they were sent (the checkpoint's
+        ``stream``; environment steps only, no network), so a resumed run continues as if never stopped; a
+        checkpoint without one (written before streams were kept) restarts the workers' episodes at ``index``."""
         if self._stream is None:
-            obs, _ = self.envs.reset(seed=train_seeds(self.seed, index, self.envs.num_envs))
-            self._stream = (obs, _Running(self.envs.num_envs))
+            if self._stream_log is None:
+                self._stream_log = _StreamLog(index, [])
+            obs, _ = self.envs.reset(seed=train_seeds(self.seed, self._stream_log.origin, self.envs.num_envs))
+            running = _Running(self.envs.num_envs)
+            for action in self._stream_log.actions:
+                obs, rewards, terminated, truncated, _ = self.envs.step(action)
+                running.count(np.asarray(rewards, np.float64))
+                running.restart(terminated | truncated)
+            self._stream = (obs, running)
         obs, running = self._stream
         stats = EpisodeStats()
         self.algo.policy.eval()
         t0 = time.perf_counter()
         for _ in range(self.algo.n_steps):
-            obs, _ = self._advance(obs, running, stats)
+            obs, _ = self._advance(obs, running, stats, log=self._stream_log.actions)
         self._timed_update(obs, stats, t0)
         self._stream = (obs, running)
         return stats
 
-    def _advance(self, obs: np.ndarray, running: _Running, stats: EpisodeStats) -> tuple[np.ndarray, np.ndarray]:
-        """One vector step; the episodes it finishes go into ``stats``. Returns the next observations and which
-        workers' episodes ended."""
-        obs, done, rewards, terminated, info = self._step(obs)
-        running.returns += rewards
-        running.steps += 1
+    def _advance(self, obs: np.ndarray, running: _Running, stats: EpisodeStats,
+                 log: list[np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """One vector step; the episodes it finishes go into ``stats``, and the action the workers were sent into
+        ``log`` when one is given. Returns the next observations and which workers' episodes ended."""
+        obs, done, rewards, terminated, info = self._step(obs, log)
+        running.count(rewards)
         final = info.get("final_info", {})
         for i in np.flatnonzero(done):
             stats.returns.append(float(running.returns[i]))
             stats.finished.append(episode_result(float(running.returns[i]), int(running.steps[i]), bool(terminated[i]),
                                                  not terminated[i], worker_info(final, i)))
-            running.returns[i], running.steps[i] = 0.0, 0
+        running.restart(done)
         stats.steps += self.envs.num_envs
         return obs, done
 
@@ -153,12 +176,15 @@ class RolloutCollector:
         values = self._values(obs) if self.algo.uses_critic else np.zeros(len(running))
         self.buffer.cut(running, values)
 
-    def _step(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+    def _step(self, obs: np.ndarray, log: list[np.ndarray] | None = None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         obs_t = torch.from_numpy(obs).to(self.device)
         action, logp, value = self.algo.act(obs_t)
         self.algo.check_actions(action)
-        action_np = action.cpu().numpy()
-        next_obs, rewards, terminated, truncated, info = self.envs.step(self.scaler(action_np))
+        env_action = self.scaler(action.cpu().numpy())
+        if log is not None:
+            log.append(env_action)
+        next_obs, rewards, terminated, truncated, info = self.envs.step(env_action)
         final_values = np.zeros(len(rewards))
         cut = truncated & ~terminated
         if cut.any() and self.algo.uses_critic:
@@ -192,6 +218,45 @@ class _Running:
     def __init__(self, n: int) -> None:
         self.returns = np.zeros(n)
         self.steps = np.zeros(n, dtype=np.int64)
+
+    def count(self, rewards: np.ndarray) -> None:
+        """Add one vector step and its rewards."""
+        self.returns += rewards
+        self.steps += 1
+
+    def restart(self, done: np.ndarray) -> None:
+        """The workers whose episodes ended (``done``) start their next from zero."""
+        self.returns[done], self.steps[done] = 0.0, 0
+
+
+@dataclass
+class _StreamLog:
+    """The workers' stream of :meth:`RolloutCollector.run_update`: the update whose training seeds reset them, and
+    the environment action of every vector step since (a resume replays them)."""
+
+    origin: int
+    actions: list[np.ndarray]
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        stacked = np.stack(self.actions) if self.actions else np.zeros(0, np.float32)
+        return {"origin": torch.tensor(self.origin, dtype=torch.int64), "actions": torch.from_numpy(stacked)}
+
+    @classmethod
+    def from_state(cls, state: object, num_envs: int, action_shape: tuple[int, ...]) -> _StreamLog:
+        """The log a checkpoint holds, checked against the workers it is to drive.
+
+        Raises:
+            ValueError: a missing key or an action array of the wrong shape (one line).
+        """
+        if not isinstance(state, dict) or not {"origin", "actions"} <= state.keys():
+            raise ValueError("its stream lacks origin or actions")
+        actions = state["actions"]
+        if not isinstance(actions, torch.Tensor) or (actions.numel() and tuple(actions.shape[1:]) !=
+                                                      (num_envs, *action_shape)):
+            shape = tuple(actions.shape) if isinstance(actions, torch.Tensor) else type(actions).__name__
+            raise ValueError(f"its stream's actions {shape} do not fit {num_envs} workers of action shape "
+                             f"{action_shape}")
+        return cls(int(state["origin"]), list(actions.cpu().numpy()))
 
 
 def worker_info(batched: dict, i: int) -> dict:
