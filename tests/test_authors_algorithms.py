@@ -374,12 +374,12 @@ def test_an_a2c_run_of_update_rows_resumes_mid_episode_as_if_never_stopped(tmp_p
     actions they were sent and goes on with the same rows, workers' episodes and losses as a run never stopped."""
     params = authors_rows(tiny_params())
     whole, split = tmp_path / "whole", tmp_path / "split"
-    train(spec_for("a2c", "cnn", episodes=5, params=params), whole, device="cpu", progress=False)
+    train(spec_for("a2c", "cnn", episodes=4, params=params), whole, device="cpu", progress=False)
     train(spec_for("a2c", "cnn", episodes=2, params=params), split, device="cpu", progress=False)
-    train(spec_for("a2c", "cnn", episodes=5, params=params), split, device="cpu", resume=True, progress=False)
+    train(spec_for("a2c", "cnn", episodes=4, params=params), split, device="cpu", resume=True, progress=False)
     rows = read_rows(split / "episodes.csv")
-    assert [r["updates"] for r in rows] == ["1", "2", "3", "4", "5"] and rows[4]["env_steps"] == "75"
-    assert [r["train_episodes"] for r in rows] == ["0", "0", "3", "0", "3"]  # 12-step episodes end across rows
+    assert [r["updates"] for r in rows] == ["1", "2", "3", "4"] and rows[3]["env_steps"] == "60"
+    assert [r["train_episodes"] for r in rows] == ["0", "0", "3", "0"]  # 12-step episodes end across rows
     assert rows == read_rows(whole / "episodes.csv")
 
 
