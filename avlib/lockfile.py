@@ -5,9 +5,13 @@ this pipeline's 84 stages (a lock of ~200 kB, parsed by ruamel.yaml largely in P
 the 62 slots the smoke profile leaves unused. :func:`record` does the same work through DVC's own stage objects,
 reading the pipeline once and writing the lock once, whatever the number of stages.
 
-The lock is written as every output is (:func:`avlib.io.atomic_open`): DVC edits a draft copy, which is written to
-a temporary file beside the lock, synced and renamed over it, so a kill at any moment leaves the old lock or the new
-one, never a part.
+DVC's own writer (``Lockfile.dump_stages``) parses the whole lock with ruamel.yaml's round-trip loader, in Python, to
+keep comments a DVC-written lock never has: ~5 s of this project's ~330 kB lock each time a stage is recorded, most
+of what recording one costs. :func:`merged` does the same merge on the lock parsed by DVC's safe loader (C) and
+writes it with DVC's dumper, so the text is the same, byte for byte (tested against ``dvc commit --force``).
+
+The lock is written as every output is (:func:`avlib.io.atomic_open`): to a temporary file beside the lock, synced
+and renamed over it, so a kill at any moment leaves the old lock or the new one, never a part.
 A lock damaged otherwise (emptied, cut short, edited) is refused by :func:`check` in one line saying how to recover.
 """
 
@@ -17,7 +21,6 @@ import contextlib
 import logging
 import os
 import sqlite3
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -75,7 +78,6 @@ def record(root: Path, names: list[str]) -> None:
     they are now and write them to ``root``'s ``dvc.lock``, as ``dvc commit --force`` does (run cache included)."""
     if not names:
         return
-    from dvc.dvcfile import Lockfile
     from dvc.exceptions import DvcException
     from dvc.repo import Repo, lock_repo
 
@@ -95,20 +97,65 @@ def record(root: Path, names: list[str]) -> None:
             for stage in stages:
                 stage.save()
                 stage.commit()
-            with tempfile.TemporaryDirectory(dir=repo.tmp_dir) as scratch:  # DVC edits a copy of the lock ...
-                draft = Path(scratch) / NAME
-                draft.write_text(lock.read_text(encoding="utf-8") if lock.exists() else EMPTY, encoding="utf-8")
-                Lockfile(repo, str(draft)).dump_stages(stages)
-                avio.write_text(lock, draft.read_text(encoding="utf-8"))  # ... which replaces it in one rename
+            text = lock.read_text(encoding="utf-8") if lock.exists() else EMPTY
+            avio.write_text(lock, merged(text, stages))  # replaces the lock in one rename
     except DvcException as exc:
         raise RecordError(" ".join(str(exc).split())) from None
     except avio.OutputError as exc:
         raise RecordError(str(exc)) from None
-    except OSError as exc:  # the draft (a full disk), or DVC's run cache
+    except OSError as exc:  # DVC's run cache (a full disk)
         raise RecordError(str(avio.output_error(lock, exc))) from None
     except sqlite3.Error as exc:  # DVC's state database (a full disk)
         raise RecordError(f"{lock}: not recorded, DVC's state database failed ({exc}); free disk space and run "
                           f"again ({NAME} is intact)") from None
+
+
+def merged(text: str, stages: list) -> str:
+    """The lock ``text`` with the entries of ``stages`` (DVC stage objects, saved) as ``Lockfile.dump_stages`` merges
+    them: a recorded stage keeps its place, a new one goes last, ``schema`` heads a lock that had nothing. Only the
+    new entries are dumped, into the text's place for each (:func:`_spliced`), when what that gives parses to the
+    merged lock; otherwise the whole lock is dumped."""
+    from dvc.stage.serialize import to_lockfile
+    from dvc.utils.serialize import dumps_yaml, parse_yaml
+
+    data = parse_yaml(text, NAME) or {"schema": "2.0"}
+    entries: dict = {}
+    for stage in stages:
+        entries.update(to_lockfile(stage))
+    data["stages"] = {**(data.get("stages") or {}), **entries}
+    spliced = _spliced(text, {name: dumps_yaml({"stages": {name: entry}}) for name, entry in entries.items()})
+    if spliced is not None and parse_yaml(spliced, NAME) == data:
+        return spliced
+    return dumps_yaml(data)
+
+
+def _spliced(text: str, blocks: dict[str, str]) -> str | None:
+    """``text`` with the ``stages`` entry of each of ``blocks`` (stage name -> ``stages:`` and that one entry, as
+    DVC's dumper writes them) in place of the entry of that name, or after the last entry; None when ``text`` is not
+    laid out as DVC writes a lock (``stages:`` last at the margin, each entry a key two spaces in)."""
+    lines = text.splitlines(keepends=True)
+    if "stages:\n" not in lines:
+        return None
+    first = lines.index("stages:\n") + 1
+    if any(not line.startswith(" ") for line in lines[first:]):
+        return None  # something after the stages (a key at the margin): leave it to the whole dump
+    starts = [i for i in range(first, len(lines)) if lines[i][2:3] not in (" ", "")]
+    bounds = dict(zip(starts, [*starts[1:], len(lines)], strict=True))
+    where = {lines[i]: i for i in starts}
+    for block in blocks.values():
+        head, *entry = block.splitlines(keepends=True)
+        if head != "stages:\n" or not entry:
+            return None
+        at = where.get(entry[0])
+        if at is None:
+            lines.extend(entry)
+            continue
+        stop = bounds[at]
+        lines[at:stop] = entry
+        shift = len(entry) - (stop - at)
+        where = {key: i + shift if i > at else i for key, i in where.items()}
+        bounds = {i + shift if i > at else i: b + shift if b > at else b for i, b in bounds.items()}
+    return "".join(lines)
 
 
 @contextlib.contextmanager

@@ -68,6 +68,38 @@ def test_record_writes_what_dvc_commit_writes(project: tuple[Path, dict[str, str
     assert changed == {"make@c", "sum"}, changed  # c still has the old parameter; sum reads the new a and b
 
 
+def test_record_writes_what_dvc_commit_writes_for_values_yaml_readers_disagree_on(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """What this project's lock holds: a float without a dot (YAML 1.1 readers take 5e-05 for a string), a null, a
+    nested parameter, a command longer than a line (DVC's dumper folds it) and text outside ASCII."""
+    root = tmp_path / "values"
+    root.mkdir()
+    env = {"PATH": f"{BIN}:/usr/bin:/bin", "HOME": str(tmp_path), "DVC_NO_ANALYTICS": "1"}
+    long_cmd = "python -c \"print('" + "a fairly long command line, " * 6 + "über')\" > made"
+    (root / "dvc.yaml").write_text(f"stages:\n  kept:\n    cmd: cat src.txt\n    deps: [src.txt]\n    params: [lr]\n"
+                                   f"  make:\n    cmd: >-\n      {long_cmd}\n"
+                                   "    deps: [src.txt]\n    params: [lr, cap, env.reward, env.start_seed]\n    outs: [made]\n")
+    (root / "params.yaml").write_text("lr: 5e-05\ncap: null\nenv: {reward: paper, start_seed: 47}\n")
+    (root / "made").write_text("x\n")
+    (root / "src.txt").write_text("source\n")
+    sh([str(BIN / "dvc"), "init", "--no-scm", "-q"], root, env)
+    sh([str(BIN / "dvc"), "commit", "--force", "--quiet"], root, env)
+    (root / "params.yaml").write_text("lr: 1e-04\ncap:\nenv: {reward: über, start_seed: 48}\n")
+    with (root / "dvc.yaml").open("a") as fh:  # a stage the lock has no entry for yet: it goes last
+        fh.write("  added:\n    cmd: cat src.txt made\n    deps: [src.txt, made]\n")
+    by_cli = tmp_path / "by-cli"
+    shutil.copytree(root, by_cli)
+    sh([str(BIN / "dvc"), "commit", "--force", "--quiet", "make", "added"], by_cli, env)
+
+    monkeypatch.chdir(root)  # as avlib reproduce runs (DVC's run cache places a cached output's stage from the cwd)
+    record(root, ["make", "added"])
+
+    after = (root / "dvc.lock").read_text(encoding="utf-8")
+    assert after == (by_cli / "dvc.lock").read_text(encoding="utf-8")
+    assert "lr: 5e-05" in after and "lr: 0.0001" in after and "start_seed: 48" in after and "über" in after
+    assert after.index("  kept:") < after.index("  make:") < after.index("  added:")
+
+
 def test_record_names_what_it_cannot_record(project: tuple[Path, dict[str, str]]) -> None:
     root, _ = project
     before = (root / "dvc.lock").read_bytes()
@@ -100,7 +132,8 @@ def test_record_on_a_full_disk_leaves_the_old_lock(project: tuple[Path, dict[str
     database's): one line, the old lock intact."""
     root, env = project
     lock = root / "dvc.lock"
-    lock.write_text(lock.read_text() + "# padding\n" * 20_000)  # the size of the project's real lock
+    padding = "".join(f"    - path: out/pad{i}\n      hash: md5\n      md5: a{i:031d}\n      size: 1\n" for i in range(3_000))
+    lock.write_text(lock.read_text() + "  padding:\n    cmd: pad\n    outs:\n" + padding)  # the project's lock's size
     before = lock.read_bytes()
     script = ("import resource, signal, sys; from pathlib import Path; from avlib.lockfile import record, RecordError\n"
               "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
