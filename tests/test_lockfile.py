@@ -78,7 +78,8 @@ def test_record_writes_what_dvc_commit_writes_for_values_yaml_readers_disagree_o
     long_cmd = "python -c \"print('" + "a fairly long command line, " * 6 + "über')\" > made"
     (root / "dvc.yaml").write_text(f"stages:\n  kept:\n    cmd: cat src.txt\n    deps: [src.txt]\n    params: [lr]\n"
                                    f"  make:\n    cmd: >-\n      {long_cmd}\n"
-                                   "    deps: [src.txt]\n    params: [lr, cap, env.reward, env.start_seed]\n    outs: [made]\n")
+                                   "    deps: [src.txt]\n    params: [lr, cap, env.reward, env.start_seed]\n"
+                                   "    outs: [made]\n")
     (root / "params.yaml").write_text("lr: 5e-05\ncap: null\nenv: {reward: paper, start_seed: 47}\n")
     (root / "made").write_text("x\n")
     (root / "src.txt").write_text("source\n")
