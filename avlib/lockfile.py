@@ -8,7 +8,8 @@ reading the pipeline once and writing the lock once, whatever the number of stag
 DVC's own writer (``Lockfile.dump_stages``) parses the whole lock with ruamel.yaml's round-trip loader, in Python, to
 keep comments a DVC-written lock never has: ~5 s of this project's ~330 kB lock each time a stage is recorded, most
 of what recording one costs. :func:`merged` does the same merge on the lock parsed by DVC's safe loader (C) and
-writes it with DVC's dumper, so the text is the same, byte for byte (tested against ``dvc commit --force``).
+writes the recorded entries with DVC's dumper, so the text is the same, byte for byte (tested against ``dvc commit
+--force``).
 
 The lock is written as every output is (:func:`avlib.io.atomic_open`): to a temporary file beside the lock, synced
 and renamed over it, so a kill at any moment leaves the old lock or the new one, never a part.
@@ -137,25 +138,19 @@ def _spliced(text: str, blocks: dict[str, str]) -> str | None:
     if "stages:\n" not in lines:
         return None
     first = lines.index("stages:\n") + 1
-    if any(not line.startswith(" ") for line in lines[first:]):
+    head, body = lines[:first], lines[first:]
+    if any(not line.startswith(" ") for line in body):
         return None  # something after the stages (a key at the margin): leave it to the whole dump
-    starts = [i for i in range(first, len(lines)) if lines[i][2:3] not in (" ", "")]
-    bounds = dict(zip(starts, [*starts[1:], len(lines)], strict=True))
-    where = {lines[i]: i for i in starts}
+    starts = [i for i, line in enumerate(body) if line[2:3] not in (" ", "")]
+    if body and starts[:1] != [0]:
+        return None
+    entries = {body[i]: body[i:j] for i, j in zip(starts, [*starts[1:], len(body)], strict=True)}
     for block in blocks.values():
-        head, *entry = block.splitlines(keepends=True)
-        if head != "stages:\n" or not entry:
+        top, *entry = block.splitlines(keepends=True)
+        if top != "stages:\n" or not entry:
             return None
-        at = where.get(entry[0])
-        if at is None:
-            lines.extend(entry)
-            continue
-        stop = bounds[at]
-        lines[at:stop] = entry
-        shift = len(entry) - (stop - at)
-        where = {key: i + shift if i > at else i for key, i in where.items()}
-        bounds = {i + shift if i > at else i: b + shift if b > at else b for i, b in bounds.items()}
-    return "".join(lines)
+        entries[entry[0]] = entry  # an entry of that name keeps its place; a new one goes last
+    return "".join(head + [line for entry in entries.values() for line in entry])
 
 
 @contextlib.contextmanager
