@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -19,6 +20,7 @@ from avlib.algos.base import TrainingDiverged
 from avlib.bench import ablation, ablation_settings
 from avlib.schema import ParamsError, to_data
 from avlib.train import loop, run_spec
+from avlib.train.lock import RunLock
 
 SECTIONS = {"env": ("env_kwargs.", "max_episode_steps"), "algos": ("algo_config.",), "models": ("policy_head.",),
             "protocol": ("protocol.",)}
@@ -192,6 +194,43 @@ def test_the_ablation_trains_each_setting_resumes_and_writes_its_table(frame_cac
     # A complete run is skipped; more rows, or a yardstick of other size, train or drive again.
     assert ablation.is_done(folder, 2, 1) and not ablation.is_done(folder, 3, 1)
     assert not ablation.is_done(folder, 2, 2)
+
+
+def test_a_run_another_process_trains_is_left_to_it_and_the_table_waits(frame_cache_dir: Path, tmp_path: Path,  # noqa: F811
+                                                                       monkeypatch: pytest.MonkeyPatch,
+                                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    trace = write_tiny_trace(tmp_path / "trace", n=240, speed=12.0)
+    params_file = tmp_path / "params.yaml"
+    tiny = tiny_params()
+    tiny.profile = "smoke"
+    tiny.algos.a2c.num_envs = 1
+    params_file.write_text(config.dump(tiny))
+    spawn = subprocess.run
+
+    def in_process(cmd, check=False, **kwargs):
+        if "--one" not in cmd:
+            return spawn(cmd, check=check, **kwargs)
+        parser = argparse.ArgumentParser()
+        ablation.add_arguments(parser)
+        return subprocess.CompletedProcess(cmd, ablation.run(parser.parse_args(cmd[3:])))
+
+    monkeypatch.setattr(ablation.subprocess, "run", in_process)
+    out = tmp_path / "ablation"
+    held, other = out / "a2c" / "authors" / "seed0", out / "a2c" / "authors" / "seed1"
+    lock = RunLock(held)  # another ablation command training seed 0
+    try:
+        args = _args(algo=["a2c"], seeds=[0, 1], rows=2, settings=["authors"], eval_episodes=1, jobs=1,
+                     trace=[str(trace)], params=str(params_file), out=out)
+        assert ablation.run(args) == ablation.BUSY
+    finally:
+        lock.release()
+    printed = capsys.readouterr().out
+    assert f"{held}: another avlib train (pid {os.getpid()}) is writing this run folder" in printed
+    assert f"1 run(s) left to the process training them ({held}); rerun the command when they finish" in printed
+    assert "failed" not in printed and printed.count(str(held)) == 2  # the folder once in each line, not twice in one
+    assert ablation.is_done(other, 2, 1)  # the free run trained
+    assert not any(held.iterdir())  # the held one untouched (its lock gone with its holder)
+    assert not (out / "ablation.csv").exists()  # the table waits for every run
 
 
 def test_a_missing_trace_is_one_line_before_any_run_starts(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

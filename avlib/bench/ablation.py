@@ -9,7 +9,9 @@ processes with one torch thread each. After training, each run's final policy dr
 ``--eval-episodes`` episodes in the authors' environment (the yardstick: one reward scale and one meaning of an
 episode for every setting) and the zero action drives the same seeds in the setting's own environment
 (``yardstick.json``). The results (:mod:`avlib.bench.ablation_summary`) go to ``--out`` (default ``bench/ablation``):
-``ablation.csv``, ``ablation.md`` and ``ablation.png``.
+``ablation.csv``, ``ablation.md`` and ``ablation.png``. A run whose folder another process holds (a second
+``avlib bench ablation`` on the same ``--out``) is left to that process, so two commands share the runs; the table is
+written by the command that finds every run done.
 """
 
 from __future__ import annotations
@@ -42,6 +44,10 @@ from avlib.bench.common import add_params_arguments, child_command, load_params,
 from avlib.config import Params
 from avlib.rollout import load_policy
 from avlib.train.envs import missing_traces
+from avlib.train.lock import RunFolderBusy
+
+BUSY = 75
+"""A child's exit status when another process trains its run (EX_TEMPFAIL: rerun later)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -112,11 +118,17 @@ def run(args: argparse.Namespace) -> int:
     todo = [job for job in jobs if not is_done(run_folder(args.out, *job), args.rows, args.eval_episodes)]
     with ThreadPoolExecutor(args.jobs) as pool:
         codes = list(pool.map(lambda job: _child(args, *job), todo))
-    failed = [run_folder(args.out, *job) for job, code in zip(todo, codes, strict=True) if code != 0]
+    busy = [run_folder(args.out, *job) for job, code in zip(todo, codes, strict=True) if code == BUSY]
+    failed = [run_folder(args.out, *job) for job, code in zip(todo, codes, strict=True) if code not in (0, BUSY)]
+    if busy:
+        print(f"avlib bench ablation: {len(busy)} run(s) left to the process training them "
+              f"({', '.join(map(str, busy))}); rerun the command when they finish to write the table")
     if failed:
         print(f"avlib bench ablation: {len(failed)} run(s) failed ({', '.join(map(str, failed))}); the others are "
               "kept: fix the cause and rerun the command to train only what is missing")
         return 1
+    if busy:
+        return BUSY
     table = summarize(args, models)
     write_results(args, table)
     print(markdown(table))
@@ -155,6 +167,9 @@ def _run_one(args: argparse.Namespace, params: Params, algo: str, base: str, nam
         authors = setting_spec(params, algo, base, Setting(AUTHORS, "", (), setting.model), seed, args.rows, args.trace)
         result = yardstick(policy, spec, authors, args.eval_episodes)
         avio.write_json(folder / "yardstick.json", {**result, **({"diverged": diverged} if diverged else {})})
+    except RunFolderBusy as exc:  # another ablation process trains it: left to that one
+        print(f"avlib bench ablation: {exc}")
+        return BUSY
     except ValueError as exc:
         print(f"avlib bench ablation: {folder}: {exc}")
         return 1
