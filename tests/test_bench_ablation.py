@@ -132,19 +132,24 @@ def _args(**overrides) -> argparse.Namespace:
     return args
 
 
-def test_the_ablation_trains_each_setting_resumes_and_writes_its_table(frame_cache_dir: Path, tmp_path: Path,  # noqa: F811
-                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
-    trace = write_tiny_trace(tmp_path / "trace", n=240, speed=12.0)  # 96 m: the obstacle and 5 s of road ahead
+def _tiny_trace_and_params(tmp_path: Path) -> tuple[Path, Path]:
+    """A trace of 96 m (the obstacle and 5 s of road ahead) and a tiny params.yaml, one A2C worker."""
+    trace = write_tiny_trace(tmp_path / "trace", n=240, speed=12.0)
     params_file = tmp_path / "params.yaml"
     tiny = tiny_params()
     tiny.profile = "smoke"  # episodes of at most 60 steps, under every setting
     tiny.algos.a2c.num_envs = 1
     params_file.write_text(config.dump(tiny))
-    started: list[str] = []
+    return trace, params_file
 
+
+def _children_in_process(monkeypatch: pytest.MonkeyPatch) -> list[str]:
+    """Run each child (``--one``) in this process, where it sees the test's frame cache; the list collects their
+    ``--one`` values in the order they started."""
+    started: list[str] = []
     spawn = subprocess.run
 
-    def in_process(cmd, check=False, **kwargs):  # the child process, run here (it sees the test's frame cache)
+    def in_process(cmd, check=False, **kwargs):
         if "--one" not in cmd:
             return spawn(cmd, check=check, **kwargs)
         parser = argparse.ArgumentParser()
@@ -154,6 +159,13 @@ def test_the_ablation_trains_each_setting_resumes_and_writes_its_table(frame_cac
         return subprocess.CompletedProcess(cmd, ablation.run(child))
 
     monkeypatch.setattr(ablation.subprocess, "run", in_process)
+    return started
+
+
+def test_the_ablation_trains_each_setting_resumes_and_writes_its_table(frame_cache_dir: Path, tmp_path: Path,  # noqa: F811
+                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    trace, params_file = _tiny_trace_and_params(tmp_path)
+    started = _children_in_process(monkeypatch)
     episode = loop.Trainer._episode
 
     def diverging(self):  # seed 1 diverges in its second row
@@ -199,22 +211,8 @@ def test_the_ablation_trains_each_setting_resumes_and_writes_its_table(frame_cac
 def test_a_run_another_process_trains_is_left_to_it_and_the_table_waits(frame_cache_dir: Path, tmp_path: Path,  # noqa: F811
                                                                        monkeypatch: pytest.MonkeyPatch,
                                                                        capsys: pytest.CaptureFixture[str]) -> None:
-    trace = write_tiny_trace(tmp_path / "trace", n=240, speed=12.0)
-    params_file = tmp_path / "params.yaml"
-    tiny = tiny_params()
-    tiny.profile = "smoke"
-    tiny.algos.a2c.num_envs = 1
-    params_file.write_text(config.dump(tiny))
-    spawn = subprocess.run
-
-    def in_process(cmd, check=False, **kwargs):
-        if "--one" not in cmd:
-            return spawn(cmd, check=check, **kwargs)
-        parser = argparse.ArgumentParser()
-        ablation.add_arguments(parser)
-        return subprocess.CompletedProcess(cmd, ablation.run(parser.parse_args(cmd[3:])))
-
-    monkeypatch.setattr(ablation.subprocess, "run", in_process)
+    trace, params_file = _tiny_trace_and_params(tmp_path)
+    _children_in_process(monkeypatch)
     out = tmp_path / "ablation"
     held, other = out / "a2c" / "authors" / "seed0", out / "a2c" / "authors" / "seed1"
     lock = RunLock(held)  # another ablation command training seed 0

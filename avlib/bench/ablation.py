@@ -118,8 +118,9 @@ def run(args: argparse.Namespace) -> int:
     todo = [job for job in jobs if not is_done(run_folder(args.out, *job), args.rows, args.eval_episodes)]
     with ThreadPoolExecutor(args.jobs) as pool:
         codes = list(pool.map(lambda job: _child(args, *job), todo))
-    busy = [run_folder(args.out, *job) for job, code in zip(todo, codes, strict=True) if code == BUSY]
-    failed = [run_folder(args.out, *job) for job, code in zip(todo, codes, strict=True) if code not in (0, BUSY)]
+    folders = [run_folder(args.out, *job) for job in todo]
+    busy = [folder for folder, code in zip(folders, codes, strict=True) if code == BUSY]
+    failed = [folder for folder, code in zip(folders, codes, strict=True) if code not in (0, BUSY)]
     if busy:
         print(f"avlib bench ablation: {len(busy)} run(s) left to the process training them "
               f"({', '.join(map(str, busy))}); rerun the command when they finish to write the table")
