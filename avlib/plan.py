@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,6 +18,8 @@ from avlib import config, paths, stage_patterns
 from avlib.estimate import Estimate, estimate
 
 if TYPE_CHECKING:
+    from dvc.repo import Repo
+
     from avlib.config import Params
 
 
@@ -59,6 +62,8 @@ class Plan:
     """Committed runs that would train again (out of date, no checkpoint here to resume): left as they are."""
     held: list[TrainingStage] = field(default_factory=list)
     """Stages longer than a day of this machine, or without a measurement: they train only when confirmed."""
+    busy: list[TrainingStage] = field(default_factory=list)
+    """Stages another live process is training now (DVC's lock of their outputs names it): left to it."""
     after_traces: int = 0
     """Of the stages up to date, those that are once ``trace_prep`` records the traces (not recorded here yet)."""
     cores: int = field(default_factory=lambda: os.cpu_count() or 1)
@@ -101,6 +106,7 @@ DAY_S = 24 * 3600.0
 UPSTREAM = ("trace_prep",)
 """The stages the training depends on: run before it."""
 KEPT = "kept (no checkpoint here; `--restart` to train it again)"
+BUSY = "another process is training it, left to it"
 """Why a committed run that is out of date does not train."""
 
 
@@ -171,9 +177,9 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
     committed = committed_runs(root)
     with Repo(str(root)) as repo:
         stages = list(repo.index.stages)
-        changed = repo.status()
+        changed, busy_by = stage_status(repo, stages)
     pending = pending_outputs(stages, changed)
-    training, kept, current, after_traces, every = [], [], 0, 0, []
+    training, kept, busy, current, after_traces, every = [], [], [], 0, 0, []
     for stage in stages:
         folder = run_folder(stage)
         if folder is None:
@@ -193,7 +199,9 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
         if waits and not restarted and (status in (None, "complete") or not has_ckpt or unused_slot):
             current, after_traces = current + 1, after_traces + 1
             continue
-        if restarted:
+        if stage.addressing in busy_by:
+            reason = f"{BUSY} ({busy_by[stage.addressing]})"
+        elif restarted:
             reason, has_ckpt = "--restart: trains from the start" + (
                 f", replacing the {done} episodes in its folder" if done else ""), False
         elif stage.addressing in changed and not waits:
@@ -223,10 +231,28 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
         cmds = stage.cmd if isinstance(stage.cmd, list) else [stage.cmd]
         planned = TrainingStage(stage.addressing, cmds, out, suite, cfg, trial, reason, max(left, 0), est,
                                 unused_slot, restarted)
-        (kept if reason.endswith(KEPT) else training).append(planned)
+        (busy if reason.startswith(BUSY) else kept if reason.endswith(KEPT) else training).append(planned)
     stage_patterns.require_matches(only, every)
     stage_patterns.require_matches(restart, every, "--restart")
     training.sort(key=lambda s: -(s.seconds or 0.0))  # longest first: the last stages to start are the short ones
     held = [] if yes else [s for s in training if needs_confirmation(s)]
     to_run = [s for s in training if not any(s is h for h in held)]
-    return Plan(to_run, current, params, jobs or os.cpu_count() or 1, device, kept, held, after_traces, gpu=gpu)
+    return Plan(to_run, current, params, jobs or os.cpu_count() or 1, device, kept, held, busy, after_traces, gpu=gpu)
+
+
+def stage_status(repo: Repo, stages: list) -> tuple[dict, dict[str, str]]:
+    """``dvc status`` of ``stages``, one stage at a time: ``(changed, busy)``, the changes as ``Repo.status``
+    gives them, and the stages whose outputs another live process holds in DVC's lock (a runner training them,
+    a ``dvc repro``) with that process as DVC names it (``pid N: command``); their status is not read."""
+    from dvc.lock import LockError
+
+    changed: dict = {}
+    busy: dict[str, str] = {}
+    with repo.lock:
+        for stage in stages:
+            try:
+                changed.update(stage.status(check_updates=True))
+            except LockError as exc:
+                holders = re.findall(r"\(PID (\d+)\): (.*)", str(exc))
+                busy[stage.addressing] = "; ".join(f"pid {pid}: {cmd.strip()}" for pid, cmd in holders) or "pid unknown"
+    return changed, busy

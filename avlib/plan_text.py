@@ -46,12 +46,13 @@ def describe(plan: Plan, rest: bool = True) -> list[str]:
     waiting = f" ({plan.after_traces} of them once trace_prep records the traces)" if plan.after_traces else ""
     kept = f", {len(plan.kept)} committed runs kept" if plan.kept else ""
     held = f", {len(plan.held)} only with --yes" if plan.held else ""
+    busy = f", {len(plan.busy)} being trained by another process" if plan.busy else ""
     lines = [f"profile {plan.profile}: {len(plan.training)} training stages to run{held}, {plan.up_to_date} up to "
-             f"date{waiting}{kept}; this machine: {machine(plan)}; {plan.jobs} at once on {plan.device}"]
+             f"date{waiting}{kept}{busy}; this machine: {machine(plan)}; {plan.jobs} at once on {plan.device}"]
     lines += [_stage_line(s) for s in plan.training]
     lines += [_stage_line(s, "; " + ("no measurement" if s.seconds is None else "longer than a day here")
                           + ": trains only with --yes") for s in plan.held]
-    lines += [f"  {s.name:<30} {s.suite}/{s.config} {s.out.name}: {s.reason}" for s in plan.kept]
+    lines += [f"  {s.name:<30} {s.suite}/{s.config} {s.out.name}: {s.reason}" for s in plan.kept + plan.busy]
     every = plan.training + plan.held
     if every:
         then = "; then baselines, analysis and paper" if rest else ""
@@ -70,7 +71,8 @@ def describe(plan: Plan, rest: bool = True) -> list[str]:
 
 
 def left_untrained(plan: Plan) -> list[str]:
-    """The closing lines: the stages the plan left untrained (kept committed runs, stages held for ``--yes``)
+    """The closing lines: the stages the plan left untrained (kept committed runs, stages another process is
+    training, stages held for ``--yes``)
     and the command that trains each group."""
     lines = []
     if plan.kept:
@@ -78,6 +80,9 @@ def left_untrained(plan: Plan) -> list[str]:
         lines += [f"{len(plan.kept)} committed runs kept as they are (out of date, no checkpoint here): {names}",
                   f"  train them again from the start: avlib reproduce --restart {names}  "
                   f"(make reproduce RESTART='{names}')"]
+    if plan.busy:
+        lines += [f"{len(plan.busy)} stages left to the process training them: {' '.join(s.name for s in plan.busy)}",
+                  "  paper/ is not rebuilt while they train: once that process ends, run the same command again"]
     if plan.held:
         lines += [f"{len(plan.held)} stages left untrained ({amount(plan.held, plan.jobs)}): "
                   f"{' '.join(s.name for s in plan.held)}", f"  train them: {CONFIRM}"]

@@ -110,8 +110,8 @@ def train_matrix(root: Path, make_executor: Callable[[], LocalExecutor | RayExec
     (a failure or an interruption, or ``plan_only``), or ``None`` when every planned stage trained (or was left
     untrained as the plan said: kept, or held for ``yes``). ``restart``: the stages to train from the start
     whatever their state; ``yes``: train the stages longer than a day here too (:func:`avlib.plan.make_plan`).
-    ``then`` (step 3) runs once every planned stage trained, before the closing lines; a non-zero exit status of
-    it is returned."""
+    ``then`` (step 3) runs once every planned stage trained and none was left to another process, before the
+    closing lines; a non-zero exit status of it is returned."""
     params = config.load(root / "params.yaml")
     lockfile.check(root)
     executor = make_executor()
@@ -133,7 +133,8 @@ def train_matrix(root: Path, make_executor: Callable[[], LocalExecutor | RayExec
         failed = runner.train_all()
     finally:
         executor.close()
-    code = then() if then is not None and not failed and not runner.interrupted else 0
+    # paper/ reads the stages another process trains, which DVC refuses while that process writes them
+    code = then() if then is not None and not failed and not runner.interrupted and not plan.busy else 0
     for line in left_untrained(plan):
         print(line, flush=True)
     if code:

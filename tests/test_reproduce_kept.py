@@ -4,12 +4,25 @@ the small project of :mod:`reproduce_fixtures`)."""
 from __future__ import annotations
 
 import shutil
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
 from reproduce_fixtures import RUN, git, small_project
 
 from avlib.reproduce import make_plan, reproduce
+
+HOLDER = """
+import pathlib, sys
+from avlib import stage_lock
+root, out, ready = sys.argv[1:]
+with stage_lock.held(root, [pathlib.Path(out)]):
+    pathlib.Path(ready).touch()
+    sys.stdin.read()
+"""
+"""A process that holds one stage's outputs in DVC's lock until its standard input closes."""
 
 
 def test_a_committed_run_is_kept_unless_restart_names_it(tmp_path: Path, capfd: pytest.CaptureFixture[str],
@@ -58,3 +71,35 @@ def test_the_plan_comes_first_and_a_stage_longer_than_a_day_waits_for_yes(
     assert "Running stage 'paper'" not in out and "Running stage 'paper'" in (root / "data/logs/paper.log").read_text()
     assert reproduce(root, jobs=1, yes=True) == 0
     assert (root / RUN.format(k=1) / "episodes.csv").read_text() == "trained\n"
+
+
+def test_a_stage_another_process_trains_is_left_to_it_and_the_plan_still_prints(
+        tmp_path: Path, capfd: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    """While a runner (or ``dvc repro``) holds a stage's outputs in DVC's lock, ``avlib reproduce --plan`` prints
+    the plan with that stage named as another process's (DVC refused the whole ``dvc status`` with a traceback
+    before), and a run leaves the stage to it and says so at the end."""
+    root = small_project(tmp_path / "project")
+    monkeypatch.chdir(root)
+    slot1, ready = root / RUN.format(k=1), tmp_path / "ready"
+    holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(root), str(slot1), str(ready)], stdin=subprocess.PIPE)
+    try:  # another process enters slot 1 in DVC's lock as the runner does (avlib.stage_lock), until its stdin closes
+        for _ in range(300):
+            if ready.exists() or holder.poll() is not None:
+                break
+            time.sleep(0.1)
+        assert ready.exists(), "the holder process did not take the lock"
+        plan = make_plan(root, 1)
+        assert [s.name for s in plan.busy] == ["train_racecar@1"] and plan.training == [], plan
+        assert reproduce(root, jobs=1, plan_only=True) == 0
+        said = capfd.readouterr().out
+        assert ", 1 being trained by another process;" in said, said
+        assert f"trial1: another process is training it, left to it (pid {holder.pid}: " in said, said
+        assert reproduce(root, jobs=1) == 0
+        said = capfd.readouterr().out
+    finally:
+        holder.communicate(timeout=60)
+    assert said.rstrip().endswith("1 stages left to the process training them: train_racecar@1\n  paper/ is not "
+                                  "rebuilt while they train: once that process ends, run the same command again"), said
+    assert not (root / "paper/README.md").exists()  # paper/ reads slot 1: not built while another process writes it
+    assert not slot1.exists()  # not trained, nothing written in its place
+    assert [s.name for s in make_plan(root, 1).training] == ["train_racecar@1"]  # the lock released: it trains
