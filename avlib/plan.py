@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from avlib import config, paths, stage_patterns
+from avlib import config, paths, stage_lock, stage_patterns
 from avlib.estimate import Estimate, estimate
 
 if TYPE_CHECKING:
@@ -106,8 +105,9 @@ DAY_S = 24 * 3600.0
 UPSTREAM = ("trace_prep",)
 """The stages the training depends on: run before it."""
 KEPT = "kept (no checkpoint here; `--restart` to train it again)"
-BUSY = "another process is training it, left to it"
 """Why a committed run that is out of date does not train."""
+BUSY = "another process is training it, left to it"
+"""Why a stage whose outputs another live process holds in DVC's lock does not train."""
 
 
 def committed_runs(root: Path) -> set[Path]:
@@ -231,7 +231,7 @@ def make_plan(root: Path, jobs: int | None = None, only: list[str] | None = None
         cmds = stage.cmd if isinstance(stage.cmd, list) else [stage.cmd]
         planned = TrainingStage(stage.addressing, cmds, out, suite, cfg, trial, reason, max(left, 0), est,
                                 unused_slot, restarted)
-        (busy if reason.startswith(BUSY) else kept if reason.endswith(KEPT) else training).append(planned)
+        (busy if stage.addressing in busy_by else kept if reason.endswith(KEPT) else training).append(planned)
     stage_patterns.require_matches(only, every)
     stage_patterns.require_matches(restart, every, "--restart")
     training.sort(key=lambda s: -(s.seconds or 0.0))  # longest first: the last stages to start are the short ones
@@ -253,6 +253,5 @@ def stage_status(repo: Repo, stages: list) -> tuple[dict, dict[str, str]]:
             try:
                 changed.update(stage.status(check_updates=True))
             except LockError as exc:
-                holders = re.findall(r"\(PID (\d+)\): (.*)", str(exc))
-                busy[stage.addressing] = "; ".join(f"pid {pid}: {cmd.strip()}" for pid, cmd in holders) or "pid unknown"
+                busy[stage.addressing] = stage_lock.holders(exc) or "pid unknown"
     return changed, busy

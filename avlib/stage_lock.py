@@ -46,11 +46,17 @@ def held(root: str | Path, outs: list[Path]) -> Iterator[None]:
         try:
             entry.__enter__()
         except LockError as exc:
-            owners = "; ".join(f"pid {pid}: {cmd.strip()}" for pid, cmd in re.findall(r"\(PID (\d+)\): (.*)", str(exc)))
-            raise StageBusy(f"{', '.join(map(str, outs))}: another process is running this stage ({owners or exc}); "
+            raise StageBusy(f"{', '.join(map(str, outs))}: another process is running this stage "
+                            f"({holders(exc) or exc}); "
                             f"wait for it to end and run again") from None
     try:
         yield
     finally:
         with _EDIT:
             entry.__exit__(None, None, None)
+
+
+def holders(refusal: Exception) -> str:
+    """The processes DVC's lock refusal (``dvc.lock.LockError``) names, as ``pid N: command; ...`` (empty when it
+    names none)."""
+    return "; ".join(f"pid {pid}: {cmd.strip()}" for pid, cmd in re.findall(r"\(PID (\d+)\): (.*)", str(refusal)))
