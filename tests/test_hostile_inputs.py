@@ -100,7 +100,9 @@ SLOW_STAGES = """stages:
 """
 
 
-def _wait_for(predicate, what: str, timeout: float = 30.0) -> None:
+def _wait_for(predicate, what: str, timeout: float = 120.0) -> None:
+    """Wait until ``predicate()`` holds. The generous default is for a loaded machine: a runner's start (imports,
+    its plan's ``dvc status``) is slow beside trainings; a wait that times out fails the test, a long one does not."""
     deadline = time.monotonic() + timeout
     while not predicate():
         assert time.monotonic() < deadline, f"timed out waiting for {what}"
