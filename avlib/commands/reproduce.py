@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 
-from avlib import paths
+from avlib.commands import runner_of
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -31,12 +30,8 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from avlib import project_lock
     from avlib.reproduce import reproduce
 
-    if args.jobs is not None and args.jobs < 1:
-        raise ValueError(f"--jobs {args.jobs} must be at least 1")
-    runner = contextlib.nullcontext() if args.plan else project_lock.held(paths.ROOT)  # a plan only reads
-    with runner:  # one runner per project
+    with runner_of(args):
         return reproduce(jobs=args.jobs, profile=args.profile, plan_only=args.plan, training=not args.no_training,
                          only=args.only, restart=args.restart, yes=args.yes)

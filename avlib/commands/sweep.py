@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 
-from avlib import paths
+from avlib.commands import runner_of
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -32,13 +31,9 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from avlib import project_lock
     from avlib.sweep import sweep
 
-    if args.jobs is not None and args.jobs < 1:
-        raise ValueError(f"--jobs {args.jobs} must be at least 1")
-    runner = contextlib.nullcontext() if args.plan else project_lock.held(paths.ROOT)  # a plan only reads
-    with runner:  # one runner per project
+    with runner_of(args):
         return sweep(backend=args.backend, address=args.address, cpus_per_trial=args.cpus_per_trial,
                      gpus_per_trial=args.gpus_per_trial, jobs=args.jobs, profile=args.profile, only=args.only,
                      plan_only=args.plan, yes=args.yes)
