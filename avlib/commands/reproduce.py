@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from avlib.commands import runner_of
+from avlib.commands.runner import runner_of
 
 
 def register(parser: argparse.ArgumentParser) -> None:
