@@ -198,6 +198,7 @@ stages:
       - avlib/columns.py
       - avlib/plots.py
       - avlib/spread.py
+      - avlib/wording.py
       - data/runs
       - data/baselines
     params:
@@ -246,6 +247,7 @@ stages:
       - avlib/columns.py
       - avlib/plots.py
       - avlib/spread.py
+      - avlib/wording.py
       - avlib/video.py
       - data/runs
       - data/analysis/tables

@@ -19,6 +19,7 @@ import pandas as pd
 from avlib.io import atomic_open
 from avlib.names import config_color, config_parts, config_title, substitute_text, suite_title, suites_title
 from avlib.spread import SPREAD_TEXT
+from avlib.wording import counted
 
 COMPARISON_PREFIX = "compare_"
 """A comparison's figure is ``compare_<name>``."""
@@ -83,8 +84,8 @@ def _draw(ax, c: pd.DataFrame, label: str, color: str, spread: str) -> None:
     lo, hi = (c["min"], c["max"]) if spread == "minmax" else (c["mean"] - c["std"], c["mean"] + c["std"])
     ax.fill_between(x, lo.to_numpy(), hi.to_numpy(), color=color, alpha=0.15, linewidth=0)
     ax.plot(x, mean, color=color, alpha=0.45, linewidth=0.8)
-    trials = int(c["n_seeds"].max())
-    ax.plot(x, c["rolling"].to_numpy(), color=color, linewidth=2.2, label=f"{label} ({trials} trials)")
+    trials = counted(c["n_seeds"].max(), "trial")
+    ax.plot(x, c["rolling"].to_numpy(), color=color, linewidth=2.2, label=f"{label} ({trials})")
 
 
 def _draw_baselines(ax, baselines: pd.DataFrame | None, suite: str) -> dict[str, float]:

@@ -16,7 +16,7 @@ import pytest
 from avlib import paths
 
 LAYERS = {
-    "schema": 0, "io": 0, "paths": 0, "folders": 0, "seeding": 0, "columns": 0, "spread": 0,
+    "schema": 0, "io": 0, "paths": 0, "folders": 0, "seeding": 0, "columns": 0, "spread": 0, "wording": 0,
     "video": 1, "notebook_tidy": 1,
     "models": 2, "envs": 2,
     "algos": 3, "__init__": 3,

@@ -24,6 +24,7 @@ from avlib.analysis.tables import fmt_budget, fmt_ci, fmt_converged, fmt_num, fm
 from avlib.io import atomic_open, write_text
 from avlib.names import config_label, suite_title
 from avlib.video import VIDEO_SUFFIXES, write_video
+from avlib.wording import counted
 
 __all__ = ["VIDEO_SUFFIXES", "build_paper", "readme_text", "write_video"]
 
@@ -95,8 +96,9 @@ def _headline(analysis_dir: Path, confidence: float, titles: dict[str, str]) -> 
                      f"p {fmt_p(row['p_value'])}; paper: PC {fmt_num(row['paper_pc'])}, p {fmt_p(row['paper_p_value'])}"
                      f"{_inside(row['paper_in_ci'])}; {fmt_budget(row['trials'], row['episodes'], row['basis'])}); "
                      f"final IQM {fmt_num(q['iqm'], 1)} ({fmt_ci(q['ci_low'], q['ci_high'], confidence)}, "
-                     f"{int(q['runs'])} runs, last {int(q['k'])} episodes); converged: {fmt_converged(c['episode'])} "
-                     f"({int(c['runs_converged'])} of {int(c['runs'])} runs on their own; bar {c['bar']:g})")
+                     f"{counted(q['runs'], 'run')}, last {counted(q['k'], 'episode')}); "
+                     f"converged: {fmt_converged(c['episode'])} "
+                     f"({int(c['runs_converged'])} of {counted(c['runs'], 'run')} on their own; bar {c['bar']:g})")
     return lines + _baseline_headline(analysis_dir, confidence)
 
 

@@ -13,6 +13,7 @@ from avlib.analysis.tables import fmt_budget, fmt_ci, fmt_converged, fmt_count, 
 from avlib.analysis.transfer import pooled_transfer
 from avlib.names import config_title, suite_title
 from avlib.spread import SPREAD_TEXT
+from avlib.wording import counted
 
 INCOMPLETE_TEXT = {
     "common": "every run counts, and all runs of a configuration are analysed on the episodes they all have",
@@ -83,9 +84,9 @@ def _claim_side(part: pd.Series, prefix: str, confidence: float) -> str:
     title = config_title(config, substitute if isinstance(substitute, str) and substitute else None)
     return (f"{title}: final IQM {fmt_num(side['iqm'], 1)} "
             f"({fmt_ci(side['iqm_low'], side['iqm_high'], confidence)}; "
-            f"{fmt_budget(side['trials'], side['episodes'], side['basis'])}; last {fmt_count(side['k'])} episodes of "
-            f"{fmt_count(side['runs'])} runs), converged {fmt_converged(side['converged_at'])} "
-            f"({fmt_count(side['runs_converged'])} of {fmt_count(side['runs'])} runs on their own)")
+            f"{fmt_budget(side['trials'], side['episodes'], side['basis'])}; last {counted(side['k'], 'episode')} of "
+            f"{counted(side['runs'], 'run')}), converged {fmt_converged(side['converged_at'])} "
+            f"({fmt_count(side['runs_converged'])} of {counted(side['runs'], 'run')} on their own)")
 
 
 def _claim_part(part: pd.Series, confidence: float, titles: dict[str, str]) -> str:

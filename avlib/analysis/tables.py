@@ -11,6 +11,7 @@ from collections.abc import Callable, Mapping, Sequence
 import pandas as pd
 
 from avlib.names import suite_title
+from avlib.wording import counted
 
 Column = tuple[str, str, Callable[[object], str]]
 """(DataFrame column, header, formatter)."""
@@ -86,7 +87,7 @@ def fmt_ci(low: object, high: object, confidence: float, digits: int = 1) -> str
 
 def fmt_budget(trials: object, episodes: object, basis: object) -> str:
     """What a configuration's numbers rest on: ``4 trials x 250 episodes, 4 complete``."""
-    return f"{fmt_count(trials)} trials x {fmt_count(episodes)} episodes, {basis}"
+    return f"{counted(trials, 'trial')} x {counted(episodes, 'episode')}, {basis}"
 
 
 def fmt_converged(episode: object) -> str:

@@ -7,6 +7,7 @@ import argparse
 from avlib import config
 from avlib.analysis.config import from_params
 from avlib.names import config_label
+from avlib.wording import counted
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -63,7 +64,7 @@ def _run(args: argparse.Namespace) -> int:
     for _, row in t1.iterrows():
         print(f"  {row['suite']}/{config_label(row['config'], row['substitute_for'] or None)}: PC {row['pearson_r']:.3f} "
               f"(CI {row['pc_ci_low']:.3f} to {row['pc_ci_high']:.3f}, p {row['p_value']:.3g}), "
-              f"{row['trials']} trials x {row['episodes']} episodes ({row['basis']})")
+              f"{counted(row['trials'], 'trial')} x {counted(row['episodes'], 'episode')} ({row['basis']})")
     for note in result.notes:
         print(f"  note: {note}")
     return 0
